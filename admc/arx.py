@@ -1,0 +1,190 @@
+"""ARX models, eqs (3)-(7), and their step responses as CasADi Functions of the parameters.
+
+.. math::
+
+    A(z) y(t) = B(z) u(t) + e(t), \\qquad
+    A(z) = 1 + a_1 z^{-1} + \\dots + a_{n_a} z^{-n_a}, \\qquad
+    B(z) = b_1 z^{-1} + \\dots + b_{n_b} z^{-n_b}
+
+The step response is built once per ``(n_a, n_b, n)`` as a CasADi ``Function`` of
+:math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` and re-evaluated whenever the
+parameters change: the adaptive controller hands it the RLS estimate every sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import control
+import numpy as np
+from scipy.signal import lfilter
+
+from .exceptions import ProblemError
+
+#: The paper's identified model, eqs (6)-(7), sampled at 0.025 s (§4).
+PAPER_A = (-1.811, 0.8147)
+PAPER_B = (0.0044,)
+PAPER_DT = 0.025
+
+
+@lru_cache(maxsize=64)
+def step_response_function(na: int, nb: int, n: int) -> ca.Function:
+    """CasADi Function ``theta -> s`` giving the first ``n`` step-response samples.
+
+    Unrolls the difference equation :math:`y(k) = -\\sum_i a_i y(k-i) + \\sum_j b_j u(k-j)`
+    with :math:`u(k) = 1` for :math:`k \\ge 0` and zero initial conditions, so that
+    ``s[0]`` is :math:`y(1) = b_1`, the output one sample after the unit step.
+
+    Parameters
+    ----------
+    na, nb
+        Orders of :math:`A(z)` and :math:`B(z)` (``na >= 0``, ``nb >= 1``).
+    n
+        Number of samples ``s(1) ... s(n)``.
+    """
+    if na < 0 or nb < 1 or n < 1:
+        raise ProblemError(f"step_response_function: need na >= 0, nb >= 1, n >= 1; got {na, nb, n}")
+    theta = ca.SX.sym("theta", na + nb)
+    a = [theta[i] for i in range(na)]
+    b = [theta[na + j] for j in range(nb)]
+    y: list[ca.SX] = []  # y[k-1] is y(k), k >= 1; y(k) = 0 for k <= 0
+    for k in range(1, n + 1):
+        yk = ca.SX(0)
+        for j, bj in enumerate(b, start=1):
+            if k - j >= 0:  # u(k-j) = 1
+                yk += bj
+        for i, ai in enumerate(a, start=1):
+            if k - i >= 1:
+                yk -= ai * y[k - i - 1]
+        y.append(yk)
+    return ca.Function("step_response", [theta], [ca.vertcat(*y)], ["theta"], ["s"])
+
+
+def _vector(name: str, value: object, min_len: int) -> tuple[float, ...]:
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    except (TypeError, ValueError) as err:
+        raise ProblemError(f"{name}: not a sequence of numbers ({err})") from err
+    if arr.ndim != 1 or arr.size < min_len:
+        raise ProblemError(f"{name}: expected a 1-d sequence of length >= {min_len}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ProblemError(f"{name}: contains non-finite values")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class ARXModel:
+    """Discrete-time ARX model :math:`A(z)y = B(z)u` (eqs 3-5) with zero input delay.
+
+    Parameters
+    ----------
+    a
+        :math:`[a_1, \\dots, a_{n_a}]` (may be empty: a pure FIR model).
+    b
+        :math:`[b_1, \\dots, b_{n_b}]`, at least one coefficient.
+    dt
+        Sampling time in seconds.
+    """
+
+    a: tuple[float, ...]
+    b: tuple[float, ...]
+    dt: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "a", _vector("a", self.a, 0) if np.size(self.a) else ())
+        object.__setattr__(self, "b", _vector("b", self.b, 1))
+        try:
+            dt = float(self.dt)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"dt: not a number ({self.dt!r})") from err
+        if not (np.isfinite(dt) and dt > 0):
+            raise ProblemError(f"dt: must be finite and > 0, got {self.dt!r}")
+        object.__setattr__(self, "dt", dt)
+
+    @classmethod
+    def paper(cls) -> ARXModel:
+        """The paper's identified model, eqs (6)-(7), at the §4 sampling time of 0.025 s.
+
+        :math:`A(z) = 1 - 1.811 z^{-1} + 0.8147 z^{-2}`, :math:`B(z) = 0.0044 z^{-1}`.
+        """
+        return cls(PAPER_A, PAPER_B, PAPER_DT)
+
+    @classmethod
+    def from_theta(cls, theta: np.ndarray, na: int, nb: int, dt: float) -> ARXModel:
+        """Build from :math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` (the RLS order)."""
+        theta = np.asarray(theta, dtype=np.float64).ravel()
+        if theta.size != na + nb:
+            raise ProblemError(f"theta: expected {na + nb} values for na={na}, nb={nb}, got {theta.size}")
+        return cls(tuple(theta[:na]), tuple(theta[na:]), dt)
+
+    @property
+    def na(self) -> int:
+        """Order of :math:`A(z)`."""
+        return len(self.a)
+
+    @property
+    def nb(self) -> int:
+        """Order of :math:`B(z)`."""
+        return len(self.b)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Parameter vector :math:`[a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]`."""
+        return np.array(self.a + self.b)
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Roots of :math:`z^{n_a} A(z)`."""
+        return np.roots(np.r_[1.0, self.a]) if self.na else np.zeros(0)
+
+    @property
+    def is_stable(self) -> bool:
+        """All poles strictly inside the unit circle."""
+        return bool(np.all(np.abs(self.poles) < 1.0))
+
+    @property
+    def dc_gain(self) -> float:
+        """:math:`B(1)/A(1)` (``inf`` for a pole at 1)."""
+        den = 1.0 + sum(self.a)
+        return float(sum(self.b) / den) if den != 0 else float("inf")
+
+    def step_response(self, n: int) -> np.ndarray:
+        """Step-response coefficients :math:`s(1) \\dots s(n)` as a length-``n`` array.
+
+        ``s[0]`` is the output one sample after a unit step applied at sample 0. Evaluated by
+        the cached CasADi Function :func:`step_response_function` of :attr:`theta`.
+        """
+        if int(n) != n or n < 1:
+            raise ProblemError(f"n: must be a positive integer, got {n!r}")
+        fun = step_response_function(self.na, self.nb, int(n))
+        return np.asarray(fun(self.theta), dtype=np.float64).ravel()
+
+    def to_tf(self) -> control.TransferFunction:
+        """:math:`B(z)/A(z)` as a discrete ``control.TransferFunction`` with ``dt``."""
+        order = max(self.na, self.nb)
+        num = np.zeros(order + 1)
+        num[1 : self.nb + 1] = self.b
+        den = np.zeros(order + 1)
+        den[0] = 1.0
+        den[1 : self.na + 1] = self.a
+        return control.tf(num, den, self.dt)
+
+    def simulate(self, u: np.ndarray) -> np.ndarray:
+        """Run the difference equation from rest: ``y[k]`` depends on ``u[:k]``.
+
+        Parameters
+        ----------
+        u
+            Input sequence ``u(0) ... u(N-1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Output ``y(0) ... y(N-1)`` (``y(0) = 0``).
+        """
+        u = np.asarray(u, dtype=np.float64).ravel()
+        if not np.isfinite(u).all():
+            raise ProblemError("u: contains non-finite values")
+        return np.asarray(lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], u), dtype=np.float64)

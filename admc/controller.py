@@ -1,0 +1,338 @@
+"""The receding-horizon DMC controller: free response, one warm-started QP, fallbacks.
+
+At each sample :math:`k` the controller
+
+1. corrects its model-only free response with the measured output, eq. (19):
+   :math:`f(k+i|k) = y^0(k+i) + \\big(y(k) - y^0(k)\\big)`;
+2. forms :math:`\\mathbf e = \\mathbf y^{ref} - \\mathbf f` with eq. (16) and the unconstrained
+   moves :math:`H\\mathbf e` of eq. (20);
+3. if those satisfy every bound they are the QP optimum (fast path); otherwise it updates
+   :math:`q = -G^\\top\\mathbf e` and the thrust bounds in the warm-started solver and solves;
+4. applies the first move and records the move it *applied* (after clipping or a fallback),
+   shifting the free response by :math:`\\mathbf s\\,\\Delta u(k)`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+import solvers
+from solvers import Status
+
+from .exceptions import ProblemError
+from .problem import Constraints, DMCProblem, dynamic_matrix, gain_matrix
+from .qp import clip_moves, constraint_bounds, constraint_matrix, violation
+from .solve import CLOSED_FORMS, check_solver_name, translate_errors
+
+#: A max_iter/time_limit iterate is used if it violates no bound by more than this.
+ITERATE_TOL = 1e-6
+
+#: Fallback names, in the order they are tried when the QP gives no usable solution.
+FALLBACKS = ("shifted-plan", "clipped-closed-form", "hold")
+
+
+class DMC:
+    """Dynamic Matrix Control with thrust and slew constraints, eqs (15)-(20).
+
+    Parameters
+    ----------
+    step_response
+        :math:`s(1) \\dots s(N)` of the (stable) plant; ``step_response[0]`` is :math:`s(1)`.
+    p, c
+        Prediction and control horizons, ``1 <= c <= p <= n_model``.
+    r
+        Move-suppression weight of eq. (15).
+    alpha
+        Reference-trajectory factor of eq. (16), ``0 <= alpha < 1``.
+    constraints
+        Thrust and slew :class:`Constraints`.
+    solver
+        A :mod:`solvers` backend name or ``"closed-form"`` / ``"closed-form-clipped"``.
+    n_model
+        Length of the truncated step-response model used for the free response (default: all
+        of ``step_response``); beyond it the response is taken as settled at :math:`s(N)`.
+    u0
+        The input applied before the first step (for example the hover command).
+    fast_path
+        Skip the solver when :math:`H\\mathbf e` is feasible (it is then the QP optimum).
+    solver_settings
+        Backend settings, e.g. ``{"eps_abs": 1e-7}``.
+
+    Notes
+    -----
+    :meth:`step` never raises for a failed solve. When the QP gives no usable solution
+    (infeasible, an iteration limit without a feasible iterate, a non-finite result) it tries,
+    in order, the previous plan shifted by one sample, the clipped closed form, and holding the
+    input; :attr:`last_fallback` names the one used and :attr:`n_fallbacks` counts them. A
+    non-finite ``y`` or ``setpoint`` holds the input and is counted in :attr:`n_invalid`.
+    """
+
+    def __init__(
+        self,
+        step_response: np.ndarray,
+        p: int,
+        c: int,
+        r: float,
+        alpha: float = 0.0,
+        constraints: Constraints | None = None,
+        solver: str = "osqp",
+        n_model: int | None = None,
+        *,
+        u0: float = 0.0,
+        fast_path: bool = True,
+        solver_settings: dict[str, Any] | None = None,
+    ) -> None:
+        constraints = Constraints() if constraints is None else constraints
+        s_full = np.asarray(step_response, dtype=np.float64)
+        if n_model is not None:
+            if isinstance(n_model, bool) or not isinstance(n_model, int | np.integer):
+                raise ProblemError(f"n_model: must be an integer, got {n_model!r}")
+            if not p <= n_model <= s_full.size:
+                raise ProblemError(
+                    f"n_model: need p <= n_model <= len(step_response); got n_model={n_model}, "
+                    f"p={p}, len={s_full.size}"
+                )
+            s_full = s_full[: int(n_model)]
+        # DMCProblem validates every field once; the loop then only checks finiteness.
+        proto = DMCProblem(s_full, p, c, r, 0.0, np.zeros(p), 0.0, u0, alpha, constraints)
+        if not isinstance(solver, str):
+            raise ProblemError(f"solver: expected a name, got {solver!r}")
+        check_solver_name(solver)
+        self.p, self.c, self.r, self.alpha = proto.p, proto.c, proto.r, proto.alpha
+        self.constraints = constraints
+        self.solver = solver
+        self.fast_path = bool(fast_path)
+        self._n = proto.step_response.size
+        self._bounded = not constraints.is_unbounded
+        self._alpha_pow = proto.alpha ** np.arange(1, proto.p + 1)
+        self._u0 = float(u0)
+        self._A = constraint_matrix(self.c)
+        self._set_model(np.array(proto.step_response))
+        self._backend: solvers.Solver | None = None
+        if solver not in CLOSED_FORMS:
+            lower, upper = constraint_bounds(constraints, self._u0, self.c)
+            with translate_errors():
+                self._backend = solvers.get_solver(solver, **(solver_settings or {}))
+                self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
+            self._lower, self._upper = lower, upper
+        self.reset(u=self._u0)
+
+    # -- model -----------------------------------------------------------------------------
+    def _set_model(self, s: np.ndarray) -> None:
+        self.step_response_ = s
+        # free-response vector covers k ... k+M-1 with M >= p+1; beyond N the response is settled
+        m = max(self._n, self.p + 1)
+        self._s_ext = np.r_[s, np.full(m - s.size, s[-1])]
+        self._G = dynamic_matrix(s, self.p, self.c)
+        self._Gt = np.ascontiguousarray(self._G.T)
+        self._H = gain_matrix(s, self.p, self.c, self.r)
+        P = self._Gt @ self._G + self.r * np.eye(self.c)
+        self._P = 0.5 * (P + P.T)
+
+    def set_step_response(self, step_response: np.ndarray) -> None:
+        """Swap in a new step-response model of the same length, keeping the solver.
+
+        The QP Hessian is updated in place (same sparsity), so no solver is rebuilt; the free
+        response and the applied-move history are kept.
+
+        Raises
+        ------
+        ProblemError
+            Wrong length, non-finite values, or :math:`G^\\top G + rI` not positive definite.
+        """
+        s = np.array(step_response, dtype=np.float64).ravel()
+        if s.size < self._n:
+            raise ProblemError(f"step_response: expected at least {self._n} values, got {s.size}")
+        s = s[: self._n]
+        if not np.isfinite(s).all():
+            raise ProblemError("step_response: contains non-finite values")
+        old = (self.step_response_, self._s_ext, self._G, self._Gt, self._H, self._P)
+        try:
+            self._set_model(s)
+            if self._backend is not None:
+                with translate_errors():
+                    self._backend.update(P=self._P)
+        except (ProblemError, ValueError) as err:
+            (self.step_response_, self._s_ext, self._G, self._Gt, self._H, self._P) = old
+            raise ProblemError(f"step_response: rejected ({err})") from err
+
+    @property
+    def G(self) -> np.ndarray:
+        """The current dynamic matrix (eq. 19)."""
+        return self._G
+
+    @property
+    def H(self) -> np.ndarray:
+        """The current closed-form gain (eq. 20)."""
+        return self._H
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self, y: float | None = None, u: float | None = None) -> None:
+        """Forget the past: the plant is taken at rest at output ``y`` (default: the next
+        measurement) with input ``u`` (default: ``u0``)."""
+        self.u_prev = self._u0 if u is None else float(u)
+        self._y0 = np.zeros(self._s_ext.size)
+        self._started = y is not None
+        if y is not None:
+            self._y0[:] = float(y)
+        self._plan = np.zeros(self.c)
+        self.last_status: Status | str = "reset"
+        self.last_fallback: str | None = None
+        self.last_fast_path = False
+        self.last_iterations = 0
+        self.n_steps = 0
+        self.n_solves = 0
+        self.n_fast_path = 0
+        self.n_fallbacks = 0
+        self.n_invalid = 0
+
+    @property
+    def free_response(self) -> np.ndarray:
+        """Model-only prediction :math:`y^0(k) \\dots y^0(k+M-1)` from the applied moves."""
+        return self._y0.copy()
+
+    def record_applied(self, u: float) -> None:
+        """Tell the controller the input the plant really applied at the last step.
+
+        Use it when an actuator saturates or overrides the command: the move history then
+        matches the plant, so the free response cannot wind up.
+        """
+        u = float(u)
+        if not math.isfinite(u):
+            return
+        correction = u - self.u_prev
+        if correction:
+            self._y0 += self._s_ext * correction
+            self.u_prev = u
+
+    # -- the loop --------------------------------------------------------------------------
+    def _reference(self, y: float, setpoint: Any) -> np.ndarray | None:
+        if isinstance(setpoint, float | int):
+            sp = float(setpoint)
+            if not math.isfinite(sp):
+                return None
+            if self.alpha == 0.0:
+                return np.full(self.p, sp)
+            return self._alpha_pow * y + (1.0 - self._alpha_pow) * sp
+        sp_arr = np.asarray(setpoint, dtype=np.float64)
+        if sp_arr.ndim == 0:
+            return self._reference(y, float(sp_arr))
+        if sp_arr.shape != (self.p,):
+            raise ProblemError(f"setpoint: expected a scalar or shape ({self.p},), got {sp_arr.shape}")
+        if not np.isfinite(sp_arr).all():
+            return None
+        out = np.empty(self.p)
+        prev = y
+        for i in range(self.p):  # eq. (16)
+            prev = self.alpha * prev + (1.0 - self.alpha) * sp_arr[i]
+            out[i] = prev
+        return out
+
+    def step(self, y: float, setpoint: Any) -> float:
+        """One sample: take the measured output and set-point, return the input to apply now.
+
+        Parameters
+        ----------
+        y
+            Measured output :math:`y(k)`.
+        setpoint
+            :math:`y^{sp}`: a scalar, or the ``p`` future values :math:`y^{sp}(k+1 \\dots k+p)`.
+
+        Returns
+        -------
+        float
+            :math:`u(k) = u(k-1) + \\Delta u(k)`.
+        """
+        self.n_steps += 1
+        y = float(y)
+        y_ref = self._reference(y, setpoint) if math.isfinite(y) else None
+        if y_ref is None:
+            self.n_invalid += 1
+            self.last_status = "invalid_input"
+            self.last_fallback = "hold"
+            self._apply(0.0)
+            return self.u_prev
+        if not self._started:
+            self._y0[:] = y
+            self._started = True
+        y0 = self._y0
+        e = y_ref - (y0[1 : self.p + 1] + (y - y0[0]))
+        du = self._H @ e
+        self.last_fallback = None
+        self.last_iterations = 0
+        cons = self.constraints
+        if self.solver == "closed-form" or not self._bounded:
+            self.last_status = Status.OPTIMAL
+            self.last_fast_path = True
+        elif self.solver == "closed-form-clipped":
+            du = clip_moves(du, cons, self.u_prev)
+            self.last_status = Status.OPTIMAL
+            self.last_fast_path = True
+        elif self.fast_path and violation(du, cons, self.u_prev) == 0.0:
+            self.last_status = Status.OPTIMAL
+            self.last_fast_path = True
+            self.n_fast_path += 1
+        else:
+            du = self._solve_qp(e, du)
+        self._plan = du
+        move = du[0]
+        if self._bounded and self.solver != "closed-form":
+            # remove solver-tolerance violations from the move actually applied
+            lo = max(cons.du_min, cons.u_min - self.u_prev)
+            hi = min(cons.du_max, cons.u_max - self.u_prev)
+            move = min(max(move, lo), hi) if lo <= hi else clip_moves(du[:1], cons, self.u_prev)[0]
+        self._apply(float(move))
+        return self.u_prev
+
+    def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
+        backend = self._backend
+        assert backend is not None  # closed forms never reach here
+        cons = self.constraints
+        self._lower[: self.c] = cons.u_min - self.u_prev
+        self._upper[: self.c] = cons.u_max - self.u_prev
+        self.last_fast_path = False
+        self.n_solves += 1
+        try:
+            backend.update(q=-(self._Gt @ e), l=self._lower, u=self._upper)
+            sol = backend.solve()
+        except solvers.QPError:  # never raise inside the loop
+            self.last_status = Status.ERROR
+            return self._fallback(du_unc)
+        self.last_status = sol.status
+        self.last_iterations = sol.iterations
+        x = sol.x
+        if x is not None and (
+            sol.status.is_optimal
+            or (sol.status in (Status.MAX_ITER, Status.TIME_LIMIT)
+                and violation(x, cons, self.u_prev) <= ITERATE_TOL)
+        ):
+            return np.asarray(x, dtype=np.float64)
+        return self._fallback(du_unc)
+
+    def _fallback(self, du_unc: np.ndarray) -> np.ndarray:
+        self.n_fallbacks += 1
+        cons = self.constraints
+        shifted = np.r_[self._plan[1:], 0.0]
+        if np.isfinite(shifted).all() and violation(shifted, cons, self.u_prev) <= ITERATE_TOL:
+            self.last_fallback = FALLBACKS[0]
+            return shifted
+        if np.isfinite(du_unc).all():
+            self.last_fallback = FALLBACKS[1]
+            return clip_moves(du_unc, cons, self.u_prev)
+        self.last_fallback = FALLBACKS[2]
+        return np.zeros(self.c)
+
+    def _apply(self, move: float) -> None:
+        y0 = self._y0
+        y0[:-1] = y0[1:]
+        if move:
+            y0 += self._s_ext * move
+        self.u_prev += move
+
+    @property
+    def plan(self) -> np.ndarray:
+        """The last planned move sequence :math:`\\Delta u(k) \\dots \\Delta u(k+c-1)`."""
+        return self._plan.copy()

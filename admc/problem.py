@@ -1,0 +1,251 @@
+"""One DMC control instant: constraints, the dynamic matrix, the gain and the problem data.
+
+The cost is eq. (15),
+
+.. math::
+
+    J = \\sum_{i=1}^{p} \\big(y^{ref}(k+i) - \\hat y(k+i)\\big)^2
+        + r \\sum_{i=0}^{c-1} \\Delta u(k+i)^2,
+
+with the prediction of eqs (18)-(19), :math:`\\hat{\\mathbf y} = \\mathbf f + G\\,\\Delta\\mathbf u`,
+and the reference trajectory of eq. (16) started at the measured output.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, toeplitz
+from scipy.signal import lfilter
+
+from .exceptions import ProblemError
+
+
+def _number(name: str, value: object) -> float:
+    try:
+        out = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as err:
+        raise ProblemError(f"{name}: not a number ({value!r})") from err
+    if math.isnan(out):
+        raise ProblemError(f"{name}: is NaN")
+    return out
+
+
+def _finite_vector(name: str, value: object, length: int | None = None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ProblemError(f"{name}: not an array of numbers ({err})") from err
+    if arr.ndim != 1:
+        raise ProblemError(f"{name}: expected a 1-d array, got shape {arr.shape}")
+    if length is not None and arr.size != length:
+        raise ProblemError(f"{name}: expected length {length}, got {arr.size}")
+    if not np.isfinite(arr).all():
+        raise ProblemError(f"{name}: contains non-finite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def _horizon(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ProblemError(f"{name}: must be an integer, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Thrust (input box) and slew (move box) limits.
+
+    .. math::
+
+        u_{min} \\le u(k+i) \\le u_{max}, \\qquad
+        \\Delta u_{min} \\le \\Delta u(k+i) \\le \\Delta u_{max}, \\qquad i = 0 \\dots c-1
+
+    Parameters
+    ----------
+    u_min, u_max
+        Bounds on the absolute input; ``-inf``/``+inf`` for none.
+    du_min, du_max
+        Bounds on each move (per sample); ``du_min <= 0 <= du_max`` so that holding the input
+        is always allowed by the slew limit.
+    """
+
+    u_min: float = -math.inf
+    u_max: float = math.inf
+    du_min: float = -math.inf
+    du_max: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("u_min", "u_max", "du_min", "du_max"):
+            object.__setattr__(self, name, _number(name, getattr(self, name)))
+        if self.u_min == math.inf:
+            raise ProblemError("u_min: +inf is not a lower bound")
+        if self.u_max == -math.inf:
+            raise ProblemError("u_max: -inf is not an upper bound")
+        if self.u_min > self.u_max:
+            raise ProblemError(f"u_min > u_max: {self.u_min} > {self.u_max}")
+        if self.du_min > 0:
+            raise ProblemError(f"du_min: must be <= 0 (holding the input must be allowed), got {self.du_min}")
+        if self.du_max < 0:
+            raise ProblemError(f"du_max: must be >= 0 (holding the input must be allowed), got {self.du_max}")
+
+    @property
+    def is_unbounded(self) -> bool:
+        """True when every bound is infinite."""
+        return (
+            self.u_min == -math.inf
+            and self.u_max == math.inf
+            and self.du_min == -math.inf
+            and self.du_max == math.inf
+        )
+
+
+def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
+    """The ``p x c`` dynamic matrix :math:`G` of eq. (19).
+
+    :math:`G_{ij} = s(i - j + 1)` for :math:`i \\ge j` and 0 above the diagonal, where
+    ``step_response[0]`` is :math:`s(1)`.
+    """
+    s = np.asarray(step_response, dtype=np.float64).ravel()
+    if not 1 <= c <= p <= s.size:
+        raise ProblemError(f"need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}")
+    return np.asarray(toeplitz(s[:p], np.zeros(c)), dtype=np.float64)
+
+
+def gain_matrix(step_response: np.ndarray, p: int, c: int, r: float) -> np.ndarray:
+    """The closed-form DMC gain :math:`H = (G^\\top G + rI)^{-1} G^\\top` of eq. (20), ``c x p``."""
+    G = dynamic_matrix(step_response, p, c)
+    r = _number("r", r)
+    if r < 0:
+        raise ProblemError(f"r: must be >= 0, got {r}")
+    hessian = G.T @ G + r * np.eye(c)
+    try:
+        factor = cho_factor(hessian)
+    except np.linalg.LinAlgError as err:
+        raise ProblemError("r: G'G + rI is singular (r = 0 needs G of full column rank)") from err
+    return np.asarray(cho_solve(factor, G.T), dtype=np.float64)
+
+
+def reference_trajectory(y: float, setpoint: np.ndarray, alpha: float) -> np.ndarray:
+    """Eq. (16) started at the measured output.
+
+    .. math::
+
+        y^{ref}(k) = y, \\qquad y^{ref}(k+i) = \\alpha\\, y^{ref}(k+i-1) + (1-\\alpha)\\,y^{sp}(k+i)
+
+    Returns :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)` for ``setpoint`` of length ``p``.
+    """
+    sp = np.asarray(setpoint, dtype=np.float64)
+    if alpha == 0.0:
+        return sp.copy()
+    out, _ = lfilter([1.0 - alpha], [1.0, -alpha], sp, zi=[alpha * y])
+    return np.asarray(out, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class DMCProblem:
+    """The data of one DMC control instant :math:`k`.
+
+    Parameters
+    ----------
+    step_response
+        :math:`s(1) \\dots s(N)`; ``step_response[0]`` is the output one sample after a unit step.
+    p, c
+        Prediction and control horizons, ``1 <= c <= p <= N``.
+    r
+        Move-suppression weight of eq. (15), ``r >= 0`` (``r = 0`` only if :math:`G` has full
+        column rank).
+    y
+        Measured output :math:`y(k)`, the start of the reference trajectory.
+    free_response
+        :math:`f(k+1|k) \\dots f(k+p|k)`, the prediction with no further moves, feedback
+        correction of eq. (19) included (the :math:`\\mathbf y^p` of eq. 18).
+    setpoint
+        :math:`y^{sp}(k+1) \\dots y^{sp}(k+p)`: a scalar or a length-``p`` array.
+    u_prev
+        :math:`u(k-1)`, the input applied last; it may lie outside ``[u_min, u_max]`` (the
+        plant may start there), in which case the QP may be infeasible.
+    alpha
+        Reference-trajectory factor of eq. (16), ``0 <= alpha < 1`` (0: the set-point itself).
+    constraints
+        :class:`Constraints`.
+    """
+
+    step_response: np.ndarray
+    p: int
+    c: int
+    r: float
+    y: float
+    free_response: np.ndarray
+    setpoint: np.ndarray
+    u_prev: float
+    alpha: float = 0.0
+    constraints: Constraints = field(default_factory=Constraints)
+
+    def __post_init__(self) -> None:
+        s = _finite_vector("step_response", self.step_response)
+        p = _horizon("p", self.p)
+        c = _horizon("c", self.c)
+        if not 1 <= c <= p <= s.size:
+            raise ProblemError(
+                f"p, c: need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
+            )
+        r = _number("r", self.r)
+        if not (math.isfinite(r) and r >= 0):
+            raise ProblemError(f"r: must be finite and >= 0, got {self.r!r}")
+        if r == 0 and np.linalg.matrix_rank(dynamic_matrix(s, p, c)) < c:
+            raise ProblemError("r: r = 0 needs a dynamic matrix G of full column rank (s(1) = 0?)")
+        alpha = _number("alpha", self.alpha)
+        if not 0 <= alpha < 1:
+            raise ProblemError(f"alpha: must satisfy 0 <= alpha < 1, got {self.alpha!r}")
+        y = _number("y", self.y)
+        if not math.isfinite(y):
+            raise ProblemError(f"y: must be finite, got {self.y!r}")
+        u_prev = _number("u_prev", self.u_prev)
+        if not math.isfinite(u_prev):
+            raise ProblemError(f"u_prev: must be finite, got {self.u_prev!r}")
+        f = _finite_vector("free_response", self.free_response, p)
+        sp_raw = np.asarray(self.setpoint, dtype=np.float64) if np.ndim(self.setpoint) else None
+        if sp_raw is None:
+            sp_val = _number("setpoint", self.setpoint)
+            if not math.isfinite(sp_val):
+                raise ProblemError(f"setpoint: must be finite, got {self.setpoint!r}")
+            sp = np.full(p, sp_val)
+            sp.setflags(write=False)
+        else:
+            sp = _finite_vector("setpoint", sp_raw, p)
+        if not isinstance(self.constraints, Constraints):
+            raise ProblemError(f"constraints: expected admc.Constraints, got {type(self.constraints).__name__}")
+        for name, value in (
+            ("step_response", s), ("p", p), ("c", c), ("r", r), ("y", y), ("u_prev", u_prev),
+            ("free_response", f), ("setpoint", sp), ("alpha", alpha),
+        ):
+            object.__setattr__(self, name, value)
+
+    @property
+    def G(self) -> np.ndarray:
+        """The dynamic matrix, :func:`dynamic_matrix`."""
+        return dynamic_matrix(self.step_response, self.p, self.c)
+
+    @property
+    def H(self) -> np.ndarray:
+        """The closed-form gain of eq. (20), :func:`gain_matrix`."""
+        return gain_matrix(self.step_response, self.p, self.c, self.r)
+
+    @property
+    def y_ref(self) -> np.ndarray:
+        """Reference trajectory :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)`, eq. (16)."""
+        return reference_trajectory(self.y, self.setpoint, self.alpha)
+
+    @property
+    def error(self) -> np.ndarray:
+        """:math:`\\mathbf e = \\mathbf y^{ref} - \\mathbf f` (eq. 20's :math:`\\mathbf e`)."""
+        return self.y_ref - self.free_response
+
+    def cost(self, du: np.ndarray) -> float:
+        """Eq. (15) at the moves ``du``."""
+        du = np.asarray(du, dtype=np.float64)
+        resid = self.error - self.G @ du
+        return float(resid @ resid + self.r * du @ du)

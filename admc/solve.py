@@ -1,0 +1,195 @@
+"""Solve one DMC instant: the QP through any :mod:`solvers` backend, or the paper's closed form."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import solvers
+from solvers import Status
+
+from .exceptions import ProblemError, SolverError, SolverNotFound
+from .problem import DMCProblem
+from .qp import active_set, build_qp, clip_moves, violation
+
+#: Solver names handled by admc itself rather than by a :mod:`solvers` backend.
+CLOSED_FORMS = ("closed-form", "closed-form-clipped")
+#: Tolerance on bound activity reported in :attr:`DMCSolution.constraints_active`.
+ACTIVE_TOL = 1e-7
+
+
+@contextmanager
+def translate_errors() -> Iterator[None]:
+    """Re-raise errors of the :mod:`solvers` layer as admc's own types, chained."""
+    try:
+        yield
+    except solvers.ProblemError as err:
+        raise ProblemError(str(err)) from err
+    except solvers.SolverNotFound as err:
+        raise SolverNotFound(str(err)) from err
+    except solvers.QPError as err:
+        raise SolverError(str(err)) from err
+
+
+def available_solvers() -> list[str]:
+    """Every name :func:`solve` and :class:`admc.DMC` accept on this machine."""
+    return [*CLOSED_FORMS, *solvers.available()]
+
+
+@dataclass(frozen=True)
+class DMCSolution:
+    """The result of :func:`solve` for one control instant.
+
+    Attributes
+    ----------
+    du
+        Moves :math:`\\Delta u(k) \\dots \\Delta u(k+c-1)`, shape ``(c,)`` (NaN if no solution).
+    u
+        Absolute inputs :math:`u(k) \\dots u(k+c-1) = u(k-1) + \\mathrm{cumsum}(\\Delta u)`.
+    y_pred
+        Predicted outputs :math:`\\hat y(k+1) \\dots \\hat y(k+p)`, eq. (18).
+    y_ref
+        Reference trajectory of eq. (16).
+    cost
+        Eq. (15) at ``du``.
+    status
+        :class:`solvers.Status`. For the closed forms it is ``optimal`` (the formula was
+        evaluated); compare ``violation`` to see whether the bounds hold.
+    solver
+        The name asked for.
+    build_time, solve_time
+        Seconds to build the QP data and to solve it.
+    constraints_active
+        ``(2c,)`` mask, thrust rows then slew rows, at or beyond a bound within ``ACTIVE_TOL``.
+    violation
+        Largest bound violation of ``du``.
+    fast_path
+        True when the unconstrained optimum :math:`H\\mathbf e` satisfied every bound and was
+        returned without calling the QP solver (it is then the QP optimum).
+    iterations
+        Solver iterations (0 on the fast path and for closed forms).
+    extras
+        Backend-specific information.
+    """
+
+    du: np.ndarray
+    u: np.ndarray
+    y_pred: np.ndarray
+    y_ref: np.ndarray
+    cost: float
+    status: Status
+    solver: str
+    build_time: float
+    solve_time: float
+    constraints_active: np.ndarray
+    violation: float
+    fast_path: bool = False
+    iterations: int = 0
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def to_pandas(self) -> Any:
+        """Moves and inputs over the control horizon, predictions over the prediction horizon."""
+        import pandas as pd
+
+        p = self.y_pred.size
+        c = self.du.size
+        pad = np.full(p - c, np.nan)
+        return pd.DataFrame(
+            {
+                "du": np.r_[self.du, pad],
+                "u": np.r_[self.u, pad],
+                "y_pred": self.y_pred,
+                "y_ref": self.y_ref,
+            },
+            index=pd.RangeIndex(1, p + 1, name="i"),
+        )
+
+
+def _solution(problem: DMCProblem, du: np.ndarray, status: Status, solver: str, build: float,
+              solve_s: float, fast: bool = False, iterations: int = 0,
+              extras: dict[str, Any] | None = None) -> DMCSolution:
+    cons = problem.constraints
+    has = bool(np.isfinite(du).all())
+    return DMCSolution(
+        du=du,
+        u=problem.u_prev + np.cumsum(du),
+        y_pred=problem.free_response + problem.G @ du,
+        y_ref=problem.y_ref,
+        cost=problem.cost(du) if has else float("nan"),
+        status=status,
+        solver=solver,
+        build_time=build,
+        solve_time=solve_s,
+        constraints_active=active_set(du, cons, problem.u_prev, ACTIVE_TOL) if has
+        else np.zeros(2 * problem.c, dtype=bool),
+        violation=violation(du, cons, problem.u_prev) if has else float("nan"),
+        fast_path=fast,
+        iterations=iterations,
+        extras=extras or {},
+    )
+
+
+def solve(problem: DMCProblem, solver: str = "osqp", *, fast_path: bool = True,
+          **settings: Any) -> DMCSolution:
+    """Solve one DMC instant.
+
+    Parameters
+    ----------
+    problem
+        The instant's data.
+    solver
+        A :mod:`solvers` backend name (``"osqp"``, ``"daqp"``, ``"qpsolvers:<name>"``,
+        ``"casadi:<plugin>"``, ``"unconstrained"``), or ``"closed-form"`` (eq. (20),
+        :math:`H\\mathbf e`, bounds ignored) or ``"closed-form-clipped"`` (:math:`H\\mathbf e`
+        clipped move by move to the bounds). :func:`available_solvers` lists them.
+    fast_path
+        When the unconstrained optimum :math:`H\\mathbf e` satisfies every bound it *is* the QP
+        optimum: return it without calling the backend (``DMCSolution.fast_path`` says so).
+        Set False to always call the backend.
+    **settings
+        Backend settings (for example ``eps_abs`` for OSQP).
+
+    Raises
+    ------
+    ProblemError
+        Bad settings or problem data.
+    SolverNotFound
+        Unknown or uninstalled backend.
+    """
+    t0 = time.perf_counter()
+    e = problem.error
+    H = problem.H
+    du_unc = H @ e
+    t_cf = time.perf_counter() - t0
+    if solver == "closed-form":
+        return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0)
+    if solver == "closed-form-clipped":
+        return _solution(problem, clip_moves(du_unc, problem.constraints, problem.u_prev),
+                         Status.OPTIMAL, solver, t_cf, 0.0)
+    with translate_errors():
+        backend = solvers.get_solver(solver, **settings)
+        if fast_path and violation(du_unc, problem.constraints, problem.u_prev) == 0.0:
+            return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0, fast=True)
+        t1 = time.perf_counter()
+        qp = build_qp(problem)
+        build = time.perf_counter() - t1
+        backend.setup(qp)
+        sol = backend.solve()
+    du = sol.x if sol.x is not None else np.full(problem.c, np.nan)
+    return _solution(problem, np.asarray(du, dtype=np.float64), sol.status, solver, build,
+                     sol.solve_time, iterations=sol.iterations, extras=dict(sol.extras))
+
+
+def check_solver_name(solver: str) -> None:
+    """Raise :class:`SolverNotFound` unless ``solver`` is a name :func:`solve` accepts here."""
+    if solver in CLOSED_FORMS:
+        return
+    names = solvers.available()
+    if solver not in names:
+        raise SolverNotFound(f"solver: unknown or unavailable {solver!r}; available here: "
+                             f"{', '.join(available_solvers())}")
