@@ -86,6 +86,12 @@ class DMC:
         solver_settings: dict[str, Any] | None = None,
     ) -> None:
         constraints = Constraints() if constraints is None else constraints
+        try:
+            u0 = float(u0)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"u0: not a number ({u0!r})") from err
+        if not math.isfinite(u0):
+            raise ProblemError(f"u0: must be finite, got {u0!r}")
         s_full = np.asarray(step_response, dtype=np.float64)
         if n_model is not None:
             if isinstance(n_model, bool) or not isinstance(n_model, int | np.integer):

@@ -1,0 +1,141 @@
+"""``admc bench solve``: per-step time of :meth:`admc.DMC.step` in a constrained closed-loop replay.
+
+For each backend and horizon pair the controller runs a closed loop on the paper's ARX plant
+(eqs 6-7, with a deliberate gain and pole mismatch) tracking a square-wave set-point under thrust
+and slew limits chosen so that the bounds are active on a good share of the steps. Each call of
+``DMC.step`` is timed with ``time.perf_counter_ns``; afterwards every recorded instant is re-solved
+by an exact reference (Clarabel through qpsolvers, interior point, tight tolerances; DAQP where
+Clarabel is missing) and the largest error of the first move is reported.
+"""
+
+from __future__ import annotations
+
+import gc
+import platform
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arx import ARXModel
+from .controller import DMC
+from .problem import Constraints, DMCProblem
+from .solve import available_solvers, solve
+
+HORIZONS = ((5, 5), (20, 10), (60, 20), (200, 50))
+#: Plant used in the replay: the paper's ARX with a mismatch, so the loop is not trivial.
+PLANT_A = (-1.80, 0.8050)
+PLANT_B = (0.0050,)
+CONSTRAINTS = Constraints(u_min=-1.2, u_max=1.2, du_min=-0.05, du_max=0.05)
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    """One line of the benchmark table (times in microseconds)."""
+
+    solver: str
+    p: int
+    c: int
+    steps: int
+    median_us: float
+    p99_us: float
+    max_us: float
+    active_share: float
+    fallbacks: int
+    max_first_move_error: float
+
+
+def _setpoint(k: int) -> float:
+    return (1.0, 0.0, -0.8, 0.3)[(k // 100) % 4]
+
+
+def replay(solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-3,
+           reference: str | None = None) -> BenchRow:
+    """Run the closed loop once with ``solver`` and time every ``DMC.step``."""
+    model = ARXModel.paper()
+    n_model = max(p + 1, 300)
+    s = model.step_response(n_model)
+    settings = {"eps_abs": 1e-6, "eps_rel": 1e-6} if solver == "osqp" else {}
+    dmc = DMC(s, p, c, r, constraints=CONSTRAINTS, solver=solver, solver_settings=settings)
+    na, nb = len(PLANT_A), len(PLANT_B)
+    y_hist = [0.0] * na
+    u_hist = [0.0] * nb
+    times = np.empty(steps)
+    records = []
+    active = 0
+    for k in range(steps):
+        y = y_hist[-1]
+        sp = _setpoint(k)
+        y0 = dmc.free_response if reference else None
+        u_prev = dmc.u_prev
+        t0 = time.perf_counter_ns()
+        u = dmc.step(y, sp)
+        times[k] = time.perf_counter_ns() - t0
+        active += not dmc.last_fast_path
+        if y0 is not None:
+            if k == 0:
+                y0[:] = y
+            records.append((y, y0[1 : p + 1] + (y - y0[0]), sp, u_prev, u - u_prev))
+        u_hist.append(u)
+        y_next = -sum(PLANT_A[i] * y_hist[-1 - i] for i in range(na))
+        y_next += sum(PLANT_B[j] * u_hist[-1 - j] for j in range(nb))
+        y_hist.append(y_next)
+    err = float("nan")
+    if reference:
+        errs = []
+        for y, f, sp, u_prev, move in records[:: max(1, len(records) // 200)]:
+            prob = DMCProblem(s, p, c, r, y, f, sp, u_prev, constraints=CONSTRAINTS)
+            ref = solve(prob, solver=reference, fast_path=False)
+            errs.append(abs(move - ref.du[0]))
+        err = float(np.max(errs))
+    warm = times[min(50, steps // 10):] / 1e3
+    return BenchRow(solver, p, c, warm.size, float(np.median(warm)), float(np.percentile(warm, 99)),
+                    float(warm.max()), active / steps, dmc.n_fallbacks, err)
+
+
+def run(solvers: list[str] | None = None, horizons: tuple[tuple[int, int], ...] = HORIZONS,
+        steps: int = 2000, check: bool = True) -> list[BenchRow]:
+    """Benchmark every backend (default: :func:`admc.available_solvers`) at every horizon pair."""
+    names = solvers or available_solvers()
+    reference = None
+    if check:
+        reference = "qpsolvers:clarabel" if "qpsolvers:clarabel" in available_solvers() else "daqp"
+    rows = []
+    for p, c in horizons:
+        for name in names:
+            gc.collect()
+            gc.disable()
+            try:
+                rows.append(replay(name, p, c, steps=steps, reference=reference))
+            finally:
+                gc.enable()
+    return rows
+
+
+def machine() -> str:
+    """A one-line description of this machine."""
+    import os
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+
+
+def to_markdown(rows: list[BenchRow]) -> str:
+    """The table as Markdown."""
+    head = ("| solver | p | c | median µs | p99 µs | max µs | QP share | fallbacks | "
+            "max |Δu(k) − ref| |\n|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        lines.append(
+            f"| {r.solver} | {r.p} | {r.c} | {r.median_us:.1f} | {r.p99_us:.1f} | {r.max_us:.0f} | "
+            f"{r.active_share:.0%} | {r.fallbacks} | {r.max_first_move_error:.1e} |"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,27 @@
+"""The README's promises: CI runs exactly its test command."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _bash_blocks(text: str) -> list[str]:
+    return [b.strip() for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S)]
+
+
+def test_ci_runs_the_readme_test_command() -> None:
+    blocks = _bash_blocks((ROOT / "README.md").read_text())
+    test_cmds = [b for b in blocks if "pytest" in b and b.startswith("python3 -m venv")]
+    assert len(test_cmds) == 1, test_cmds
+    ci_lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert test_cmds[0] in ci_lines
+
+
+def test_readme_has_exactly_two_fresh_machine_commands() -> None:
+    blocks = _bash_blocks((ROOT / "README.md").read_text())
+    fresh = [b for b in blocks if b.startswith("python3 -m venv")]
+    assert len(fresh) == 2
+    assert any(b.endswith("admc demo") for b in fresh)
