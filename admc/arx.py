@@ -14,12 +14,15 @@ parameters change: the adaptive controller hands it the RLS estimate every sampl
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
+import warnings
 from functools import lru_cache
 
 import casadi as ca
 import control
 import numpy as np
-from scipy.signal import lfilter
+from scipy.linalg import logm
+from scipy.signal import BadCoefficients, cont2discrete, lfilter, ss2tf, tf2ss
 
 from .exceptions import ProblemError
 
@@ -160,6 +163,43 @@ class ARXModel:
             raise ProblemError(f"n: must be a positive integer, got {n!r}")
         fun = step_response_function(self.na, self.nb, int(n))
         return np.asarray(fun(self.theta), dtype=np.float64).ravel()
+
+    def resample(self, dt: float) -> ARXModel:
+        """The zero-order-hold equivalent of this model at another sampling time.
+
+        The model is taken as the ZOH discretisation of a continuous system: its state-space
+        matrices are mapped back with the matrix logarithm,
+        :math:`A_c = \\log(A_d)/T`, :math:`B_c = (A_d - I)^{-1} A_c B_d`, and discretised again at
+        ``dt``. Step responses then agree at every common instant. Needs poles off the
+        negative real axis (a real logarithm); the result has ``nb = na``.
+        """
+        try:
+            new_dt = float(dt)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"dt: not a number ({dt!r})") from err
+        if not (math.isfinite(new_dt) and new_dt > 0):
+            raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
+        if self.na == 0 or np.any(np.abs(self.poles) == 0) or np.any(
+            (np.abs(self.poles.imag) < 1e-12) & (self.poles.real < 0)
+        ):
+            raise ProblemError("dt: cannot resample a model with poles at 0 or on the negative real axis")
+        order = max(self.na, self.nb)
+        num = np.zeros(order + 1)
+        num[1 : self.nb + 1] = self.b
+        den = np.r_[1.0, self.a, np.zeros(order - self.na)]
+        with warnings.catch_warnings():  # scipy warns on tiny leading coefficients at small dt
+            warnings.simplefilter("ignore", BadCoefficients)
+            return self._resample(num, den, order, new_dt)
+
+    def _resample(self, num: np.ndarray, den: np.ndarray, order: int, new_dt: float) -> ARXModel:
+        A_d, B_d, C, D = tf2ss(num, den)
+        A_c = np.real(logm(A_d)) / self.dt
+        B_c = np.linalg.solve(A_d - np.eye(order), A_c @ B_d)
+        A2, B2, C2, D2, _ = cont2discrete((A_c, B_c, C, D), new_dt, method="zoh")
+        num2, den2 = ss2tf(A2, B2, C2, D2)
+        num2 = np.ravel(num2) / den2[0]
+        den2 = np.ravel(den2) / den2[0]
+        return ARXModel(tuple(den2[1:]), tuple(num2[1:]), new_dt)
 
     def to_tf(self) -> control.TransferFunction:
         """:math:`B(z)/A(z)` as a discrete ``control.TransferFunction`` with ``dt``."""

@@ -1,0 +1,125 @@
+"""Controllers with the shared interface ``step(y, setpoint) -> thrust``.
+
+The loop structure (docs/loops.md): the PID closes the altitude loop on thrust, exactly as the
+paper stabilises the plant before identification (§2.2). DMC and ADMC sit **outside** it and
+manipulate the PID's altitude command: the paper's ARX (eqs 6-7, DC gain 1.19) is a model of that
+stabilised loop, the only stable step-response model DMC can use — thrust to altitude is a double
+integrator with no settled step response.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+from .arx import ARXModel
+from .controller import DMC
+from .pid import PID, altitude_pid
+from .problem import Constraints
+from .quadrotor import QuadrotorParams
+
+
+class Controller(Protocol):
+    """Anything with ``step(y, setpoint) -> u``."""
+
+    def step(self, y: float, setpoint: Any) -> float: ...
+
+
+class Cascade:
+    """An outer controller (DMC, ADMC) commanding the altitude set-point of an inner PID.
+
+    ``step(y, setpoint)`` returns the thrust; :attr:`last_command` is the outer controller's
+    manipulated variable (the altitude command).
+    """
+
+    def __init__(self, outer: Any, inner: PID, name: str = "cascade") -> None:
+        self.outer = outer
+        self.inner = inner
+        self.name = name
+        self.last_command = math.nan
+
+    @property
+    def p(self) -> int | None:
+        """Prediction horizon of the outer controller (used for set-point preview)."""
+        return getattr(self.outer, "p", None)
+
+    @property
+    def last_status(self) -> str:
+        """The outer controller's last status."""
+        status = getattr(self.outer, "last_status", "ok")
+        fast = getattr(self.outer, "last_fast_path", False)
+        fb = getattr(self.outer, "last_fallback", None)
+        if fb:
+            return f"fallback:{fb}"
+        if fast:
+            return "fast_path"
+        return str(getattr(status, "value", status))
+
+    def step(self, y: float, setpoint: Any) -> float:
+        command = self.outer.step(y, setpoint)
+        self.last_command = command
+        return self.inner.step(y, command)
+
+    def record_applied(self, thrust: float) -> None:
+        """Pass the applied thrust to the PID's anti-windup."""
+        self.inner.record_applied(thrust)
+
+    def trace_fields(self) -> dict[str, Any]:
+        """Per-sample values of the outer controller for :class:`admc.Trace`."""
+        fields = getattr(self.outer, "trace_fields", None)
+        return fields() if fields else {}
+
+
+def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning: float) -> PID:
+    """The altitude PID alone (the paper's PID baseline), tuned by :func:`admc.pid.tune_altitude_pid`."""
+    return altitude_pid(params, dt, **tuning)
+
+
+#: Default DMC tuning for the altitude-command cascade (§4: p = c = 5).
+DEFAULT_DMC = {"p": 5, "c": 5, "r": 0.05, "alpha": 0.0}
+#: Altitude-command limits: a 0-20 m flight envelope and 2 m/s command rate.
+DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
+
+
+def dmc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 5, c: int = 5,
+             r: float = 0.05, alpha: float = 0.0, constraints: Constraints | None = None,
+             solver: str = "osqp", n_model: int | None = None, h0: float = 1.0,
+             params: QuadrotorParams | None = None, **dmc_kwargs: Any) -> Cascade:
+    """DMC with a fixed model commanding the altitude PID.
+
+    Parameters
+    ----------
+    model
+        The internal ARX model; default the paper's (eqs 6-7), resampled if ``dt`` differs
+        from its 0.025 s.
+    constraints
+        Limits on the altitude command and its rate; default a 0-20 m envelope and 2 m/s.
+    h0
+        Initial hover altitude (the command the loop starts with).
+    """
+    model = model or ARXModel.paper()
+    if abs(model.dt - dt) > 1e-12 * dt:
+        model = model.resample(dt)
+    if constraints is None:
+        rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
+        constraints = Constraints(u_min=DEFAULT_COMMAND_LIMITS["u_min"],
+                                  u_max=DEFAULT_COMMAND_LIMITS["u_max"], du_min=-rate, du_max=rate)
+    n = n_model or max(p + 1, settling_samples(model))
+    dmc = DMC(model.step_response(n), p, c, r, alpha=alpha, constraints=constraints, solver=solver,
+              u0=h0, **dmc_kwargs)
+    return Cascade(dmc, altitude_pid(params, dt), name=f"DMC({solver})")
+
+
+def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int:
+    """Samples until the step response stays within ``tol`` (relative) of its final value.
+
+    Capped at ``cap``: at very small sampling times (1e-4 s) a settled model would need ~10⁵
+    samples, and the truncated model is part of why DMC degrades there (docs/loops.md).
+    """
+    if not model.is_stable:
+        return 200
+    slowest = float(max(abs(model.poles))) if model.na else 0.0
+    if slowest <= 0:
+        return max(model.nb, 1) + 1
+    n = int(math.ceil(math.log(tol) / math.log(slowest))) + model.nb + 5
+    return min(max(n, 10), cap)

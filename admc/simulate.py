@@ -1,0 +1,122 @@
+"""Closed-loop simulation of a controller on the nonlinear quadrotor: :func:`simulate`."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Literal
+
+import numpy as np
+
+from .exceptions import ProblemError
+from .quadrotor import Quadrotor
+from .scenarios import Scenario
+from .trace import Trace
+
+
+def simulate(plant: Quadrotor, controller: Any, scenario: Scenario, dt: float = 0.025,
+             t_end: float | None = None, seed: int | None = None, *, preview: bool = False,
+             deadline: Literal["flag", "hold"] = "flag", name: str | None = None) -> Trace:
+    """Run ``controller`` against ``plant`` through ``scenario`` and record everything.
+
+    Each sample :math:`k` (time :math:`t = k\\,dt`): the mass and disturbance of the scenario
+    are set, the altitude is measured (plus seeded Gaussian noise), ``controller.step(y, sp)``
+    returns the thrust (timed), the plant applies its motor limits and integrates one step,
+    and the applied thrust is handed back through ``controller.record_applied`` if it has one.
+
+    Parameters
+    ----------
+    plant
+        The quadrotor; it is reset to hover at ``scenario.h0`` first.
+    controller
+        Anything with ``step(y, setpoint) -> thrust``: :class:`admc.pid.PID`,
+        :class:`admc.loops.Cascade` (DMC or ADMC on the PID's altitude command).
+    scenario
+        A :class:`admc.Scenario` (see :data:`admc.SCENARIOS`).
+    dt
+        Sampling time of the controller and step of the integrator (s).
+    t_end
+        Duration (default: the scenario's).
+    seed
+        Seed of the measurement noise (``numpy.random.default_rng``).
+    preview
+        Give controllers that have a prediction horizon ``p`` the set-point over the next
+        ``p`` samples (eq. 19's :math:`y^{sp}(k+1 \\dots k+p)`) instead of the current value.
+    deadline
+        ``"flag"`` only marks samples whose compute time exceeded ``dt``; ``"hold"`` also makes
+        the plant keep the previous thrust for that sample (the late result is applied at the
+        next one), as a real-time loop would.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ProblemError(f"scenario: expected admc.Scenario, got {type(scenario).__name__}")
+    dt = float(dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
+    duration = scenario.t_end if t_end is None else float(t_end)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ProblemError(f"t_end: must be finite and > 0, got {t_end!r}")
+    if deadline not in ("flag", "hold"):
+        raise ProblemError(f"deadline: must be 'flag' or 'hold', got {deadline!r}")
+    if not callable(getattr(controller, "step", None)):
+        raise ProblemError("controller: needs a step(y, setpoint) method")
+    n = int(round(duration / dt))
+    rng = np.random.default_rng(seed)
+    plant.reset(scenario.h0)
+    nominal_mass = plant.params.mass
+    horizon = getattr(controller, "p", None) if preview else None
+
+    t = np.arange(n) * dt
+    cols = {key: np.empty(n) for key in ("altitude", "measured", "setpoint", "command",
+                                         "thrust_cmd", "thrust", "disturbance", "noise", "mass",
+                                         "compute_time")}
+    miss = np.zeros(n, dtype=bool)
+    status: list[str] = []
+    extra: dict[str, list[Any]] = {}
+    record = getattr(controller, "record_applied", None)
+    fields = getattr(controller, "trace_fields", None)
+    thrust_prev = float(plant.last_applied[0])
+    noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
+    for k in range(n):
+        tk = t[k]
+        mass = scenario.mass(tk, nominal_mass)
+        if mass != plant.mass:
+            plant.set_mass(mass)
+        h = plant.altitude()
+        y = h + noise[k]
+        sp_now = scenario.setpoint(tk)
+        sp: Any = sp_now
+        if horizon:
+            sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
+        t0 = time.perf_counter()
+        thrust = float(controller.step(y, sp))
+        elapsed = time.perf_counter() - t0
+        late = elapsed > dt
+        applied_cmd = thrust_prev if (late and deadline == "hold") else thrust
+        d = scenario.disturbance_force(tk)
+        plant.step(applied_cmd, dt, d)
+        applied = float(plant.last_applied[0])
+        if record is not None:
+            record(applied)
+        thrust_prev = thrust
+        cols["altitude"][k] = h
+        cols["measured"][k] = y
+        cols["setpoint"][k] = sp_now
+        cols["command"][k] = getattr(controller, "last_command", thrust)
+        cols["thrust_cmd"][k] = thrust
+        cols["thrust"][k] = applied
+        cols["disturbance"][k] = d
+        cols["noise"][k] = noise[k]
+        cols["mass"][k] = mass
+        cols["compute_time"][k] = elapsed
+        miss[k] = late
+        status.append(str(getattr(controller, "last_status", "ok")))
+        if fields is not None:
+            for key, value in fields().items():
+                extra.setdefault(key, []).append(value)
+    label = name or getattr(controller, "name", type(controller).__name__)
+    return Trace(
+        name=scenario.name, controller=str(label), dt=dt, t=t, deadline_miss=miss,
+        status=tuple(status), extra={k: np.asarray(v) for k, v in extra.items()},
+        info={"seed": seed, "preview": preview, "deadline": deadline, "scenario": scenario},
+        **cols,
+    )
