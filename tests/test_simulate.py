@@ -1,0 +1,133 @@
+"""Scenarios, admc.simulate and Trace: known-by-hand values and physics (force balance)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+import admc
+from admc.loops import dmc_loop, pid_loop
+from admc.quadrotor import Quadrotor
+from admc.scenarios import SCENARIOS, Scenario
+from admc.simulate import simulate
+
+G = 9.81
+
+
+def test_scenario_profiles_by_hand() -> None:
+    step = Scenario("s", reference="step", amplitude=2.0, t_ref=1.0, h0=1.0)
+    assert step.setpoint(0.99) == 1.0 and step.setpoint(1.0) == 3.0
+    ramp = Scenario("r", reference="ramp", amplitude=0.5, t_ref=2.0, ramp_duration=4.0, h0=0.0)
+    assert ramp.setpoint(1.0) == 0.0
+    assert ramp.setpoint(4.0) == pytest.approx(1.0)
+    assert ramp.setpoint(100.0) == pytest.approx(2.0)
+    sine = Scenario("x", reference="sinusoid", amplitude=0.5, frequency=0.25, t_ref=0.0, h0=1.0)
+    assert sine.setpoint(1.0) == pytest.approx(1.5)  # a quarter period
+    dist = Scenario("d", disturbance=-1.0, t_dist=2.0, dist_duration=3.0)
+    assert [dist.disturbance_force(t) for t in (1.9, 2.0, 4.9, 5.0)] == [0.0, -1.0, -1.0, 0.0]
+    pay = Scenario("p", mass_change=0.7, t_mass=1.0)
+    assert pay.mass(0.5, 0.55) == 0.55 and pay.mass(1.0, 0.55) == 0.7
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"reference": "square"}, "reference"), ({"t_end": 0.0}, "t_end"),
+     ({"noise_std": -1.0}, "noise_std"), ({"mass_change": 0.0}, "mass_change"),
+     ({"amplitude": math.nan}, "amplitude"), ({"frequency": 0.0}, "frequency")],
+)
+def test_bad_scenarios_name_the_field(kwargs: dict, field: str) -> None:
+    with pytest.raises(admc.ProblemError, match=rf"^{field}"):
+        Scenario("bad", **kwargs)
+
+
+def test_hover_stays_put() -> None:
+    tr = simulate(Quadrotor(), pid_loop(), Scenario("hover", h0=2.0, t_end=3.0))
+    np.testing.assert_allclose(tr.altitude, 2.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr.thrust, 0.55 * G, rtol=0, atol=1e-9)
+
+
+def test_disturbance_rejected_by_force_balance() -> None:
+    """After a constant force F_d (up) the integral action holds altitude with T = m g - F_d."""
+    tr = simulate(Quadrotor(), pid_loop(), SCENARIOS["disturbance"].with_(dist_duration=math.inf,
+                                                                          t_end=30.0))
+    assert tr.altitude[-1] == pytest.approx(1.0, abs=1e-3)
+    assert tr.thrust[-1] == pytest.approx(0.55 * G + 1.0, abs=1e-3)
+
+
+def test_payload_thrust_is_new_weight() -> None:
+    tr = simulate(Quadrotor(), pid_loop(), SCENARIOS["payload"].with_(t_end=30.0))
+    assert tr.thrust[-1] == pytest.approx(0.55 * 1.3 * G, abs=1e-3)
+    assert tr.mass[0] == 0.55 and tr.mass[-1] == pytest.approx(0.715)
+
+
+def test_noise_is_seeded_and_measured_is_altitude_plus_noise() -> None:
+    sc = SCENARIOS["noise"]
+    a = simulate(Quadrotor(), pid_loop(), sc, seed=7)
+    b = simulate(Quadrotor(), pid_loop(), sc, seed=7)
+    c = simulate(Quadrotor(), pid_loop(), sc, seed=8)
+    np.testing.assert_array_equal(a.noise, b.noise)
+    assert not np.array_equal(a.noise, c.noise)
+    np.testing.assert_allclose(a.measured, a.altitude + a.noise, rtol=0, atol=1e-15)
+    assert np.std(a.noise) == pytest.approx(sc.noise_std, rel=0.1)  # 600 samples
+
+
+def test_thrust_limits_hold_in_the_plant() -> None:
+    tr = simulate(Quadrotor(), pid_loop(), SCENARIOS["step"].with_(amplitude=5.0))
+    t_max = 2 * 0.55 * G
+    assert tr.thrust.min() >= 0.0 and tr.thrust.max() <= t_max + 1e-12
+    assert np.max(np.abs(np.diff(tr.thrust))) <= 40.0 * 0.025 + 1e-9  # slew limit, N per sample
+    assert tr.thrust.max() == pytest.approx(t_max)  # it did saturate
+
+
+class SlowController:
+    """Takes longer than dt on purpose: every sample is a deadline miss."""
+
+    def __init__(self, u: float) -> None:
+        self.u = u
+        self.k = 0
+
+    def step(self, y: float, setpoint: float) -> float:
+        time.sleep(0.002)
+        self.k += 1
+        return self.u + 0.01 * self.k
+
+
+def test_deadline_miss_is_flagged_and_hold_delays_by_one_sample() -> None:
+    sc = Scenario("hover", t_end=0.02)
+    flag = simulate(Quadrotor(), SlowController(0.55 * G), sc, dt=1e-3)
+    assert flag.deadline_miss.all()
+    hold = simulate(Quadrotor(), SlowController(0.55 * G), sc, dt=1e-3, deadline="hold")
+    # thrust applied at k is the command of k-1 (before the slew limiter, which is not active)
+    np.testing.assert_allclose(hold.thrust[1:], hold.thrust_cmd[:-1], rtol=0, atol=1e-12)
+
+
+def test_trace_exports_and_plots() -> None:
+    tr = simulate(Quadrotor(), pid_loop(), SCENARIOS["step"].with_(t_end=2.0))
+    df = tr.to_pandas()
+    assert len(df) == len(tr) == 80
+    assert {"altitude", "setpoint", "thrust", "compute_time", "status"} <= set(df.columns)
+    handle = tr.plot()
+    assert set(handle) == {"fig", "axes", "lines"}
+    again = tr.plot(axes=handle["axes"], label="again")
+    assert again["fig"] is handle["fig"]
+    import matplotlib.pyplot as plt
+
+    plt.close(handle["fig"])
+
+
+def test_dmc_cascade_tracks_offset_free() -> None:
+    tr = simulate(Quadrotor(), dmc_loop(r=1.0, solver="daqp"), SCENARIOS["step"].with_(t_end=30.0))
+    assert tr.altitude[-1] == pytest.approx(2.0, abs=2e-3)
+    assert set(tr.status) <= {"fast_path", "optimal"}
+
+
+def test_bad_simulate_input() -> None:
+    with pytest.raises(admc.ProblemError, match="^dt"):
+        simulate(Quadrotor(), pid_loop(), SCENARIOS["step"], dt=-1.0)
+    with pytest.raises(admc.ProblemError, match="^scenario"):
+        simulate(Quadrotor(), pid_loop(), "step")  # type: ignore[arg-type]
+    with pytest.raises(admc.ProblemError, match="^controller"):
+        simulate(Quadrotor(), object(), SCENARIOS["step"])
