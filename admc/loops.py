@@ -75,14 +75,17 @@ def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning:
     return altitude_pid(params, dt, **tuning)
 
 
-#: Default DMC tuning for the altitude-command cascade (§4: p = c = 5).
-DEFAULT_DMC = {"p": 5, "c": 5, "r": 0.05, "alpha": 0.0}
+#: The paper's §4 tuning, p = c = 5 (r and α are not given).
+PAPER_DMC = {"p": 5, "c": 5}
+#: Our default for the altitude-command cascade, from the sweep in docs/loops.md: p = 5 covers
+#: only 0.125 s of a loop whose dominant time constant is ~1.1 s and is poorly damped here.
+DEFAULT_DMC = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.0}
 #: Altitude-command limits: a 0-20 m flight envelope and 2 m/s command rate.
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
 
-def dmc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 5, c: int = 5,
-             r: float = 0.05, alpha: float = 0.0, constraints: Constraints | None = None,
+def dmc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, c: int = 5,
+             r: float = 0.01, alpha: float = 0.0, constraints: Constraints | None = None,
              solver: str = "osqp", n_model: int | None = None, h0: float = 1.0,
              params: QuadrotorParams | None = None, **dmc_kwargs: Any) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
