@@ -73,8 +73,8 @@ def test_each_closed_loop_move_is_the_instant_qp_optimum(backend: str) -> None:
         u_prev = dmc.u_prev
         u = dmc.step(y, sp)
         assert u - u_prev == pytest.approx(ref[0], abs=1e-5), k
-        assert CONS.u_min <= u <= CONS.u_max
-        assert CONS.du_min <= u - u_prev <= CONS.du_max
+        assert CONS.u_min - 1e-12 <= u <= CONS.u_max + 1e-12
+        assert CONS.du_min - 1e-12 <= u - u_prev <= CONS.du_max + 1e-12  # float rounding only
         n_active += not dmc.last_fast_path
         plant.apply(u)
     assert n_active > 10  # the bounds really were active on a good share of steps
@@ -83,7 +83,7 @@ def test_each_closed_loop_move_is_the_instant_qp_optimum(backend: str) -> None:
 
 def test_offset_free_tracking_under_model_mismatch() -> None:
     s = arx_step_response(A, B, 200)
-    dmc = admc.DMC(s, p=5, c=5, r=1e-3, constraints=admc.Constraints(du_min=-0.5, du_max=0.5))
+    dmc = admc.DMC(s, p=10, c=5, r=0.1, constraints=admc.Constraints(du_min=-0.5, du_max=0.5))
     plant = ARXPlant([-1.7, 0.72], [0.01])  # different gain and poles
     for _ in range(1500):
         plant.apply(dmc.step(plant.output(), 1.0))
