@@ -126,3 +126,23 @@ def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int
         return max(model.nb, 1) + 1
     n = int(math.ceil(math.log(tol) / math.log(slowest))) + model.nb + 5
     return min(max(n, 10), cap)
+
+
+def admc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, c: int = 5,
+              r: float = 0.01, alpha: float = 0.0, constraints: Constraints | None = None,
+              solver: str = "osqp", h0: float = 1.0, params: QuadrotorParams | None = None,
+              **adaptive_kwargs: Any) -> Cascade:
+    """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID."""
+    from .adaptive import AdaptiveDMC
+
+    model = model or ARXModel.paper()
+    if abs(model.dt - dt) > 1e-12 * dt:
+        model = model.resample(dt)
+    if constraints is None:
+        rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
+        constraints = Constraints(u_min=DEFAULT_COMMAND_LIMITS["u_min"],
+                                  u_max=DEFAULT_COMMAND_LIMITS["u_max"], du_min=-rate, du_max=rate)
+    n = max(p + 1, settling_samples(model))
+    ctl = AdaptiveDMC(model, p, c, r, alpha=alpha, constraints=constraints, solver=solver,
+                      n_model=n, u0=h0, **adaptive_kwargs)
+    return Cascade(ctl, altitude_pid(params, dt), name=f"ADMC({solver})")

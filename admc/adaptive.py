@@ -1,0 +1,273 @@
+"""Adaptive DMC (§3.1, §4, Figs 3-6): RLS on the ARX, step responses from the estimates, and a
+supervisor that switches between the nominal and a disturbance step-response model.
+
+Per sample :math:`k` the controller
+
+1. updates the RLS estimate :math:`\\hat\\theta = [a_1, a_2, b_1]` of eqs (9)-(11) with
+   :math:`\\varphi(k) = [-y(k-1), -y(k-2), u(k-1)]` (deviation variables around the first sample);
+2. gives the supervisor the estimated poles; it compares them with the nominal model's poles and,
+   with hysteresis and a minimum dwell time, decides the mode (Fig. 6);
+3. in ``disturbance`` mode, evaluates the cached CasADi step-response Function at
+   :math:`\\hat\\theta` (every ``refresh`` samples) and hands the result to :class:`admc.DMC`
+   through :meth:`~admc.DMC.set_step_response` (the solver is kept) — unless the estimate is
+   rejected; in ``nominal`` mode the nominal step response is used;
+4. runs the DMC step.
+
+An estimate is **rejected** (the last good model kept, :attr:`AdaptiveDMC.n_rejected` counted) if
+it is non-finite, unstable (a pole on or outside the unit circle), has a non-positive DC gain, or
+makes :math:`G^\\top G + rI` not positive definite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .arx import ARXModel, step_response_function
+from .controller import DMC
+from .exceptions import ProblemError
+from .problem import Constraints
+from .rls import RLS, ARXRegressor
+
+NOMINAL = "nominal"
+DISTURBANCE = "disturbance"
+
+
+def pole_distance(poles: np.ndarray, reference: np.ndarray) -> float:
+    """Hausdorff distance between two pole sets in the complex plane.
+
+    .. math:: d = \\max\\big(\\max_i \\min_j |p_i - q_j|,\\; \\max_j \\min_i |p_i - q_j|\\big)
+
+    Zero iff the sets coincide; invariant to ordering, so no pole matching is needed.
+    """
+    p = np.asarray(poles, dtype=complex).ravel()
+    q = np.asarray(reference, dtype=complex).ravel()
+    if p.size == 0 or q.size == 0:
+        return 0.0 if p.size == q.size else math.inf
+    dist = np.abs(p[:, None] - q[None, :])
+    return float(max(dist.min(axis=1).max(), dist.min(axis=0).max()))
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """The switching rule of the supervisor (Fig. 6).
+
+    Switch to ``disturbance`` when the estimated poles stay farther than ``on_threshold`` from the
+    nominal poles for ``confirm`` consecutive samples; switch back when they stay closer than
+    ``off_threshold`` for ``confirm`` samples. Either switch is allowed only after ``dwell``
+    samples in the current mode. ``off_threshold < on_threshold`` is the hysteresis band.
+    ``warmup`` samples are ignored at start while the RLS converges from θ(0).
+    """
+
+    on_threshold: float = 0.05
+    off_threshold: float = 0.02
+    confirm: int = 5
+    dwell: int = 40
+    warmup: int = 80
+
+    def __post_init__(self) -> None:
+        for name in ("on_threshold", "off_threshold"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v > 0):
+                raise ProblemError(f"{name}: must be finite and > 0, got {v!r}")
+        if self.off_threshold >= self.on_threshold:
+            raise ProblemError(f"off_threshold: must be < on_threshold ({self.on_threshold}), "
+                               f"got {self.off_threshold}")
+        for name in ("confirm", "dwell", "warmup"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "confirm" else 0):
+                raise ProblemError(f"{name}: must be an integer >= {1 if name == 'confirm' else 0}, got {v!r}")
+
+
+class Supervisor:
+    """Hysteresis-and-dwell mode switch on the pole distance (:func:`pole_distance`)."""
+
+    def __init__(self, nominal_poles: np.ndarray, config: SupervisorConfig | None = None) -> None:
+        self.nominal_poles = np.asarray(nominal_poles, dtype=complex)
+        self.config = config or SupervisorConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to nominal, counters cleared."""
+        self.mode = NOMINAL
+        self.k = 0
+        self._in_mode = 0
+        self._streak = 0
+        self.distance = 0.0
+        self.switches: list[tuple[int, str]] = []
+
+    def update(self, poles: np.ndarray | None) -> str:
+        """Feed this sample's estimated poles (``None``: no valid estimate); return the mode."""
+        cfg = self.config
+        self.k += 1
+        self._in_mode += 1
+        if poles is None or self.k <= cfg.warmup:
+            self._streak = 0
+            return self.mode
+        self.distance = d = pole_distance(poles, self.nominal_poles)
+        leaving = d > cfg.on_threshold if self.mode == NOMINAL else d < cfg.off_threshold
+        self._streak = self._streak + 1 if leaving else 0
+        if self._streak >= cfg.confirm and self._in_mode >= cfg.dwell:
+            self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
+            self.switches.append((self.k - 1, self.mode))
+            self._in_mode = 0
+            self._streak = 0
+        return self.mode
+
+
+class AdaptiveDMC:
+    """ADMC: :class:`admc.DMC` whose step-response model follows RLS estimates via a supervisor.
+
+    Parameters
+    ----------
+    nominal
+        The nominal ARX model (default the paper's, eqs 6-7); its order sets the RLS regressor.
+    p, c, r, alpha, constraints, solver, n_model, u0
+        As :class:`admc.DMC`.
+    rls
+        The estimator (default :meth:`admc.RLS.paper_arx`-like: λ = 0.97, ρ = 1e6, initial pole
+        estimates 1, eqs 13-14), sized for ``nominal``'s orders.
+    supervisor
+        :class:`SupervisorConfig`.
+    adapt
+        False deactivates adaptation (the paper's "deactivated adaptation", §4): a plain DMC
+        that still runs the estimator for the record.
+    refresh
+        Samples between re-evaluations of the step response in disturbance mode.
+    """
+
+    def __init__(self, nominal: ARXModel | None = None, p: int = 20, c: int = 5, r: float = 0.01,
+                 alpha: float = 0.0, constraints: Constraints | None = None, solver: str = "osqp",
+                 n_model: int | None = None, *, u0: float = 0.0, rls: RLS | None = None,
+                 supervisor: SupervisorConfig | None = None, adapt: bool = True,
+                 refresh: int = 10, **dmc_kwargs: Any) -> None:
+        self.nominal = nominal or ARXModel.paper()
+        if not self.nominal.is_stable:
+            raise ProblemError("nominal: the nominal model must be stable")
+        n = n_model or max(p + 1, 300)
+        self._s_nominal = self.nominal.step_response(n)
+        self.dmc = DMC(self._s_nominal, p, c, r, alpha=alpha, constraints=constraints,
+                       solver=solver, u0=u0, **dmc_kwargs)
+        na, nb = self.nominal.na, self.nominal.nb
+        self._na, self._nb = na, nb
+        self._step_fn = step_response_function(na, nb, n)
+        if rls is None:
+            theta0 = np.r_[np.ones(na), np.zeros(nb)]  # "initial estimates = 1 for the poles"
+            rls = RLS(na + nb, theta0=theta0)
+        if rls.n_params != na + nb:
+            raise ProblemError(f"rls: expected {na + nb} parameters for na={na}, nb={nb}, "
+                               f"got {rls.n_params}")
+        self.rls = rls
+        self.supervisor = Supervisor(self.nominal.poles, supervisor)
+        if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
+            raise ProblemError(f"refresh: must be an integer >= 1, got {refresh!r}")
+        self.refresh = refresh
+        self.adapt = bool(adapt)
+        self.p = self.dmc.p
+        self._u0 = float(u0)
+        self._reg: ARXRegressor | None = None
+        self._y0 = 0.0
+        self.mode = NOMINAL
+        self.n_rejected = 0
+        self.n_model_updates = 0
+        self._since_refresh = 0
+        self.last_estimate_ok = False
+        self.history: dict[str, list[Any]] = {k: [] for k in
+                                              ("mode", "theta", "poles", "trace_P", "distance")}
+
+    # controllers' interface ------------------------------------------------------------------
+    def step(self, y: float, setpoint: Any) -> float:
+        """One sample: estimate, supervise, maybe swap the model, then the DMC step."""
+        y = float(y)
+        if self._reg is None and math.isfinite(y):
+            self._y0 = y
+            self._reg = ARXRegressor(self._na, self._nb, u_init=0.0)
+        poles = None
+        if self._reg is not None and math.isfinite(y):
+            theta = self.rls.update(self._reg.phi(), y - self._y0)
+            poles = self._valid_poles(theta)
+        mode = self.supervisor.update(poles)
+        if self.adapt:
+            self._apply_mode(mode)
+        u = self.dmc.step(y, setpoint)
+        if self._reg is not None and math.isfinite(y):
+            self._reg.push(y - self._y0, u - self._u0)
+        self._record()
+        return u
+
+    def record_applied(self, u: float) -> None:
+        """As :meth:`admc.DMC.record_applied`."""
+        self.dmc.record_applied(u)
+
+    # internals -------------------------------------------------------------------------------
+    def _valid_poles(self, theta: np.ndarray) -> np.ndarray | None:
+        if not np.isfinite(theta).all():
+            self.last_estimate_ok = False
+            return None
+        a = theta[: self._na]
+        poles = np.roots(np.r_[1.0, a]) if self._na else np.zeros(0)
+        b_sum = float(np.sum(theta[self._na :]))
+        a_sum = 1.0 + float(np.sum(a))
+        self.last_estimate_ok = bool(np.all(np.abs(poles) < 1.0) and a_sum != 0
+                                     and b_sum / a_sum > 0)
+        return poles if self.last_estimate_ok else None
+
+    def _apply_mode(self, mode: str) -> None:
+        if mode == NOMINAL:
+            if self.mode != NOMINAL:
+                self.dmc.set_step_response(self._s_nominal)
+                self.n_model_updates += 1
+            self.mode = NOMINAL
+            return
+        entering = self.mode != DISTURBANCE
+        self._since_refresh += 1
+        if (entering or self._since_refresh >= self.refresh) and self.last_estimate_ok:
+            self._since_refresh = 0
+            s = np.asarray(self._step_fn(self.rls.theta), dtype=np.float64).ravel()
+            try:
+                if not np.isfinite(s).all():
+                    raise ProblemError("step_response: non-finite")
+                self.dmc.set_step_response(s)
+                self.n_model_updates += 1
+            except ProblemError:
+                self.n_rejected += 1
+        self.mode = DISTURBANCE
+
+    def _record(self) -> None:
+        h = self.history
+        h["mode"].append(self.mode)
+        h["theta"].append(np.array(self.rls.theta))
+        a = self.rls.theta[: self._na]
+        h["poles"].append(np.roots(np.r_[1.0, a]) if np.isfinite(a).all() else np.full(self._na, np.nan))
+        h["trace_P"].append(self.rls.trace_P)
+        h["distance"].append(self.supervisor.distance)
+
+    # inspection ------------------------------------------------------------------------------
+    @property
+    def last_status(self) -> Any:
+        """The DMC's last status."""
+        return self.dmc.last_status
+
+    @property
+    def last_fast_path(self) -> bool:
+        """Whether the DMC took the fast path."""
+        return self.dmc.last_fast_path
+
+    @property
+    def last_fallback(self) -> str | None:
+        """The DMC's last fallback."""
+        return self.dmc.last_fallback
+
+    @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """Sample indices and the mode entered at each switch."""
+        return list(self.supervisor.switches)
+
+    def trace_fields(self) -> dict[str, Any]:
+        """This sample's mode, θ, poles, tr P and pole distance, for :class:`admc.Trace`."""
+        h = self.history
+        return {"mode": h["mode"][-1], "theta": h["theta"][-1], "poles": h["poles"][-1],
+                "trace_P": h["trace_P"][-1], "pole_distance": h["distance"][-1]}
