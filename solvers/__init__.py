@@ -8,16 +8,23 @@ It knows QPs, not DMC, and never imports :mod:`admc`. One module per backend, on
 >>> solver.update(q=new_q); sol = solver.solve() # doctest: +SKIP
 """
 
+from .base import Solver
 from .exceptions import ProblemError, QPError, SolverError, SolverNotFound
 from .problem import QP
+from .registry import TOLERANCES, available, get_solver, tolerance
 from .solution import QPSolution, Status
 
 __all__ = [
     "QP",
+    "TOLERANCES",
     "ProblemError",
     "QPError",
     "QPSolution",
+    "Solver",
     "SolverError",
     "SolverNotFound",
     "Status",
+    "available",
+    "get_solver",
+    "tolerance",
 ]

@@ -53,7 +53,9 @@ def check_bounds(l: np.ndarray, u: np.ndarray, m: int, prefix: str = "") -> None
     bad = np.flatnonzero(l > u)
     if bad.size:
         i = int(bad[0])
-        raise ProblemError(f"{prefix}l > u at row {i}: l[{i}]={float(l[i])!r} > u[{i}]={float(u[i])!r}")
+        raise ProblemError(
+            f"{prefix}l > u at row {i}: l[{i}]={float(l[i])!r} > u[{i}]={float(u[i])!r}"
+        )
 
 
 def check_hessian(P: np.ndarray, n: int, prefix: str = "") -> None:

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 
-class Status(str, Enum):
+class Status(str, Enum):  # noqa: UP042 - str mix-in kept: its behaviour is part of the API
     """One status vocabulary for every backend.
 
     Backends map their native statuses to these *by name* (OSQP renumbered its codes between

@@ -1,0 +1,390 @@
+"""The :class:`Solver` base class: set up once, update in place, solve.
+
+A backend implements three hooks: ``_setup_native`` (build the native solver from the data
+the base class stores), ``_update_native`` (push already validated data) and ``solve``.
+Everything a caller passes is validated here, *before* the native solver is touched, because
+OSQP silently ignores an ``update`` with ``l > u`` (see PITFALLS) and ``daqp.Model.update``
+accepts vectors of the wrong length without a word.
+
+The hot path is ``update(q=..., l=..., u=...)`` followed by ``solve()`` on a tiny QP, so the
+checks use a few numpy calls each: ``q·q`` finite proves ``q`` finite, and
+``min(u - l) >= 0`` (NaN compares false) proves ``l <= u``, no NaN, no ``+inf`` in ``l`` and
+no ``-inf`` in ``u``. Only when a quick check fails is the exact, slower check run to word
+the error. Incoming vectors are copied into staging buffers, checked there and swapped in:
+nothing is committed unless everything is valid.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+import ctypes
+import math
+import os
+import sys
+from collections.abc import Iterator
+from time import perf_counter
+from typing import Any
+
+import numpy as np
+
+from .exceptions import ProblemError, QPError, SolverError
+from .problem import QP, check_bounds, check_hessian
+from .solution import QPSolution, Status
+
+#: OSQP's "no solution" value: ``OSQP_NAN`` is an int cast to float in the C layer (osqp#242).
+OSQP_NO_SOLUTION = 2.143289344e9
+
+_NAN = math.nan
+_isfinite = math.isfinite
+_sub = np.subtract
+_min = np.minimum.reduce
+_copyto = np.copyto
+_maximum = np.maximum
+_minimum = np.minimum
+
+
+def usable(x: np.ndarray | None) -> np.ndarray | None:
+    """``x`` if it is a finite iterate, else ``None`` (one dot product on the fast path)."""
+    if x is None:
+        return None
+    if _isfinite(x.dot(x)) or bool(np.isfinite(x).all()):  # x·x may overflow: recheck exactly
+        return x
+    return None
+
+
+def without_sentinel(x: np.ndarray | None) -> np.ndarray | None:
+    """``x`` unless it is non-finite or carries OSQP's 2.143289344e9 "no solution" value.
+
+    OSQP fills the whole vector with the value, so its first entry is enough.
+    """
+    x = usable(x)
+    if x is None or (x.size and x[0] == OSQP_NO_SOLUTION):
+        return None
+    return x
+
+
+class _NullWriter:
+    """A ``sys.stdout`` stand-in that drops everything (OSQP's Python build prints through it)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+#: Swap in for ``sys.stdout`` around a native call to drop its ``PySys_WriteStdout`` output.
+NULL_WRITER = _NullWriter()
+
+try:  # C stdio buffers must be flushed while the descriptors still point to /dev/null
+    _libc_fflush: Any = ctypes.CDLL(None).fflush
+except (OSError, AttributeError):  # pragma: no cover - no libc symbols
+    _libc_fflush = None
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Silence a native call completely: ``sys.stdout``/``sys.stderr`` and descriptors 1, 2.
+
+    Costs a few system calls (~10 µs): for setups, smoke tests and slow backends, not for the
+    OSQP/DAQP hot path.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    saved_streams = sys.stdout, sys.stderr
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    saved: list[tuple[int, int]] = []
+    try:
+        for fd in (1, 2):
+            try:
+                saved.append((fd, os.dup(fd)))
+            except OSError:  # pragma: no cover - descriptor not open
+                continue
+            os.dup2(devnull, fd)
+        sys.stdout = sys.stderr = NULL_WRITER
+        yield
+    finally:
+        sys.stdout, sys.stderr = saved_streams
+        if _libc_fflush is not None:
+            _libc_fflush(None)
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+def _as_float(name: str, value: object, field: str) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ProblemError(f"{name}: update: {field}: cannot be read as float64 ({err})") from err
+
+
+class Solver(abc.ABC):
+    """A QP backend: ``setup(qp)`` once, then ``update(...)`` and ``solve()`` per step.
+
+    Parameters
+    ----------
+    name
+        The registry name the backend was created with (reported in every solution).
+
+    Notes
+    -----
+    The solver keeps its own copy of the current data (``current_qp()`` returns it) so that
+    every :class:`~solvers.solution.QPSolution` carries ``objective`` and
+    ``primal_residual`` computed on the returned ``x`` by the same formula for every backend.
+    """
+
+    name: str
+    settings: Any
+
+    #: Appended to the error when ``l <= u`` holds but the backend's view of the bounds fails.
+    _bounds_note = ""
+    #: Bounds are stored clipped to ``±_clip_at`` (OSQP: its infinity), or as given if None.
+    _clip_at: float | None = None
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._ready = False
+        self._setup_time = 0.0
+
+    def __repr__(self) -> str:
+        state = f"n={self._n}, m={self._m}" if self._ready else "not set up"
+        return f"<{type(self).__name__} {self.name!r} ({state})>"
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def is_setup(self) -> bool:
+        """True once :meth:`setup` has succeeded (and no native update failed since)."""
+        return self._ready
+
+    def current_qp(self) -> QP:
+        """The QP the backend currently holds (after the last setup and updates)."""
+        self._require_setup("current_qp")
+        return QP(self._P, self._q, self._A, self._l, self._u)
+
+    def setup(self, qp: QP) -> None:
+        """Store a copy of ``qp`` and build the native solver (expensive: do it once).
+
+        Raises
+        ------
+        ProblemError
+            ``qp`` is not a :class:`~solvers.problem.QP` or the backend cannot represent it.
+        SolverError
+            The native solver failed to set up.
+        """
+        if not isinstance(qp, QP):
+            raise ProblemError(
+                f"{self.name}: setup() expects a solvers.QP, got {type(qp).__name__}"
+            )
+        t0 = perf_counter()
+        self._ready = False
+        n, m = qp.n, qp.m
+        self._n, self._m = n, m
+        self._nshape, self._mshape, self._pshape = (n,), (m,), (n, n)
+        self._ashape = (m, n)
+        self._P = np.array(qp.P)
+        self._A = np.array(qp.A)
+        self._q, self._q_next = np.array(qp.q), np.empty(n)
+        self._l, self._u = np.empty(m), np.empty(m)
+        self._l_next, self._u_next = np.empty(m), np.empty(m)
+        self._d = np.empty(m)
+        self._clip: tuple[np.ndarray, np.ndarray] | None = None
+        if self._clip_at is not None:
+            self._clip = (np.full(m, -self._clip_at), np.full(m, self._clip_at))
+            _maximum(qp.l, self._clip[0], out=self._l)
+            _minimum(qp.u, self._clip[1], out=self._u)
+        else:
+            _copyto(self._l, qp.l)
+            _copyto(self._u, qp.u)
+        if m and not _min(_sub(self._u, self._l, out=self._d)) >= 0.0:
+            self._bounds_failure(qp.l, qp.u, "setup: ")
+        self._K = np.vstack((self._P, self._A))
+        self._kx = np.empty(n + m)
+        self._px, self._ax = self._kx[:n], self._kx[n:]
+        self._r = np.empty(2 * m)
+        self._r_hi, self._r_lo = self._r[:m], self._r[m:]
+        try:
+            self._setup_native()
+        except QPError:
+            raise
+        except Exception as err:
+            raise SolverError(f"{self.name}: native setup failed: {err}") from err
+        self._ready = True
+        self._setup_time = perf_counter() - t0
+
+    def update(
+        self,
+        *,
+        q: np.ndarray | None = None,
+        l: np.ndarray | None = None,  # noqa: E741
+        u: np.ndarray | None = None,
+        P: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+    ) -> None:
+        """Replace some of the QP data in place; the shapes and pattern are fixed at setup.
+
+        Parameters
+        ----------
+        q, l, u
+            New vectors of the shapes given at setup.
+        P, A
+            New dense matrices of the shapes given at setup. Every entry of ``P``'s upper
+            triangle and of ``A`` is part of the native pattern, so entries that were zero at
+            setup may become non-zero and vice versa.
+
+        Raises
+        ------
+        ProblemError
+            Wrong shape, NaN or inf where not allowed, ``l > u``, ``P`` not symmetric PSD.
+            Nothing is changed: the solver still holds (and solves) the previous problem.
+        SolverError
+            Called before :meth:`setup`, or the native update failed (call ``setup`` again).
+        """
+        if not self._ready:
+            raise SolverError(f"{self.name}: update() called before setup(qp)")
+        t0 = perf_counter()
+        qn = ln = un = Pn = An = None
+        if q is not None:
+            qn = self._q_next
+            if type(q) is not np.ndarray or q.shape != self._nshape:
+                q = self._checked_shape(q, self._nshape, "q")
+            try:
+                _copyto(qn, q)
+            except (TypeError, ValueError) as err:
+                raise ProblemError(f"{self.name}: update: q: {err}") from err
+            if not _isfinite(qn.dot(qn)) and not np.isfinite(qn).all():
+                raise ProblemError(f"{self.name}: update: q: contains non-finite values")
+        if l is not None or u is not None:
+            mshape = self._mshape
+            if l is None:
+                l = self._l  # noqa: E741
+            elif type(l) is not np.ndarray or l.shape != mshape:
+                l = self._checked_shape(l, mshape, "l")  # noqa: E741
+            if u is None:
+                u = self._u
+            elif type(u) is not np.ndarray or u.shape != mshape:
+                u = self._checked_shape(u, mshape, "u")
+            ln, un = self._l_next, self._u_next
+            clip = self._clip
+            try:
+                if clip is None:
+                    _copyto(ln, l)
+                    _copyto(un, u)
+                else:  # copy and clip in one pass each (NaN survives for the check below)
+                    _maximum(l, clip[0], out=ln)
+                    _minimum(u, clip[1], out=un)
+            except (TypeError, ValueError) as err:
+                raise ProblemError(f"{self.name}: update: l, u: {err}") from err
+            try:  # u - l is NaN for l = u = ±inf: numpy warns, and raises under -W error
+                ok = not self._m or _min(_sub(un, ln, out=self._d)) >= 0.0
+            except (FloatingPointError, RuntimeWarning):
+                ok = False
+            if not ok:
+                self._bounds_failure(l, u, "update: ")
+        if P is not None:
+            Pn = np.array(self._checked_shape(P, self._pshape, "P"), dtype=np.float64)
+            check_hessian(Pn, self._n, prefix=f"{self.name}: update: ")
+        if A is not None:
+            An = np.array(self._checked_shape(A, self._ashape, "A"), dtype=np.float64)
+            if not np.isfinite(An).all():
+                raise ProblemError(f"{self.name}: update: A: contains non-finite values")
+        try:
+            self._update_native(qn, ln, un, Pn, An)
+        except Exception as err:
+            self._ready = False
+            if isinstance(err, QPError):
+                raise
+            raise SolverError(
+                f"{self.name}: native update failed ({err}); call setup() again"
+            ) from err
+        if qn is not None:
+            self._q, self._q_next = qn, self._q
+        if ln is not None and un is not None:
+            self._l, self._l_next = ln, self._l
+            self._u, self._u_next = un, self._u
+        if Pn is not None:
+            self._P = Pn
+            self._K[: self._n] = Pn
+        if An is not None:
+            self._A = An
+            self._K[self._n :] = An
+        self._setup_time = perf_counter() - t0
+
+    @abc.abstractmethod
+    def solve(self) -> QPSolution:
+        """Solve the current QP; infeasibility and limits are statuses, never exceptions.
+
+        Raises
+        ------
+        SolverError
+            Called before :meth:`setup`, or the native solver raised.
+        """
+
+    # ------------------------------------------------------------------ backend hooks
+    @abc.abstractmethod
+    def _setup_native(self) -> None:
+        """Build the native solver from ``self._P, _q, _A, _l, _u`` (already validated)."""
+
+    @abc.abstractmethod
+    def _update_native(
+        self,
+        q: np.ndarray | None,
+        l: np.ndarray | None,  # noqa: E741
+        u: np.ndarray | None,
+        P: np.ndarray | None,
+        A: np.ndarray | None,
+    ) -> None:
+        """Push validated data (``None`` = unchanged; ``l`` and ``u`` always come together)."""
+
+    # ------------------------------------------------------------------ helpers
+    def _require_setup(self, what: str) -> None:
+        if not self._ready:
+            raise SolverError(f"{self.name}: {what}() called before setup(qp)")
+
+    def _checked_shape(self, value: Any, shape: tuple[int, ...], field: str) -> Any:
+        try:
+            got = value.shape
+        except AttributeError:
+            value = _as_float(self.name, value, field)
+            got = value.shape
+        if got != shape:
+            raise ProblemError(f"{self.name}: update: {field}: expected shape {shape}, got {got}")
+        return value
+
+    def _bounds_failure(self, l_src: Any, u_src: Any, where: str) -> None:
+        check_bounds(
+            _as_float(self.name, l_src, "l"), _as_float(self.name, u_src, "u"), self._m,
+            prefix=f"{self.name}: {where}",
+        )
+        raise ProblemError(f"{self.name}: {where}bounds rejected{self._bounds_note}")
+
+    def _solution(
+        self,
+        x: np.ndarray | None,
+        status: Status,
+        y: np.ndarray | None,
+        iterations: int,
+        solve_time: float,
+        extras: dict[str, Any],
+    ) -> QPSolution:
+        """Wrap a native result, computing ``objective`` and ``primal_residual`` at ``x``."""
+        if x is None:
+            obj = res = _NAN
+        else:
+            kx = self._kx
+            self._K.dot(x, out=kx)
+            obj = 0.5 * float(self._px.dot(x)) + float(self._q.dot(x))
+            res = 0.0
+            if self._m:
+                ax, r = self._ax, self._r
+                _sub(ax, self._u, out=self._r_hi)
+                _sub(self._l, ax, out=self._r_lo)
+                res = max(r.tolist())  # x is finite, so r has no NaN; tolist+max beats a ufunc
+                if not res > 0.0:
+                    res = 0.0
+        return QPSolution(
+            x, status, self.name, y, iterations, obj, res, self._setup_time, solve_time, extras
+        )
