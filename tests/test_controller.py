@@ -14,7 +14,7 @@ from tests.conftest import arx_step_response, cvxpy_dmc
 
 A, B = [-1.811, 0.8147], [0.0044]
 CONS = admc.Constraints(u_min=-2.0, u_max=2.0, du_min=-0.2, du_max=0.2)
-BACKENDS = [b for b in ("osqp", "daqp", "qpsolvers:highs", "casadi:qpoases") if b in solvers.available()]
+BACKENDS = [b for b in ("osqp", "daqp", "qpsolvers:osqp", "casadi:qpoases") if b in solvers.available()]
 
 
 class ARXPlant:

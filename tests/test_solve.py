@@ -17,7 +17,7 @@ from tests.conftest import arx_step_response, cvxpy_dmc, loop_dynamic_matrix
 QP_BACKENDS = {
     "osqp": {"eps_abs": 1e-8, "eps_rel": 1e-8},
     "daqp": {},
-    "qpsolvers:highs": {},
+    "qpsolvers:osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True},
     "casadi:qpoases": {},
 }
 BACKENDS = [name for name in QP_BACKENDS if name in solvers.available()]
