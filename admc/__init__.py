@@ -7,7 +7,7 @@ The solve API (Chikasha & Dube, IFAC 2017, §3.2, eqs 15-20):
 >>> s = model.step_response(60)
 >>> problem = admc.DMCProblem(s, p=5, c=5, r=0.1, y=0.0, free_response=[0.0] * 5,
 ...                           setpoint=1.0, u_prev=0.0,
-...                           constraints=admc.Constraints(u_min=-2, u_max=2, du_min=-0.5, du_max=0.5))
+...     constraints=admc.Constraints(u_min=-2, u_max=2, du_min=-0.5, du_max=0.5))
 >>> sol = admc.solve(problem, solver="osqp")
 >>> sol.status.value
 'optimal'

@@ -74,12 +74,16 @@ class SupervisorConfig:
             if not (math.isfinite(v) and v > 0):
                 raise ProblemError(f"{name}: must be finite and > 0, got {v!r}")
         if self.off_threshold >= self.on_threshold:
-            raise ProblemError(f"off_threshold: must be < on_threshold ({self.on_threshold}), "
-                               f"got {self.off_threshold}")
+            raise ProblemError(
+                f"off_threshold: must be < on_threshold ({self.on_threshold}), "
+                f"got {self.off_threshold}"
+            )
         for name in ("confirm", "dwell", "warmup"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "confirm" else 0):
-                raise ProblemError(f"{name}: must be an integer >= {1 if name == 'confirm' else 0}, got {v!r}")
+                raise ProblemError(
+                    f"{name}: must be an integer >= {1 if name == 'confirm' else 0}, got {v!r}"
+                )
 
 
 class Supervisor:
@@ -139,18 +143,40 @@ class AdaptiveDMC:
         Samples between re-evaluations of the step response in disturbance mode.
     """
 
-    def __init__(self, nominal: ARXModel | None = None, p: int = 20, c: int = 5, r: float = 0.01,
-                 alpha: float = 0.0, constraints: Constraints | None = None, solver: str = "osqp",
-                 n_model: int | None = None, *, u0: float = 0.0, rls: RLS | None = None,
-                 supervisor: SupervisorConfig | None = None, adapt: bool = True,
-                 refresh: int = 10, **dmc_kwargs: Any) -> None:
+    def __init__(
+        self,
+        nominal: ARXModel | None = None,
+        p: int = 20,
+        c: int = 5,
+        r: float = 0.01,
+        alpha: float = 0.0,
+        constraints: Constraints | None = None,
+        solver: str = "osqp",
+        n_model: int | None = None,
+        *,
+        u0: float = 0.0,
+        rls: RLS | None = None,
+        supervisor: SupervisorConfig | None = None,
+        adapt: bool = True,
+        refresh: int = 10,
+        **dmc_kwargs: Any,
+    ) -> None:
         self.nominal = nominal or ARXModel.paper()
         if not self.nominal.is_stable:
             raise ProblemError("nominal: the nominal model must be stable")
         n = n_model or max(p + 1, 300)
         self._s_nominal = self.nominal.step_response(n)
-        self.dmc = DMC(self._s_nominal, p, c, r, alpha=alpha, constraints=constraints,
-                       solver=solver, u0=u0, **dmc_kwargs)
+        self.dmc = DMC(
+            self._s_nominal,
+            p,
+            c,
+            r,
+            alpha=alpha,
+            constraints=constraints,
+            solver=solver,
+            u0=u0,
+            **dmc_kwargs,
+        )
         na, nb = self.nominal.na, self.nominal.nb
         self._na, self._nb = na, nb
         self._step_fn = step_response_function(na, nb, n)
@@ -158,8 +184,9 @@ class AdaptiveDMC:
             theta0 = np.r_[np.ones(na), np.zeros(nb)]  # "initial estimates = 1 for the poles"
             rls = RLS(na + nb, theta0=theta0)
         if rls.n_params != na + nb:
-            raise ProblemError(f"rls: expected {na + nb} parameters for na={na}, nb={nb}, "
-                               f"got {rls.n_params}")
+            raise ProblemError(
+                f"rls: expected {na + nb} parameters for na={na}, nb={nb}, got {rls.n_params}"
+            )
         self.rls = rls
         self.supervisor = Supervisor(self.nominal.poles, supervisor)
         if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
@@ -175,8 +202,9 @@ class AdaptiveDMC:
         self.n_model_updates = 0
         self._since_refresh = 0
         self.last_estimate_ok = False
-        self.history: dict[str, list[Any]] = {k: [] for k in
-                                              ("mode", "theta", "poles", "trace_P", "distance")}
+        self.history: dict[str, list[Any]] = {
+            k: [] for k in ("mode", "theta", "poles", "trace_P", "distance")
+        }
 
     # controllers' interface ------------------------------------------------------------------
     def step(self, y: float, setpoint: Any) -> float:
@@ -211,8 +239,9 @@ class AdaptiveDMC:
         poles = np.roots(np.r_[1.0, a]) if self._na else np.zeros(0)
         b_sum = float(np.sum(theta[self._na :]))
         a_sum = 1.0 + float(np.sum(a))
-        self.last_estimate_ok = bool(np.all(np.abs(poles) < 1.0) and a_sum != 0
-                                     and b_sum / a_sum > 0)
+        self.last_estimate_ok = bool(
+            np.all(np.abs(poles) < 1.0) and a_sum != 0 and b_sum / a_sum > 0
+        )
         return poles if self.last_estimate_ok else None
 
     def _apply_mode(self, mode: str) -> None:
@@ -241,7 +270,9 @@ class AdaptiveDMC:
         h["mode"].append(self.mode)
         h["theta"].append(np.array(self.rls.theta))
         a = self.rls.theta[: self._na]
-        h["poles"].append(np.roots(np.r_[1.0, a]) if np.isfinite(a).all() else np.full(self._na, np.nan))
+        h["poles"].append(
+            np.roots(np.r_[1.0, a]) if np.isfinite(a).all() else np.full(self._na, np.nan)
+        )
         h["trace_P"].append(self.rls.trace_P)
         h["distance"].append(self.supervisor.distance)
 
@@ -269,5 +300,10 @@ class AdaptiveDMC:
     def trace_fields(self) -> dict[str, Any]:
         """This sample's mode, θ, poles, tr P and pole distance, for :class:`admc.Trace`."""
         h = self.history
-        return {"mode": h["mode"][-1], "theta": h["theta"][-1], "poles": h["poles"][-1],
-                "trace_P": h["trace_P"][-1], "pole_distance": h["distance"][-1]}
+        return {
+            "mode": h["mode"][-1],
+            "theta": h["theta"][-1],
+            "poles": h["poles"][-1],
+            "trace_P": h["trace_P"][-1],
+            "pole_distance": h["distance"][-1],
+        }

@@ -13,9 +13,9 @@ parameters change: the adaptive controller hands it the RLS estimate every sampl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
 import warnings
+from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
@@ -48,7 +48,9 @@ def step_response_function(na: int, nb: int, n: int) -> ca.Function:
         Number of samples ``s(1) ... s(n)``.
     """
     if na < 0 or nb < 1 or n < 1:
-        raise ProblemError(f"step_response_function: need na >= 0, nb >= 1, n >= 1; got {na, nb, n}")
+        raise ProblemError(
+            f"step_response_function: need na >= 0, nb >= 1, n >= 1; got {na, nb, n}"
+        )
     theta = ca.SX.sym("theta", na + nb)
     a = [theta[i] for i in range(na)]
     b = [theta[na + j] for j in range(nb)]
@@ -71,7 +73,9 @@ def _vector(name: str, value: object, min_len: int) -> tuple[float, ...]:
     except (TypeError, ValueError) as err:
         raise ProblemError(f"{name}: not a sequence of numbers ({err})") from err
     if arr.ndim != 1 or arr.size < min_len:
-        raise ProblemError(f"{name}: expected a 1-d sequence of length >= {min_len}, got {arr.shape}")
+        raise ProblemError(
+            f"{name}: expected a 1-d sequence of length >= {min_len}, got {arr.shape}"
+        )
     if not np.isfinite(arr).all():
         raise ProblemError(f"{name}: contains non-finite values")
     return tuple(float(v) for v in arr)
@@ -119,7 +123,9 @@ class ARXModel:
         """Build from :math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` (the RLS order)."""
         theta = np.asarray(theta, dtype=np.float64).ravel()
         if theta.size != na + nb:
-            raise ProblemError(f"theta: expected {na + nb} values for na={na}, nb={nb}, got {theta.size}")
+            raise ProblemError(
+                f"theta: expected {na + nb} values for na={na}, nb={nb}, got {theta.size}"
+            )
         return cls(tuple(theta[:na]), tuple(theta[na:]), dt)
 
     @property
@@ -179,10 +185,14 @@ class ARXModel:
             raise ProblemError(f"dt: not a number ({dt!r})") from err
         if not (math.isfinite(new_dt) and new_dt > 0):
             raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
-        if self.na == 0 or np.any(np.abs(self.poles) == 0) or np.any(
-            (np.abs(self.poles.imag) < 1e-12) & (self.poles.real < 0)
+        if (
+            self.na == 0
+            or np.any(np.abs(self.poles) == 0)
+            or np.any((np.abs(self.poles.imag) < 1e-12) & (self.poles.real < 0))
         ):
-            raise ProblemError("dt: cannot resample a model with poles at 0 or on the negative real axis")
+            raise ProblemError(
+                "dt: cannot resample a model with poles at 0 or on the negative real axis"
+            )
         order = max(self.na, self.nb)
         num = np.zeros(order + 1)
         num[1 : self.nb + 1] = self.b

@@ -49,8 +49,9 @@ def _setpoint(k: int) -> float:
     return (1.0, 0.0, -0.8, 0.3)[(k // 100) % 4]
 
 
-def replay(solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-3,
-           reference: str | None = None) -> BenchRow:
+def replay(
+    solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-3, reference: str | None = None
+) -> BenchRow:
     """Run the closed loop once with ``solver`` and time every ``DMC.step``."""
     model = ARXModel.paper()
     n_model = max(p + 1, 300)
@@ -88,13 +89,27 @@ def replay(solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-3,
             ref = solve(prob, solver=reference, fast_path=False)
             errs.append(abs(move - ref.du[0]))
         err = float(np.max(errs))
-    warm = times[min(50, steps // 10):] / 1e3
-    return BenchRow(solver, p, c, warm.size, float(np.median(warm)), float(np.percentile(warm, 99)),
-                    float(warm.max()), active / steps, dmc.n_fallbacks, err)
+    warm = times[min(50, steps // 10) :] / 1e3
+    return BenchRow(
+        solver,
+        p,
+        c,
+        warm.size,
+        float(np.median(warm)),
+        float(np.percentile(warm, 99)),
+        float(warm.max()),
+        active / steps,
+        dmc.n_fallbacks,
+        err,
+    )
 
 
-def run(solvers: list[str] | None = None, horizons: tuple[tuple[int, int], ...] = HORIZONS,
-        steps: int = 2000, check: bool = True) -> list[BenchRow]:
+def run(
+    solvers: list[str] | None = None,
+    horizons: tuple[tuple[int, int], ...] = HORIZONS,
+    steps: int = 2000,
+    check: bool = True,
+) -> list[BenchRow]:
     """Benchmark every backend (default: :func:`admc.available_solvers`) at every horizon pair."""
     names = solvers or available_solvers()
     reference = None
@@ -130,8 +145,10 @@ def machine() -> str:
 
 def to_markdown(rows: list[BenchRow]) -> str:
     """The table as Markdown."""
-    head = ("| solver | p | c | median µs | p99 µs | max µs | QP share | fallbacks | "
-            "max |Δu(k) − ref| |\n|---|---|---|---|---|---|---|---|---|")
+    head = (
+        "| solver | p | c | median µs | p99 µs | max µs | QP share | fallbacks | "
+        "max |Δu(k) − ref| |\n|---|---|---|---|---|---|---|---|---|"
+    )
     lines = [head]
     for r in rows:
         lines.append(

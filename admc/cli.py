@@ -15,19 +15,40 @@ def _demo(args: argparse.Namespace) -> int:
     model = ARXModel.paper()
     s = model.step_response(60)
     cons = Constraints(u_min=-1.0, u_max=1.5, du_min=-0.25, du_max=0.25)
-    problem = DMCProblem(s, p=5, c=5, r=0.01, y=0.0, free_response=np.zeros(5), setpoint=1.0,
-                         u_prev=0.0, constraints=cons)
+    problem = DMCProblem(
+        s,
+        p=5,
+        c=5,
+        r=0.01,
+        y=0.0,
+        free_response=np.zeros(5),
+        setpoint=1.0,
+        u_prev=0.0,
+        constraints=cons,
+    )
     print("admc solve-API demo: the paper's ARX (eqs 6-7), p = c = 5, r = 0.01, a 1 m set-point")
     print(f"constraints: u in [{cons.u_min}, {cons.u_max}], du in [{cons.du_min}, {cons.du_max}]\n")
-    wanted = ["closed-form", "closed-form-clipped", "osqp", "daqp", "qpsolvers:clarabel",
-              "qpsolvers:highs", "casadi:qpoases", "casadi:osqp"]
+    wanted = [
+        "closed-form",
+        "closed-form-clipped",
+        "osqp",
+        "daqp",
+        "qpsolvers:clarabel",
+        "qpsolvers:highs",
+        "casadi:qpoases",
+        "casadi:osqp",
+    ]
     names = [n for n in wanted if n in available_solvers()]
-    print(f"{'solver':22s} {'status':12s} {'du(k)':>10s} {'cost':>10s} {'violation':>10s} {'µs':>8s}")
+    print(
+        f"{'solver':22s} {'status':12s} {'du(k)':>10s} {'cost':>10s} {'violation':>10s} {'µs':>8s}"
+    )
     for name in names:
         sol = solve(problem, solver=name)
         t_us = (sol.build_time + sol.solve_time) * 1e6
-        print(f"{name:22s} {sol.status.value:12s} {sol.du[0]:10.5f} {sol.cost:10.5f} "
-              f"{sol.violation:10.2e} {t_us:8.1f}")
+        print(
+            f"{name:22s} {sol.status.value:12s} {sol.du[0]:10.5f} {sol.cost:10.5f} "
+            f"{sol.violation:10.2e} {t_us:8.1f}"
+        )
     print("\nThe closed form (eq. 20) ignores the bounds; the QP backends agree and respect them.")
     return 0
 
@@ -38,11 +59,13 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what != "solve":
         print(f"admc bench: unknown benchmark {args.what!r} (known: solve)", file=sys.stderr)
         return 2
-    horizons = bench.HORIZONS
+    horizons: tuple[tuple[int, int], ...] = bench.HORIZONS
     if args.horizons:
-        horizons = tuple(tuple(int(v) for v in hc.split(",")) for hc in args.horizons)  # type: ignore[misc]
-    rows = bench.run(solvers=args.solver or None, horizons=horizons, steps=args.steps,
-                     check=not args.no_check)
+        pairs = [hc.split(",") for hc in args.horizons]
+        horizons = tuple((int(p), int(c)) for p, c in pairs)
+    rows = bench.run(
+        solvers=args.solver or None, horizons=horizons, steps=args.steps, check=not args.no_check
+    )
     print(f"admc bench solve — {bench.machine()}")
     print(f"{args.steps} closed-loop steps per row; times of DMC.step after 50 warm-up steps\n")
     print(bench.to_markdown(rows))

@@ -227,7 +227,9 @@ class DMC:
         if sp_arr.ndim == 0:
             return self._reference(y, float(sp_arr))
         if sp_arr.shape != (self.p,):
-            raise ProblemError(f"setpoint: expected a scalar or shape ({self.p},), got {sp_arr.shape}")
+            raise ProblemError(
+                f"setpoint: expected a scalar or shape ({self.p},), got {sp_arr.shape}"
+            )
         if not np.isfinite(sp_arr).all():
             return None
         out = np.empty(self.p)
@@ -312,8 +314,10 @@ class DMC:
         x = sol.x
         if x is not None and (
             sol.status.is_optimal
-            or (sol.status in (Status.MAX_ITER, Status.TIME_LIMIT)
-                and violation(x, cons, self.u_prev) <= ITERATE_TOL)
+            or (
+                sol.status in (Status.MAX_ITER, Status.TIME_LIMIT)
+                and violation(x, cons, self.u_prev) <= ITERATE_TOL
+            )
         ):
             return np.asarray(x, dtype=np.float64)
         return self._fallback(du_unc)

@@ -17,7 +17,9 @@ from .rls import arx_regressors
 
 
 def identify_arx(u: np.ndarray, y: np.ndarray, na: int, nb: int, dt: float) -> ARXModel:
-    """Least-squares ARX fit, eqs (3)-(5): minimise :math:`\\sum_k (y(k) - \\varphi(k)^\\top\\theta)^2`.
+    """Least-squares ARX fit, eqs (3)-(5).
+
+    Minimises :math:`\\sum_k (y(k) - \\varphi(k)^\\top\\theta)^2` with
 
     :math:`\\varphi(k) = [-y(k-1) \\dots -y(k-n_a), u(k-1) \\dots u(k-n_b)]`. Use deviation
     variables (subtract the operating point) so that the model has no offset term, like the
@@ -36,7 +38,10 @@ def identify_arx(u: np.ndarray, y: np.ndarray, na: int, nb: int, dt: float) -> A
 def fit_percent(model: ARXModel, u: np.ndarray, y: np.ndarray) -> float:
     """Simulation fit (NRMSE, %) of ``model`` on a record, the figure MATLAB's ``compare`` reports.
 
-    .. math:: \\mathrm{fit} = 100\\,\\Big(1 - \\frac{\\lVert y - \\hat y\\rVert}{\\lVert y - \\bar y\\rVert}\\Big)
+    .. math::
+
+        \\mathrm{fit} = 100\\,\\Big(1 - \\frac{\\lVert y - \\hat y\\rVert}
+                                     {\\lVert y - \\bar y\\rVert}\\Big)
 
     with :math:`\\hat y` the model's free-run simulation from rest (not one-step prediction).
     """
@@ -65,8 +70,9 @@ class Experiment:
     kind: str
 
 
-def excitation(kind: Literal["step", "prbs"], n: int, amplitude: float = 0.5,
-               hold: int = 20, seed: int = 0) -> np.ndarray:
+def excitation(
+    kind: Literal["step", "prbs"], n: int, amplitude: float = 0.5, hold: int = 20, seed: int = 0
+) -> np.ndarray:
     """A step (from sample 10) or a PRBS (``scipy.signal.max_len_seq``, each bit held ``hold``
     samples, random start from ``seed``) of the given amplitude."""
     if kind == "step":
@@ -74,7 +80,7 @@ def excitation(kind: Literal["step", "prbs"], n: int, amplitude: float = 0.5,
         u[10:] = amplitude
         return u
     if kind == "prbs":
-        bits = max(4, int(math.ceil(math.log2(n / hold + 1))))
+        bits = max(4, math.ceil(math.log2(n / hold + 1)))
         state = np.random.default_rng(seed).integers(0, 2, bits)
         state[0] = 1  # an all-zero register would stay zero
         seq = max_len_seq(bits, state=state)[0]
@@ -83,17 +89,25 @@ def excitation(kind: Literal["step", "prbs"], n: int, amplitude: float = 0.5,
     raise ProblemError(f"kind: must be 'step' or 'prbs', got {kind!r}")
 
 
-def run_experiment(kind: Literal["step", "prbs"] = "prbs", dt: float = 0.025, t_end: float = 60.0,
-                   amplitude: float = 0.5, hold_time: float = 0.5, h0: float = 1.0,
-                   seed: int = 0, plant: Quadrotor | None = None, pid: PID | None = None) -> Experiment:
+def run_experiment(
+    kind: Literal["step", "prbs"] = "prbs",
+    dt: float = 0.025,
+    t_end: float = 60.0,
+    amplitude: float = 0.5,
+    hold_time: float = 0.5,
+    h0: float = 1.0,
+    seed: int = 0,
+    plant: Quadrotor | None = None,
+    pid: PID | None = None,
+) -> Experiment:
     """Excite the stabilised plant as the paper does (§2.2: a step; a PWM/PRBS for richness).
 
     The PID closes the altitude loop; the excitation is added to its altitude command.
     """
     plant = plant or Quadrotor()
     pid = pid or altitude_pid(plant.params, dt)
-    n = int(round(t_end / dt))
-    u = excitation(kind, n, amplitude, max(1, int(round(hold_time / dt))), seed)
+    n = round(t_end / dt)
+    u = excitation(kind, n, amplitude, max(1, round(hold_time / dt)), seed)
     plant.reset(h0)
     pid.reset()
     y = np.empty(n)
@@ -106,8 +120,9 @@ def run_experiment(kind: Literal["step", "prbs"] = "prbs", dt: float = 0.025, t_
     return Experiment(np.arange(n) * dt, u, y, dt, kind)
 
 
-def identify_plant(dt: float = 0.025, na: int = 2, nb: int = 1, seed: int = 0,
-                   **experiment: Any) -> tuple[ARXModel, dict[str, float]]:
+def identify_plant(
+    dt: float = 0.025, na: int = 2, nb: int = 1, seed: int = 0, **experiment: Any
+) -> tuple[ARXModel, dict[str, float]]:
     """Identify the stabilised loop from a PRBS run and report fit % on held-out data.
 
     Fits on a PRBS record, then scores on an independent PRBS record (another seed) and on a

@@ -71,7 +71,10 @@ class Cascade:
 
 
 def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning: float) -> PID:
-    """The altitude PID alone (the paper's PID baseline), tuned by :func:`admc.pid.tune_altitude_pid`."""
+    """The altitude PID alone (the paper's PID baseline).
+
+    Tuned by :func:`admc.pid.tune_altitude_pid`.
+    """
     return altitude_pid(params, dt, **tuning)
 
 
@@ -84,10 +87,21 @@ DEFAULT_DMC = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.0}
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
 
-def dmc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, c: int = 5,
-             r: float = 0.01, alpha: float = 0.0, constraints: Constraints | None = None,
-             solver: str = "osqp", n_model: int | None = None, h0: float = 1.0,
-             params: QuadrotorParams | None = None, **dmc_kwargs: Any) -> Cascade:
+def dmc_loop(
+    model: ARXModel | None = None,
+    dt: float = 0.025,
+    *,
+    p: int = 20,
+    c: int = 5,
+    r: float = 0.01,
+    alpha: float = 0.0,
+    constraints: Constraints | None = None,
+    solver: str = "osqp",
+    n_model: int | None = None,
+    h0: float = 1.0,
+    params: QuadrotorParams | None = None,
+    **dmc_kwargs: Any,
+) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
 
     Parameters
@@ -105,11 +119,24 @@ def dmc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, c
         model = model.resample(dt)
     if constraints is None:
         rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
-        constraints = Constraints(u_min=DEFAULT_COMMAND_LIMITS["u_min"],
-                                  u_max=DEFAULT_COMMAND_LIMITS["u_max"], du_min=-rate, du_max=rate)
+        constraints = Constraints(
+            u_min=DEFAULT_COMMAND_LIMITS["u_min"],
+            u_max=DEFAULT_COMMAND_LIMITS["u_max"],
+            du_min=-rate,
+            du_max=rate,
+        )
     n = n_model or max(p + 1, settling_samples(model))
-    dmc = DMC(model.step_response(n), p, c, r, alpha=alpha, constraints=constraints, solver=solver,
-              u0=h0, **dmc_kwargs)
+    dmc = DMC(
+        model.step_response(n),
+        p,
+        c,
+        r,
+        alpha=alpha,
+        constraints=constraints,
+        solver=solver,
+        u0=h0,
+        **dmc_kwargs,
+    )
     return Cascade(dmc, altitude_pid(params, dt), name=f"DMC({solver})")
 
 
@@ -124,14 +151,24 @@ def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int
     slowest = float(max(abs(model.poles))) if model.na else 0.0
     if slowest <= 0:
         return max(model.nb, 1) + 1
-    n = int(math.ceil(math.log(tol) / math.log(slowest))) + model.nb + 5
+    n = math.ceil(math.log(tol) / math.log(slowest)) + model.nb + 5
     return min(max(n, 10), cap)
 
 
-def admc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, c: int = 5,
-              r: float = 0.01, alpha: float = 0.0, constraints: Constraints | None = None,
-              solver: str = "osqp", h0: float = 1.0, params: QuadrotorParams | None = None,
-              **adaptive_kwargs: Any) -> Cascade:
+def admc_loop(
+    model: ARXModel | None = None,
+    dt: float = 0.025,
+    *,
+    p: int = 20,
+    c: int = 5,
+    r: float = 0.01,
+    alpha: float = 0.0,
+    constraints: Constraints | None = None,
+    solver: str = "osqp",
+    h0: float = 1.0,
+    params: QuadrotorParams | None = None,
+    **adaptive_kwargs: Any,
+) -> Cascade:
     """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID."""
     from .adaptive import AdaptiveDMC
 
@@ -140,9 +177,23 @@ def admc_loop(model: ARXModel | None = None, dt: float = 0.025, *, p: int = 20, 
         model = model.resample(dt)
     if constraints is None:
         rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
-        constraints = Constraints(u_min=DEFAULT_COMMAND_LIMITS["u_min"],
-                                  u_max=DEFAULT_COMMAND_LIMITS["u_max"], du_min=-rate, du_max=rate)
+        constraints = Constraints(
+            u_min=DEFAULT_COMMAND_LIMITS["u_min"],
+            u_max=DEFAULT_COMMAND_LIMITS["u_max"],
+            du_min=-rate,
+            du_max=rate,
+        )
     n = max(p + 1, settling_samples(model))
-    ctl = AdaptiveDMC(model, p, c, r, alpha=alpha, constraints=constraints, solver=solver,
-                      n_model=n, u0=h0, **adaptive_kwargs)
+    ctl = AdaptiveDMC(
+        model,
+        p,
+        c,
+        r,
+        alpha=alpha,
+        constraints=constraints,
+        solver=solver,
+        n_model=n,
+        u0=h0,
+        **adaptive_kwargs,
+    )
     return Cascade(ctl, altitude_pid(params, dt), name=f"ADMC({solver})")

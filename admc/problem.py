@@ -7,7 +7,8 @@ The cost is eq. (15),
     J = \\sum_{i=1}^{p} \\big(y^{ref}(k+i) - \\hat y(k+i)\\big)^2
         + r \\sum_{i=0}^{c-1} \\Delta u(k+i)^2,
 
-with the prediction of eqs (18)-(19), :math:`\\hat{\\mathbf y} = \\mathbf f + G\\,\\Delta\\mathbf u`,
+with the prediction of eqs (18)-(19),
+:math:`\\hat{\\mathbf y} = \\mathbf f + G\\,\\Delta\\mathbf u`,
 and the reference trajectory of eq. (16) started at the measured output.
 """
 
@@ -87,9 +88,13 @@ class Constraints:
         if self.u_min > self.u_max:
             raise ProblemError(f"u_min > u_max: {self.u_min} > {self.u_max}")
         if self.du_min > 0:
-            raise ProblemError(f"du_min: must be <= 0 (holding the input must be allowed), got {self.du_min}")
+            raise ProblemError(
+                f"du_min: must be <= 0 (holding the input must be allowed), got {self.du_min}"
+            )
         if self.du_max < 0:
-            raise ProblemError(f"du_max: must be >= 0 (holding the input must be allowed), got {self.du_max}")
+            raise ProblemError(
+                f"du_max: must be >= 0 (holding the input must be allowed), got {self.du_max}"
+            )
 
     @property
     def is_unbounded(self) -> bool:
@@ -110,7 +115,9 @@ def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
     """
     s = np.asarray(step_response, dtype=np.float64).ravel()
     if not 1 <= c <= p <= s.size:
-        raise ProblemError(f"need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}")
+        raise ProblemError(
+            f"need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
+        )
     return np.asarray(toeplitz(s[:p], np.zeros(c)), dtype=np.float64)
 
 
@@ -179,7 +186,7 @@ class DMCProblem:
     r: float
     y: float
     free_response: np.ndarray
-    setpoint: np.ndarray
+    setpoint: np.ndarray | float
     u_prev: float
     alpha: float = 0.0
     constraints: Constraints = field(default_factory=Constraints)
@@ -217,10 +224,19 @@ class DMCProblem:
         else:
             sp = _finite_vector("setpoint", sp_raw, p)
         if not isinstance(self.constraints, Constraints):
-            raise ProblemError(f"constraints: expected admc.Constraints, got {type(self.constraints).__name__}")
+            raise ProblemError(
+                f"constraints: expected admc.Constraints, got {type(self.constraints).__name__}"
+            )
         for name, value in (
-            ("step_response", s), ("p", p), ("c", c), ("r", r), ("y", y), ("u_prev", u_prev),
-            ("free_response", f), ("setpoint", sp), ("alpha", alpha),
+            ("step_response", s),
+            ("p", p),
+            ("c", c),
+            ("r", r),
+            ("y", y),
+            ("u_prev", u_prev),
+            ("free_response", f),
+            ("setpoint", sp),
+            ("alpha", alpha),
         ):
             object.__setattr__(self, name, value)
 
@@ -237,7 +253,7 @@ class DMCProblem:
     @property
     def y_ref(self) -> np.ndarray:
         """Reference trajectory :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)`, eq. (16)."""
-        return reference_trajectory(self.y, self.setpoint, self.alpha)
+        return reference_trajectory(self.y, np.asarray(self.setpoint), self.alpha)
 
     @property
     def error(self) -> np.ndarray:

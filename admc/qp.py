@@ -5,7 +5,8 @@ With :math:`\\mathbf e = \\mathbf y^{ref} - \\mathbf f` the cost of eq. (15) is
 .. math::
 
     J = \\lVert \\mathbf e - G\\Delta\\mathbf u \\rVert^2 + r\\lVert\\Delta\\mathbf u\\rVert^2
-      = 2\\big(\\tfrac12 \\Delta\\mathbf u^\\top P \\Delta\\mathbf u + q^\\top\\Delta\\mathbf u\\big)
+      = 2\\big(\\tfrac12 \\Delta\\mathbf u^\\top P \\Delta\\mathbf u
+          + q^\\top\\Delta\\mathbf u\\big)
         + \\mathbf e^\\top\\mathbf e,
     \\qquad P = G^\\top G + rI, \\quad q = -G^\\top\\mathbf e,
 
@@ -35,7 +36,9 @@ def constraint_matrix(c: int) -> np.ndarray:
     return np.vstack([np.tril(np.ones((c, c))), np.eye(c)])
 
 
-def constraint_bounds(constraints: Constraints, u_prev: float, c: int) -> tuple[np.ndarray, np.ndarray]:
+def constraint_bounds(
+    constraints: Constraints, u_prev: float, c: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds ``(l, u)`` of :func:`constraint_matrix`'s rows."""
     lower = np.empty(2 * c)
     upper = np.empty(2 * c)
@@ -75,7 +78,10 @@ def violation(du: np.ndarray, constraints: Constraints, u_prev: float) -> float:
 
 
 def active_set(du: np.ndarray, constraints: Constraints, u_prev: float, tol: float) -> np.ndarray:
-    """Boolean ``(2c,)`` mask of rows at (within ``tol``) or beyond a bound: thrust rows, then slew."""
+    """Boolean ``(2c,)`` mask of rows at (within ``tol``) or beyond a bound.
+
+    Thrust rows first, then slew rows.
+    """
     c = du.size
     lower, upper = constraint_bounds(constraints, u_prev, c)
     rows = constraint_matrix(c) @ du

@@ -66,9 +66,20 @@ class Scenario:
 
     def __post_init__(self) -> None:
         if self.reference not in ("hold", "step", "ramp", "sinusoid"):
-            raise ProblemError(f"reference: must be hold, step, ramp or sinusoid, got {self.reference!r}")
-        for name in ("amplitude", "t_ref", "frequency", "disturbance", "t_dist", "noise_std",
-                     "t_mass", "h0", "t_end"):
+            raise ProblemError(
+                f"reference: must be hold, step, ramp or sinusoid, got {self.reference!r}"
+            )
+        for name in (
+            "amplitude",
+            "t_ref",
+            "frequency",
+            "disturbance",
+            "t_dist",
+            "noise_std",
+            "t_mass",
+            "h0",
+            "t_end",
+        ):
             v = float(getattr(self, name))
             if not math.isfinite(v):
                 raise ProblemError(f"{name}: must be finite, got {v!r}")
@@ -87,7 +98,9 @@ class Scenario:
         if self.mass_change is not None:
             m = float(self.mass_change)
             if not (math.isfinite(m) and m > 0):
-                raise ProblemError(f"mass_change: must be a positive mass, got {self.mass_change!r}")
+                raise ProblemError(
+                    f"mass_change: must be a positive mass, got {self.mass_change!r}"
+                )
             object.__setattr__(self, "mass_change", m)
 
     def setpoint(self, t: float) -> float:
@@ -122,17 +135,21 @@ class Scenario:
 SCENARIOS: dict[str, Scenario] = {
     "step": Scenario("step", reference="step", amplitude=1.0, t_ref=1.0, t_end=15.0),
     # Fig. 7: a ramp reference
-    "ramp": Scenario("ramp", reference="ramp", amplitude=0.2, t_ref=1.0, ramp_duration=10.0,
-                     t_end=20.0),
+    "ramp": Scenario(
+        "ramp", reference="ramp", amplitude=0.2, t_ref=1.0, ramp_duration=10.0, t_end=20.0
+    ),
     # Fig. 8: a sinusoidal reference
-    "sinusoid": Scenario("sinusoid", reference="sinusoid", amplitude=0.5, frequency=0.1,
-                         t_ref=1.0, t_end=25.0),
+    "sinusoid": Scenario(
+        "sinusoid", reference="sinusoid", amplitude=0.5, frequency=0.1, t_ref=1.0, t_end=25.0
+    ),
     # Fig. 9: a step force disturbance at hover (a downward gust of 1 N, 19 % of the weight)
-    "disturbance": Scenario("disturbance", disturbance=-1.0, t_dist=2.0, dist_duration=8.0,
-                            t_end=20.0),
+    "disturbance": Scenario(
+        "disturbance", disturbance=-1.0, t_dist=2.0, dist_duration=8.0, t_end=20.0
+    ),
     # Fig. 10: measurement noise at hover, then a step
-    "noise": Scenario("noise", reference="step", amplitude=1.0, t_ref=2.0, noise_std=0.02,
-                      t_end=15.0),
+    "noise": Scenario(
+        "noise", reference="step", amplitude=1.0, t_ref=2.0, noise_std=0.02, t_end=15.0
+    ),
     # not in the paper: a 30 % payload picked up at hover
     "payload": Scenario("payload", mass_change=0.55 * 1.3, t_mass=2.0, t_end=20.0),
 }

@@ -14,9 +14,18 @@ from .scenarios import Scenario
 from .trace import Trace
 
 
-def simulate(plant: Quadrotor, controller: Any, scenario: Scenario, dt: float = 0.025,
-             t_end: float | None = None, seed: int | None = None, *, preview: bool = False,
-             deadline: Literal["flag", "hold"] = "flag", name: str | None = None) -> Trace:
+def simulate(
+    plant: Quadrotor,
+    controller: Any,
+    scenario: Scenario,
+    dt: float = 0.025,
+    t_end: float | None = None,
+    seed: int | None = None,
+    *,
+    preview: bool = False,
+    deadline: Literal["flag", "hold"] = "flag",
+    name: str | None = None,
+) -> Trace:
     """Run ``controller`` against ``plant`` through ``scenario`` and record everything.
 
     Each sample :math:`k` (time :math:`t = k\\,dt`): the mass and disturbance of the scenario
@@ -59,16 +68,28 @@ def simulate(plant: Quadrotor, controller: Any, scenario: Scenario, dt: float = 
         raise ProblemError(f"deadline: must be 'flag' or 'hold', got {deadline!r}")
     if not callable(getattr(controller, "step", None)):
         raise ProblemError("controller: needs a step(y, setpoint) method")
-    n = int(round(duration / dt))
+    n = round(duration / dt)
     rng = np.random.default_rng(seed)
     plant.reset(scenario.h0)
     nominal_mass = plant.params.mass
     horizon = getattr(controller, "p", None) if preview else None
 
     t = np.arange(n) * dt
-    cols = {key: np.empty(n) for key in ("altitude", "measured", "setpoint", "command",
-                                         "thrust_cmd", "thrust", "disturbance", "noise", "mass",
-                                         "compute_time")}
+    cols = {
+        key: np.empty(n)
+        for key in (
+            "altitude",
+            "measured",
+            "setpoint",
+            "command",
+            "thrust_cmd",
+            "thrust",
+            "disturbance",
+            "noise",
+            "mass",
+            "compute_time",
+        )
+    }
     miss = np.zeros(n, dtype=bool)
     status: list[str] = []
     extra: dict[str, list[Any]] = {}
@@ -115,8 +136,13 @@ def simulate(plant: Quadrotor, controller: Any, scenario: Scenario, dt: float = 
                 extra.setdefault(key, []).append(value)
     label = name or getattr(controller, "name", type(controller).__name__)
     return Trace(
-        name=scenario.name, controller=str(label), dt=dt, t=t, deadline_miss=miss,
-        status=tuple(status), extra={k: np.asarray(v) for k, v in extra.items()},
+        name=scenario.name,
+        controller=str(label),
+        dt=dt,
+        t=t,
+        deadline_miss=miss,
+        status=tuple(status),
+        extra={k: np.asarray(v) for k, v in extra.items()},
         info={"seed": seed, "preview": preview, "deadline": deadline, "scenario": scenario},
         **cols,
     )

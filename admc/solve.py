@@ -110,9 +110,17 @@ class DMCSolution:
         )
 
 
-def _solution(problem: DMCProblem, du: np.ndarray, status: Status, solver: str, build: float,
-              solve_s: float, fast: bool = False, iterations: int = 0,
-              extras: dict[str, Any] | None = None) -> DMCSolution:
+def _solution(
+    problem: DMCProblem,
+    du: np.ndarray,
+    status: Status,
+    solver: str,
+    build: float,
+    solve_s: float,
+    fast: bool = False,
+    iterations: int = 0,
+    extras: dict[str, Any] | None = None,
+) -> DMCSolution:
     cons = problem.constraints
     has = bool(np.isfinite(du).all())
     return DMCSolution(
@@ -125,7 +133,8 @@ def _solution(problem: DMCProblem, du: np.ndarray, status: Status, solver: str, 
         solver=solver,
         build_time=build,
         solve_time=solve_s,
-        constraints_active=active_set(du, cons, problem.u_prev, ACTIVE_TOL) if has
+        constraints_active=active_set(du, cons, problem.u_prev, ACTIVE_TOL)
+        if has
         else np.zeros(2 * problem.c, dtype=bool),
         violation=violation(du, cons, problem.u_prev) if has else float("nan"),
         fast_path=fast,
@@ -134,8 +143,9 @@ def _solution(problem: DMCProblem, du: np.ndarray, status: Status, solver: str, 
     )
 
 
-def solve(problem: DMCProblem, solver: str = "osqp", *, fast_path: bool = True,
-          **settings: Any) -> DMCSolution:
+def solve(
+    problem: DMCProblem, solver: str = "osqp", *, fast_path: bool = True, **settings: Any
+) -> DMCSolution:
     """Solve one DMC instant.
 
     Parameters
@@ -169,8 +179,14 @@ def solve(problem: DMCProblem, solver: str = "osqp", *, fast_path: bool = True,
     if solver == "closed-form":
         return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0)
     if solver == "closed-form-clipped":
-        return _solution(problem, clip_moves(du_unc, problem.constraints, problem.u_prev),
-                         Status.OPTIMAL, solver, t_cf, 0.0)
+        return _solution(
+            problem,
+            clip_moves(du_unc, problem.constraints, problem.u_prev),
+            Status.OPTIMAL,
+            solver,
+            t_cf,
+            0.0,
+        )
     with translate_errors():
         backend = solvers.get_solver(solver, **settings)
         if fast_path and violation(du_unc, problem.constraints, problem.u_prev) == 0.0:
@@ -181,8 +197,16 @@ def solve(problem: DMCProblem, solver: str = "osqp", *, fast_path: bool = True,
         backend.setup(qp)
         sol = backend.solve()
     du = sol.x if sol.x is not None else np.full(problem.c, np.nan)
-    return _solution(problem, np.asarray(du, dtype=np.float64), sol.status, solver, build,
-                     sol.solve_time, iterations=sol.iterations, extras=dict(sol.extras))
+    return _solution(
+        problem,
+        np.asarray(du, dtype=np.float64),
+        sol.status,
+        solver,
+        build,
+        sol.solve_time,
+        iterations=sol.iterations,
+        extras=dict(sol.extras),
+    )
 
 
 def check_solver_name(solver: str) -> None:
@@ -191,5 +215,7 @@ def check_solver_name(solver: str) -> None:
         return
     names = solvers.available()
     if solver not in names:
-        raise SolverNotFound(f"solver: unknown or unavailable {solver!r}; available here: "
-                             f"{', '.join(available_solvers())}")
+        raise SolverNotFound(
+            f"solver: unknown or unavailable {solver!r}; available here: "
+            f"{', '.join(available_solvers())}"
+        )

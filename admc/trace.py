@@ -1,4 +1,4 @@
-"""Closed-loop results as data: :class:`Trace`, with ``to_pandas()``, ``plot()`` and ``metrics()``."""
+"""Closed-loop results as data: :class:`Trace`, with ``to_pandas()``, ``plot()``, ``metrics()``."""
 
 from __future__ import annotations
 
@@ -68,10 +68,17 @@ class Trace:
         import pandas as pd
 
         cols = {
-            "altitude": self.altitude, "measured": self.measured, "setpoint": self.setpoint,
-            "command": self.command, "thrust_cmd": self.thrust_cmd, "thrust": self.thrust,
-            "disturbance": self.disturbance, "noise": self.noise, "mass": self.mass,
-            "compute_time": self.compute_time, "deadline_miss": self.deadline_miss,
+            "altitude": self.altitude,
+            "measured": self.measured,
+            "setpoint": self.setpoint,
+            "command": self.command,
+            "thrust_cmd": self.thrust_cmd,
+            "thrust": self.thrust,
+            "disturbance": self.disturbance,
+            "noise": self.noise,
+            "mass": self.mass,
+            "compute_time": self.compute_time,
+            "deadline_miss": self.deadline_miss,
             "status": list(self.status),
         }
         for key, arr in self.extra.items():
@@ -89,14 +96,22 @@ class Trace:
         band
             Relative settling band (and absolute recovery band in metres).
         """
-        out = _metrics.summarize(self.t, self.altitude, self.setpoint, self.thrust, band=band,
-                                 u_ref=float(np.median(self.thrust)))
+        out = _metrics.summarize(
+            self.t,
+            self.altitude,
+            self.setpoint,
+            self.thrust,
+            band=band,
+            u_ref=float(np.median(self.thrust)),
+        )
         out["tracking_rmse"] = float(np.sqrt(np.mean((self.altitude - self.setpoint) ** 2)))
         if t_dist is not None:
-            out["recovery_time"] = _metrics.recovery_time(self.t, self.altitude, self.setpoint,
-                                                          t_dist, band)
-            out["peak_deviation"] = _metrics.peak_deviation(self.t, self.altitude, self.setpoint,
-                                                            t_dist)
+            out["recovery_time"] = _metrics.recovery_time(
+                self.t, self.altitude, self.setpoint, t_dist, band
+            )
+            out["peak_deviation"] = _metrics.peak_deviation(
+                self.t, self.altitude, self.setpoint, t_dist
+            )
         stats = _metrics.compute_time_stats(self.compute_time, self.dt)
         out["compute_median_us"] = stats.median * 1e6
         out["compute_p99_us"] = stats.p99 * 1e6
@@ -118,8 +133,10 @@ class Trace:
         else:
             fig = axes[0].figure
         lab = label or self.controller
-        lines = [axes[0].plot(self.t, self.altitude, label=lab)[0],
-                 axes[1].plot(self.t, self.thrust, label=lab)[0]]
+        lines = [
+            axes[0].plot(self.t, self.altitude, label=lab)[0],
+            axes[1].plot(self.t, self.thrust, label=lab)[0],
+        ]
         axes[0].set_ylabel("altitude h (m)")
         axes[1].set_ylabel("thrust u1 (N)")
         axes[1].set_xlabel("t (s)")

@@ -47,8 +47,13 @@ def require_int(name: str, value: object, minimum: int) -> None:
 
 
 def require_float(
-    name: str, value: object, minimum: float = -math.inf, *, strict: bool = True,
-    maximum: float = math.inf, optional: bool = False,
+    name: str,
+    value: object,
+    minimum: float = -math.inf,
+    *,
+    strict: bool = True,
+    maximum: float = math.inf,
+    optional: bool = False,
 ) -> None:
     """Raise :class:`ProblemError` unless ``value`` is a finite real in the stated range.
 

@@ -60,8 +60,11 @@ def classify(text: object) -> Status | None:
         return Status.OPTIMAL_INACCURATE
     if "time" in t and ("limit" in t or "max" in t):
         return Status.TIME_LIMIT
-    if ("max" in t and "iter" in t) or "iteration limit" in t or "nwsr" in t or (
-        "working set recalculations" in t
+    if (
+        ("max" in t and "iter" in t)
+        or "iteration limit" in t
+        or "nwsr" in t
+        or ("working set recalculations" in t)
     ):
         return Status.MAX_ITER
     if t in _EXACT_OPTIMAL:

@@ -356,7 +356,9 @@ class Solver(abc.ABC):
 
     def _bounds_failure(self, l_src: Any, u_src: Any, where: str) -> None:
         check_bounds(
-            _as_float(self.name, l_src, "l"), _as_float(self.name, u_src, "u"), self._m,
+            _as_float(self.name, l_src, "l"),
+            _as_float(self.name, u_src, "u"),
+            self._m,
             prefix=f"{self.name}: {where}",
         )
         raise ProblemError(f"{self.name}: {where}bounds rejected{self._bounds_note}")

@@ -49,31 +49,67 @@ PREFIX = "casadi:"
 #: structure), ``clp``/``cbc`` (LP only) and the commercial ones are left out; ``ipqp`` and
 #: ``hpipm`` are tried but fail the smoke test here (NaN, structure assertion).
 CANDIDATES = (
-    "qpoases", "osqp", "highs", "qrqp", "daqp", "piqp", "superscs", "ipqp", "hpipm", "proxqp",
+    "qpoases",
+    "osqp",
+    "highs",
+    "qrqp",
+    "daqp",
+    "piqp",
+    "superscs",
+    "ipqp",
+    "hpipm",
+    "proxqp",
 )
 EXPERIMENTAL = frozenset(("proxqp", "qrqp", "highs"))
 
 #: Options applied under the user's (nested dicts are merged one level deep).
 DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "qpoases": {"printLevel": "none"},
-    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
-                      "max_iter": 10_000, "adaptive_rho_interval": 25}},
+    "osqp": {
+        "osqp": {
+            "verbose": False,
+            "eps_abs": 1e-6,
+            "eps_rel": 1e-6,
+            "polishing": True,
+            "max_iter": 10_000,
+            "adaptive_rho_interval": 25,
+        }
+    },
     "highs": {"highs": {"output_flag": False}},
     "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
     "ipqp": {"print_iter": False, "print_header": False, "print_info": False},
     "daqp": {"daqp": {"primal_tol": 1e-9}},  # P must be definite: see the module docstring
-    "piqp": {"piqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10,
-                      "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-10}},
+    "piqp": {
+        "piqp": {
+            "verbose": False,
+            "eps_abs": 1e-10,
+            "eps_rel": 1e-10,
+            "eps_duality_gap_abs": 1e-10,
+            "eps_duality_gap_rel": 1e-10,
+        }
+    },
     "superscs": {"superscs": {"verbose": 0, "eps": 1e-9}},
     "proxqp": {"proxqp": {"verbose": False, "eps_abs": 1e-8}},
     "hpipm": {"hpipm": {"iter_max": 1000}},
 }
 #: Generic conic options accepted besides the plugin's own (``error_on_fail`` is not).
-GENERIC_OPTIONS = {"print_time": "bool", "print_problem": "bool", "verbose": "bool",
-                   "quiet": "bool"}
-_KIND = {"OT_BOOL": "bool", "OT_INT": "int", "OT_DOUBLE": "float", "OT_STRING": "str",
-         "OT_DICT": "dict", "OT_INTVECTOR": "list", "OT_DOUBLEVECTOR": "list",
-         "OT_STRINGVECTOR": "list", "OT_BOOLVECTOR": "list"}
+GENERIC_OPTIONS = {
+    "print_time": "bool",
+    "print_problem": "bool",
+    "verbose": "bool",
+    "quiet": "bool",
+}
+_KIND = {
+    "OT_BOOL": "bool",
+    "OT_INT": "int",
+    "OT_DOUBLE": "float",
+    "OT_STRING": "str",
+    "OT_DICT": "dict",
+    "OT_INTVECTOR": "list",
+    "OT_DOUBLEVECTOR": "list",
+    "OT_STRINGVECTOR": "list",
+    "OT_BOOLVECTOR": "list",
+}
 
 
 def names(experimental: bool = False) -> list[str]:
@@ -142,7 +178,7 @@ class CasadiSolver(Solver):
 
     def __init__(self, name: str, **settings: Any) -> None:
         super().__init__(name)
-        plugin = name[len(PREFIX):] if name.startswith(PREFIX) else ""
+        plugin = name[len(PREFIX) :] if name.startswith(PREFIX) else ""
         if plugin not in CANDIDATES:
             raise ProblemError(f"{name}: not a CasADi conic backend ({list(CANDIDATES)})")
         self._plugin = plugin
@@ -187,8 +223,15 @@ class CasadiSolver(Solver):
         """Call the conic on the current data; see :class:`~solvers.base.Solver`."""
         if not self._ready:
             raise SolverError(f"{self.name}: solve() called before setup(qp)")
-        args = {"h": self._h, "a": self._a, "g": self._q, "lba": self._l, "uba": self._u,
-                "lbx": self._lbx, "ubx": self._ubx}
+        args = {
+            "h": self._h,
+            "a": self._a,
+            "g": self._q,
+            "lba": self._l,
+            "uba": self._u,
+            "lbx": self._lbx,
+            "ubx": self._ubx,
+        }
         t0 = perf_counter()
         try:
             if self._quiet:

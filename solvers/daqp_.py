@@ -95,8 +95,15 @@ class DAQPSettings:
         """The dict assigned to ``daqp.Model.settings``."""
         out: dict[str, Any] = {
             k: float(getattr(self, k))
-            for k in ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol",
-                      "eps_prox", "eta_prox")
+            for k in (
+                "primal_tol",
+                "dual_tol",
+                "zero_tol",
+                "pivot_tol",
+                "progress_tol",
+                "eps_prox",
+                "eta_prox",
+            )
         }
         out["cycle_tol"] = int(self.cycle_tol)
         out["iter_limit"] = int(self.iter_limit)
@@ -187,7 +194,11 @@ class DAQPSolver(Solver):
         try:
             model.settings = self.settings.native()
             flag, _ = model.setup(
-                self._P, self._q, self._general(self._A), bu, bl,
+                self._P,
+                self._q,
+                self._general(self._A),
+                bu,
+                bl,
                 np.zeros(bu.size, dtype=np.intc),
             )
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
@@ -265,6 +276,11 @@ class DAQPSolver(Solver):
                 y = lam if self._inv is None else lam[self._inv]
         else:
             x = None
-        extras = {"exitflag": flag, "exitflag_name": name, "fval": fval,
-                  "nodes": info["nodes"], "simple_bounds": self._kind}
+        extras = {
+            "exitflag": flag,
+            "exitflag_name": name,
+            "fval": fval,
+            "nodes": info["nodes"],
+            "simple_bounds": self._kind,
+        }
         return self._solution(x, status, y, info["iterations"], elapsed, extras)

@@ -162,14 +162,35 @@ class OSQPSettings:
         out: dict[str, Any] = {
             k: getattr(self, k)
             for k in (
-                "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "polishing",
-                "warm_starting", "check_termination", "max_iter", "rho", "sigma", "alpha",
-                "adaptive_rho", "adaptive_rho_interval", "scaling", "polish_refine_iter",
-                "delta", "verbose",
+                "eps_abs",
+                "eps_rel",
+                "eps_prim_inf",
+                "eps_dual_inf",
+                "polishing",
+                "warm_starting",
+                "check_termination",
+                "max_iter",
+                "rho",
+                "sigma",
+                "alpha",
+                "adaptive_rho",
+                "adaptive_rho_interval",
+                "scaling",
+                "polish_refine_iter",
+                "delta",
+                "verbose",
             )
         }
-        for k in ("eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "rho", "sigma",
-                  "alpha", "delta"):
+        for k in (
+            "eps_abs",
+            "eps_rel",
+            "eps_prim_inf",
+            "eps_dual_inf",
+            "rho",
+            "sigma",
+            "alpha",
+            "delta",
+        ):
             out[k] = float(out[k])
         if self.time_limit is not None:
             out["time_limit"] = float(self.time_limit)
@@ -237,7 +258,8 @@ class OSQPSolver(Solver):
         fast = self._fast
         if fast is None:
             kwargs: dict[str, Any] = {
-                k: v for k, v in (("q", q), ("l", l), ("u", u), ("Px", Px), ("Ax", Ax))
+                k: v
+                for k, v in (("q", q), ("l", l), ("u", u), ("Px", Px), ("Ax", Ax))
                 if v is not None
             }
             try:

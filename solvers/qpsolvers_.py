@@ -43,28 +43,55 @@ EXPERIMENTAL = frozenset(("highs",))
 #: Defaults applied before the user's settings: tolerances chosen, not inherited (OSQP's
 #: 1e-3 violates bounds by ~1e-3; SCS's 1e-4 is as loose).
 DEFAULTS: dict[str, dict[str, Any]] = {
-    "osqp": {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 10_000,
-             "adaptive_rho_interval": 25},
+    "osqp": {
+        "eps_abs": 1e-6,
+        "eps_rel": 1e-6,
+        "polishing": True,
+        "max_iter": 10_000,
+        "adaptive_rho_interval": 25,
+    },
     "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
     "scs": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 100_000},
     "daqp": {"primal_tol": 1e-9},
 }
 
-_OSQP_BOOLS = frozenset(("verbose", "warm_starting", "polishing", "adaptive_rho", "rho_is_vec",
-                         "scaled_termination", "check_dualgap"))
+_OSQP_BOOLS = frozenset(
+    (
+        "verbose",
+        "warm_starting",
+        "polishing",
+        "adaptive_rho",
+        "rho_is_vec",
+        "scaled_termination",
+        "check_dualgap",
+    )
+)
 _SCS_OPTIONS = {
-    "max_iters": "int", "eps_abs": "float", "eps_rel": "float", "eps_infeas": "float",
-    "alpha": "float", "rho_x": "float", "scale": "float", "adaptive_scale": "bool",
-    "normalize": "bool", "time_limit_secs": "float", "acceleration_lookback": "int",
-    "acceleration_interval": "int", "warm_start": "bool", "write_data_filename": "str",
+    "max_iters": "int",
+    "eps_abs": "float",
+    "eps_rel": "float",
+    "eps_infeas": "float",
+    "alpha": "float",
+    "rho_x": "float",
+    "scale": "float",
+    "adaptive_scale": "bool",
+    "normalize": "bool",
+    "time_limit_secs": "float",
+    "acceleration_lookback": "int",
+    "acceleration_interval": "int",
+    "warm_start": "bool",
+    "write_data_filename": "str",
     "log_csv_filename": "str",
 }
 
 
 def names(experimental: bool = False) -> list[str]:
     """``"qpsolvers:<name>"`` for every solver qpsolvers finds here (not yet smoke-tested)."""
-    return [PREFIX + s for s in sorted(qpsolvers.available_solvers)
-            if experimental or s not in EXPERIMENTAL]
+    return [
+        PREFIX + s
+        for s in sorted(qpsolvers.available_solvers)
+        if experimental or s not in EXPERIMENTAL
+    ]
 
 
 @functools.cache
@@ -79,31 +106,47 @@ def option_spec(solver: str) -> dict[str, str] | None:
         ext.osqp_set_default_settings(settings)
         spec = {
             k: "bool" if k in _OSQP_BOOLS else kind_of(getattr(settings, k))
-            for k in ext.OSQPSettings.__dict__ if not k.startswith("_")
+            for k in ext.OSQPSettings.__dict__
+            if not k.startswith("_")
         }
     elif solver == "clarabel":
         import clarabel
 
         defaults = clarabel.DefaultSettings()
         spec = {
-            k: kind_of(getattr(defaults, k)) for k in dir(defaults)
+            k: kind_of(getattr(defaults, k))
+            for k in dir(defaults)
             if not k.startswith("_") and not callable(getattr(defaults, k))
         }
     elif solver == "daqp":
         import daqp
 
-        skip = {"H", "f", "A", "bupper", "blower", "sense", "break_points", "is_avi",
-                "primal_start", "dual_start"}
+        skip = {
+            "H",
+            "f",
+            "A",
+            "bupper",
+            "blower",
+            "sense",
+            "break_points",
+            "is_avi",
+            "primal_start",
+            "dual_start",
+        }
         spec = {
             p.name: kind_of(p.default)
-            for p in inspect.signature(daqp.solve).parameters.values() if p.name not in skip
+            for p in inspect.signature(daqp.solve).parameters.values()
+            if p.name not in skip
         }
     elif solver == "highs":
         import highspy
 
         options = highspy.HighsOptions()
-        spec = {k: kind_of(getattr(options, k)) for k in dir(options) if not k.startswith("_")
-                and not callable(getattr(options, k))}
+        spec = {
+            k: kind_of(getattr(options, k))
+            for k in dir(options)
+            if not k.startswith("_") and not callable(getattr(options, k))
+        }
     elif solver == "scs":
         spec = dict(_SCS_OPTIONS)
     if spec is not None:
@@ -143,9 +186,9 @@ class QPSolversSolver(Solver):
 
     def __init__(self, name: str, **settings: Any) -> None:
         super().__init__(name)
-        if not name.startswith(PREFIX) or name[len(PREFIX):] not in qpsolvers.available_solvers:
+        if not name.startswith(PREFIX) or name[len(PREFIX) :] not in qpsolvers.available_solvers:
             raise ProblemError(f"{name}: not a qpsolvers backend here ({names()})")
-        self._solver = name[len(PREFIX):]
+        self._solver = name[len(PREFIX) :]
         given = check_options(name, settings, option_spec(self._solver))
         self.settings = {**DEFAULTS.get(self._solver, {}), **given}
         self._verbose = bool(self.settings.pop("verbose", False))
@@ -211,8 +254,9 @@ class QPSolversSolver(Solver):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 if self._verbose:
-                    sol = qpsolvers.solve_problem(problem, solver=self._solver, verbose=True,
-                                                  **kwargs)
+                    sol = qpsolvers.solve_problem(
+                        problem, solver=self._solver, verbose=True, **kwargs
+                    )
                 else:
                     with quiet():
                         sol = qpsolvers.solve_problem(problem, solver=self._solver, **kwargs)
@@ -229,6 +273,10 @@ class QPSolversSolver(Solver):
             status = Status.OPTIMAL if x is not None else Status.ERROR
             if x is not None:
                 y = self._dual(sol, upper, lower, eq)
-        extras.update(native_status=native, found=bool(sol.found),
-                      build_time=sol.build_time, native_solve_time=sol.solve_time)
+        extras.update(
+            native_status=native,
+            found=bool(sol.found),
+            build_time=sol.build_time,
+            native_solve_time=sol.solve_time,
+        )
         return self._solution(x, status, y, iterations, elapsed, extras)

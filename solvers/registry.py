@@ -76,11 +76,28 @@ def _factory(name: str) -> Callable[..., Solver]:
 
 #: Smoke QPs with their minimisers: one-sided and infinite rows; an equality and a coupled row.
 _SMOKE = (
-    (QP(np.eye(2), -np.ones(2), np.array([[1.0, 1.0], [0.0, 1.0]]),
-        np.array([-np.inf, -0.25]), np.array([1.0, np.inf])), [0.5, 0.5], [1.0, 1.0]),
-    (QP(np.array([[4.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 1.0]]), np.array([1.0, 1.0, -1.0]),
-        np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]), np.array([1.0, -np.inf]),
-        np.array([1.0, 0.5])), [0.5, 0.5, 0.0], None),
+    (
+        QP(
+            np.eye(2),
+            -np.ones(2),
+            np.array([[1.0, 1.0], [0.0, 1.0]]),
+            np.array([-np.inf, -0.25]),
+            np.array([1.0, np.inf]),
+        ),
+        [0.5, 0.5],
+        [1.0, 1.0],
+    ),
+    (
+        QP(
+            np.array([[4.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 1.0]]),
+            np.array([1.0, 1.0, -1.0]),
+            np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]),
+            np.array([1.0, -np.inf]),
+            np.array([1.0, 0.5]),
+        ),
+        [0.5, 0.5, 0.0],
+        None,
+    ),
 )
 
 

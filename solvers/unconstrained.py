@@ -104,6 +104,8 @@ class UnconstrainedSolver(Solver):
             else:
                 x, status = None, Status.DUAL_INFEASIBLE
         elapsed = perf_counter() - t0
-        extras = {"factorization": "cholesky" if self._cho is not None else "eigh",
-                  "stationarity": gap}
+        extras = {
+            "factorization": "cholesky" if self._cho is not None else "eigh",
+            "stationarity": gap,
+        }
         return self._solution(x, status, None, 0, elapsed, extras)

@@ -19,8 +19,9 @@ def test_paper_model_is_eqs_6_7() -> None:
     assert m.dt == 0.025
     # poles of z^2 - 1.811 z + 0.8147, by the quadratic formula
     disc = np.sqrt(1.811**2 - 4 * 0.8147)
-    np.testing.assert_allclose(np.sort(m.poles), np.sort([(1.811 - disc) / 2, (1.811 + disc) / 2]),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.sort(m.poles), np.sort([(1.811 - disc) / 2, (1.811 + disc) / 2]), rtol=0, atol=1e-12
+    )
     np.testing.assert_allclose(m.dc_gain, 0.0044 / (1 - 1.811 + 0.8147), rtol=1e-12, atol=0)
 
 
@@ -43,15 +44,18 @@ def test_step_response_matches_python_control(n: int) -> None:
 )
 def test_step_response_any_order_matches_lfilter(a: list[float], b: list[float], n: int) -> None:
     m = admc.ARXModel(a, b, 0.1)
-    np.testing.assert_allclose(m.step_response(n), arx_step_response(a, b, n), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        m.step_response(n), arx_step_response(a, b, n), rtol=1e-9, atol=1e-12
+    )
 
 
 def test_step_response_function_reevaluates_with_theta() -> None:
     f = admc.step_response_function(2, 1, 40)
     for theta in ([-1.5, 0.6, 0.1], [-1.811, 0.8147, 0.0044], [0.2, 0.0, 1.0]):
         s = np.asarray(f(theta)).ravel()
-        np.testing.assert_allclose(s, arx_step_response(theta[:2], theta[2:], 40), rtol=1e-10,
-                                   atol=1e-14)
+        np.testing.assert_allclose(
+            s, arx_step_response(theta[:2], theta[2:], 40), rtol=1e-10, atol=1e-14
+        )
 
 
 def test_simulate_matches_python_control_forced_response() -> None:
@@ -80,7 +84,7 @@ def test_bad_arx_raises_naming_field(kwargs: dict, field: str) -> None:
 
 
 def test_bad_step_length() -> None:
-    with pytest.raises(admc.ProblemError, match="^n:"):
+    with pytest.raises(admc.ProblemError, match=r"^n:"):
         admc.ARXModel.paper().step_response(0)
     with pytest.raises(ValueError):  # ProblemError is a ValueError
         admc.ARXModel.paper().step_response(2.5)  # type: ignore[arg-type]

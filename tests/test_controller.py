@@ -14,7 +14,9 @@ from tests.conftest import arx_step_response, cvxpy_dmc
 
 A, B = [-1.811, 0.8147], [0.0044]
 CONS = admc.Constraints(u_min=-2.0, u_max=2.0, du_min=-0.2, du_max=0.2)
-BACKENDS = [b for b in ("osqp", "daqp", "qpsolvers:osqp", "casadi:qpoases") if b in solvers.available()]
+BACKENDS = [
+    b for b in ("osqp", "daqp", "qpsolvers:osqp", "casadi:qpoases") if b in solvers.available()
+]
 
 
 class ARXPlant:
@@ -59,7 +61,9 @@ def test_each_closed_loop_move_is_the_instant_qp_optimum(backend: str) -> None:
     s = arx_step_response(A, B, 120)
     p, c, r, alpha = 8, 4, 0.05, 0.3
     settings = {"eps_abs": 1e-8, "eps_rel": 1e-8} if backend == "osqp" else {}
-    dmc = admc.DMC(s, p, c, r, alpha=alpha, constraints=CONS, solver=backend, solver_settings=settings)
+    dmc = admc.DMC(
+        s, p, c, r, alpha=alpha, constraints=CONS, solver=backend, solver_settings=settings
+    )
     plant = ARXPlant([-1.75, 0.76], [0.006])  # model mismatch on purpose
     n_active = 0
     for k in range(80):
@@ -116,14 +120,16 @@ def test_non_finite_measurement_holds_and_counts() -> None:
 
 def test_wrong_setpoint_shape_is_a_problem_error() -> None:
     dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1)
-    with pytest.raises(admc.ProblemError, match="^setpoint"):
+    with pytest.raises(admc.ProblemError, match=r"^setpoint"):
         dmc.step(0.0, np.ones(4))
 
 
 def test_setpoint_preview_array_matches_reference() -> None:
     s = arx_step_response(A, B, 60)
     sp = np.linspace(0.1, 0.5, 6)
-    dmc = admc.DMC(s, 6, 2, 0.2, alpha=0.5, constraints=CONS, solver="daqp" if "daqp" in BACKENDS else "osqp")
+    dmc = admc.DMC(
+        s, 6, 2, 0.2, alpha=0.5, constraints=CONS, solver="daqp" if "daqp" in BACKENDS else "osqp"
+    )
     du = dmc.step(0.0, sp)
     ref = cvxpy_dmc(s, 6, 2, 0.2, 0.0, np.zeros(6), sp, 0.0, 0.5, CONS)
     assert du == pytest.approx(ref[0], abs=1e-5)
@@ -132,8 +138,15 @@ def test_setpoint_preview_array_matches_reference() -> None:
 def test_swap_step_response_keeps_solver_and_matches_new_model() -> None:
     s1 = arx_step_response(A, B, 60)
     s2 = arx_step_response([-1.6, 0.65], [0.02], 60)
-    dmc = admc.DMC(s1, 5, 5, 0.01, constraints=CONS, fast_path=False,
-                   solver_settings={"eps_abs": 1e-8, "eps_rel": 1e-8})
+    dmc = admc.DMC(
+        s1,
+        5,
+        5,
+        0.01,
+        constraints=CONS,
+        fast_path=False,
+        solver_settings={"eps_abs": 1e-8, "eps_rel": 1e-8},
+    )
     backend = dmc._backend
     dmc.step(0.0, 1.0)
     dmc.set_step_response(s2)
@@ -148,11 +161,11 @@ def test_swap_step_response_keeps_solver_and_matches_new_model() -> None:
 
 def test_swap_rejects_bad_models() -> None:
     dmc = admc.DMC(arx_step_response(A, B, 60), 5, 5, 0.0)
-    with pytest.raises(admc.ProblemError, match="^step_response"):
+    with pytest.raises(admc.ProblemError, match=r"^step_response"):
         dmc.set_step_response(np.ones(10))
-    with pytest.raises(admc.ProblemError, match="^step_response"):
+    with pytest.raises(admc.ProblemError, match=r"^step_response"):
         dmc.set_step_response(np.r_[np.ones(59), np.nan])
-    with pytest.raises(admc.ProblemError, match="^step_response"):
+    with pytest.raises(admc.ProblemError, match=r"^step_response"):
         dmc.set_step_response(np.zeros(60))  # r = 0 and G = 0: Hessian singular
 
 

@@ -8,12 +8,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import admc
-from admc.identification import excitation, fit_percent, identify_arx, identify_plant, run_experiment
+from admc.identification import (
+    excitation,
+    fit_percent,
+    identify_arx,
+    identify_plant,
+    run_experiment,
+)
 
 
 @settings(max_examples=25, deadline=None)
 @given(
-    r=st.floats(0.2, 0.97), angle=st.floats(0.0, 1.2),
+    r=st.floats(0.2, 0.97),
+    angle=st.floats(0.0, 1.2),
     b=st.lists(st.floats(-2, 2).filter(lambda v: abs(v) > 0.05), min_size=1, max_size=3),
     seed=st.integers(0, 2**16),
 )
@@ -63,8 +70,12 @@ def test_resample_keeps_step_response_at_common_instants(factor: int) -> None:
     """ZOH equivalents of one continuous system share step-response samples exactly."""
     m = admc.ARXModel.paper()
     fine = m.resample(m.dt / factor)
-    np.testing.assert_allclose(fine.step_response(60 * factor)[factor - 1 :: factor],
-                               m.step_response(60), rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(
+        fine.step_response(60 * factor)[factor - 1 :: factor],
+        m.step_response(60),
+        rtol=1e-8,
+        atol=1e-12,
+    )
     back = fine.resample(m.dt)
     np.testing.assert_allclose(back.step_response(60), m.step_response(60), rtol=1e-8, atol=1e-12)
 
@@ -86,7 +97,7 @@ def test_resample_matches_python_control_continuous_equivalent() -> None:
 def test_bad_identification_input() -> None:
     with pytest.raises(admc.ProblemError):
         identify_arx(np.ones(3), np.ones(3), 2, 1, 0.1)
-    with pytest.raises(admc.ProblemError, match="^kind"):
+    with pytest.raises(admc.ProblemError, match=r"^kind"):
         excitation("sine", 10)  # type: ignore[arg-type]
-    with pytest.raises(admc.ProblemError, match="^dt"):
+    with pytest.raises(admc.ProblemError, match=r"^dt"):
         admc.ARXModel.paper().resample(0.0)

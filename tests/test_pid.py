@@ -53,7 +53,7 @@ GAINS = tune_altitude_pid(P, DT)
     ],
 )
 def test_gains_validation_names_the_field(kwargs: dict, field: str) -> None:
-    with pytest.raises(ProblemError, match="^" + re.escape(field)):
+    with pytest.raises(ProblemError, match=r"^" + re.escape(field)):
         PIDGains(**kwargs)
 
 

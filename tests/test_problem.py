@@ -32,10 +32,14 @@ def test_gain_matrix_is_eq_20(p: int, r: float, data: st.DataObject) -> None:
 
 
 @settings(max_examples=40, deadline=None)
-@given(alpha=st.floats(0.0, 0.99), y=st.floats(-10, 10), sp=st.floats(-10, 10), p=st.integers(1, 30))
+@given(
+    alpha=st.floats(0.0, 0.99), y=st.floats(-10, 10), sp=st.floats(-10, 10), p=st.integers(1, 30)
+)
 def test_reference_trajectory_is_eq_16(alpha: float, y: float, sp: float, p: int) -> None:
     got = admc.reference_trajectory(y, np.full(p, sp), alpha)
-    np.testing.assert_allclose(got, loop_reference(y, np.full(p, sp), alpha), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        got, loop_reference(y, np.full(p, sp), alpha), rtol=1e-12, atol=1e-12
+    )
     # the closed form of the recursion for a constant set-point
     i = np.arange(1, p + 1)
     np.testing.assert_allclose(got, alpha**i * y + (1 - alpha**i) * sp, rtol=1e-10, atol=1e-10)
@@ -43,8 +47,9 @@ def test_reference_trajectory_is_eq_16(alpha: float, y: float, sp: float, p: int
 
 def _kwargs(**over):
     s = arx_step_response([-1.811, 0.8147], [0.0044], 60)
-    base = dict(step_response=s, p=5, c=3, r=0.1, y=0.0, free_response=np.zeros(5),
-                setpoint=1.0, u_prev=0.0)
+    base = dict(
+        step_response=s, p=5, c=3, r=0.1, y=0.0, free_response=np.zeros(5), setpoint=1.0, u_prev=0.0
+    )
     base.update(over)
     return base
 
@@ -56,7 +61,9 @@ def test_problem_error_and_setpoint_broadcast() -> None:
     np.testing.assert_array_equal(e, np.ones(5))
     du = np.array([0.3, -0.1, 0.2])
     G = loop_dynamic_matrix(prob.step_response, 5, 3)
-    assert prob.cost(du) == pytest.approx(np.sum((e - G @ du) ** 2) + 0.1 * np.sum(du**2), rel=1e-12)
+    assert prob.cost(du) == pytest.approx(
+        np.sum((e - G @ du) ** 2) + 0.1 * np.sum(du**2), rel=1e-12
+    )
 
 
 @pytest.mark.parametrize(

@@ -97,7 +97,7 @@ def test_names() -> None:
     ],
 )
 def test_params_validation_names_the_field(kwargs: dict, field: str) -> None:
-    with pytest.raises(ProblemError, match="^" + re.escape(field)):
+    with pytest.raises(ProblemError, match=r"^" + re.escape(field)):
         QuadrotorParams(**kwargs)
 
 
@@ -397,5 +397,5 @@ def test_cvodes_plant_agrees_with_rk4_plant() -> None:
     ],
 )
 def test_plant_input_validation(call, field: str) -> None:
-    with pytest.raises(ProblemError, match="^" + re.escape(field)):
+    with pytest.raises(ProblemError, match=r"^" + re.escape(field)):
         call(Quadrotor())

@@ -34,9 +34,14 @@ def test_scenario_profiles_by_hand() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"reference": "square"}, "reference"), ({"t_end": 0.0}, "t_end"),
-     ({"noise_std": -1.0}, "noise_std"), ({"mass_change": 0.0}, "mass_change"),
-     ({"amplitude": math.nan}, "amplitude"), ({"frequency": 0.0}, "frequency")],
+    [
+        ({"reference": "square"}, "reference"),
+        ({"t_end": 0.0}, "t_end"),
+        ({"noise_std": -1.0}, "noise_std"),
+        ({"mass_change": 0.0}, "mass_change"),
+        ({"amplitude": math.nan}, "amplitude"),
+        ({"frequency": 0.0}, "frequency"),
+    ],
 )
 def test_bad_scenarios_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(admc.ProblemError, match=rf"^{field}"):
@@ -51,8 +56,9 @@ def test_hover_stays_put() -> None:
 
 def test_disturbance_rejected_by_force_balance() -> None:
     """After a constant force F_d (up) the integral action holds altitude with T = m g - F_d."""
-    tr = simulate(Quadrotor(), pid_loop(), SCENARIOS["disturbance"].with_(dist_duration=math.inf,
-                                                                          t_end=30.0))
+    tr = simulate(
+        Quadrotor(), pid_loop(), SCENARIOS["disturbance"].with_(dist_duration=math.inf, t_end=30.0)
+    )
     assert tr.altitude[-1] == pytest.approx(1.0, abs=1e-3)
     assert tr.thrust[-1] == pytest.approx(0.55 * G + 1.0, abs=1e-3)
 
@@ -125,9 +131,9 @@ def test_dmc_cascade_tracks_offset_free() -> None:
 
 
 def test_bad_simulate_input() -> None:
-    with pytest.raises(admc.ProblemError, match="^dt"):
+    with pytest.raises(admc.ProblemError, match=r"^dt"):
         simulate(Quadrotor(), pid_loop(), SCENARIOS["step"], dt=-1.0)
-    with pytest.raises(admc.ProblemError, match="^scenario"):
+    with pytest.raises(admc.ProblemError, match=r"^scenario"):
         simulate(Quadrotor(), pid_loop(), "step")  # type: ignore[arg-type]
-    with pytest.raises(admc.ProblemError, match="^controller"):
+    with pytest.raises(admc.ProblemError, match=r"^controller"):
         simulate(Quadrotor(), object(), SCENARIOS["step"])

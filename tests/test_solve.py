@@ -51,19 +51,38 @@ def dmc_problems(draw: st.DrawFn, bounded: bool = True) -> dict:
     else:
         cons = admc.Constraints()
     return dict(
-        step_response=s, p=p, c=c, r=draw(st.floats(1e-3, 10.0)), y=y, free_response=f,
-        setpoint=draw(st.floats(-5, 5)), u_prev=u_prev, alpha=draw(st.floats(0.0, 0.9)),
+        step_response=s,
+        p=p,
+        c=c,
+        r=draw(st.floats(1e-3, 10.0)),
+        y=y,
+        free_response=f,
+        setpoint=draw(st.floats(-5, 5)),
+        u_prev=u_prev,
+        alpha=draw(st.floats(0.0, 0.9)),
         constraints=cons,
     )
 
 
 def _reference(kw: dict) -> np.ndarray:
-    return cvxpy_dmc(kw["step_response"], kw["p"], kw["c"], kw["r"], kw["y"], kw["free_response"],
-                     kw["setpoint"], kw["u_prev"], kw["alpha"], kw["constraints"])
+    return cvxpy_dmc(
+        kw["step_response"],
+        kw["p"],
+        kw["c"],
+        kw["r"],
+        kw["y"],
+        kw["free_response"],
+        kw["setpoint"],
+        kw["u_prev"],
+        kw["alpha"],
+        kw["constraints"],
+    )
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(kw=dmc_problems())
 def test_qp_agrees_with_cvxpy_clarabel(backend: str, kw: dict) -> None:
     prob = admc.DMCProblem(**kw)
@@ -99,8 +118,17 @@ def test_unconstrained_qp_equals_closed_form_gain(kw: dict) -> None:
 
 def _paper_step_problem(**over) -> admc.DMCProblem:
     s = arx_step_response([-1.811, 0.8147], [0.0044], 60)
-    kw = dict(step_response=s, p=5, c=5, r=1e-4, y=0.0, free_response=np.zeros(5), setpoint=1.0,
-              u_prev=0.0, constraints=admc.Constraints(u_min=-3, u_max=3, du_min=-1, du_max=1))
+    kw = dict(
+        step_response=s,
+        p=5,
+        c=5,
+        r=1e-4,
+        y=0.0,
+        free_response=np.zeros(5),
+        setpoint=1.0,
+        u_prev=0.0,
+        constraints=admc.Constraints(u_min=-3, u_max=3, du_min=-1, du_max=1),
+    )
     kw.update(over)
     return admc.DMCProblem(**kw)
 
@@ -114,8 +142,9 @@ def test_active_constraints_hold_where_closed_form_breaks_them(backend: str) -> 
     assert not qp.fast_path
     assert qp.violation <= 1e-7
     assert qp.constraints_active.any()
-    ref = cvxpy_dmc(prob.step_response, 5, 5, prob.r, 0.0, np.zeros(5), 1.0, 0.0, 0.0,
-                    prob.constraints)
+    ref = cvxpy_dmc(
+        prob.step_response, 5, 5, prob.r, 0.0, np.zeros(5), 1.0, 0.0, 0.0, prob.constraints
+    )
     np.testing.assert_allclose(qp.du, ref, rtol=0, atol=1e-5)
     clipped = admc.solve(prob, solver="closed-form-clipped")
     assert clipped.violation == 0.0
@@ -136,8 +165,9 @@ def test_cost_is_eq_15_and_matches_reference() -> None:
     sol = admc.solve(prob, solver=BACKENDS[0])
     G = loop_dynamic_matrix(prob.step_response, 5, 5)
     e = np.ones(5)
-    assert sol.cost == pytest.approx(np.sum((e - G @ sol.du) ** 2) + prob.r * np.sum(sol.du**2),
-                                     rel=1e-12)
+    assert sol.cost == pytest.approx(
+        np.sum((e - G @ sol.du) ** 2) + prob.r * np.sum(sol.du**2), rel=1e-12
+    )
     df = sol.to_pandas()
     assert list(df.columns) == ["du", "u", "y_pred", "y_ref"]
     assert len(df) == 5

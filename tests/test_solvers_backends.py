@@ -60,8 +60,9 @@ def test_constraint_free_qp(name: str) -> None:
     solver = solvers.get_solver(name)
     solver.setup(qp)
     sol = solver.solve()
-    np.testing.assert_allclose(sol.x, np.linalg.solve(qp.P, -qp.q), rtol=0,
-                               atol=max(solvers.tolerance(name), 1e-9) * 10)
+    np.testing.assert_allclose(
+        sol.x, np.linalg.solve(qp.P, -qp.q), rtol=0, atol=max(solvers.tolerance(name), 1e-9) * 10
+    )
     assert sol.primal_residual == 0.0
 
 
@@ -72,8 +73,13 @@ NEEDS_DEFINITE_P = {"casadi:daqp"}
 @pytest.mark.parametrize("name", QP_BACKENDS)
 def test_psd_singular_hessian(name: str) -> None:
     """P = diag(1, 0) with x2 boxed: PSD-singular (DAQP handles it through eps_prox)."""
-    qp = solvers.QP(np.diag([1.0, 0.0]), np.array([-1.0, 1.0]), np.eye(2),
-                    np.array([-5.0, -2.0]), np.array([5.0, 2.0]))
+    qp = solvers.QP(
+        np.diag([1.0, 0.0]),
+        np.array([-1.0, 1.0]),
+        np.eye(2),
+        np.array([-5.0, -2.0]),
+        np.array([5.0, 2.0]),
+    )
     solver = solvers.get_solver(name)
     solver.setup(qp)
     sol = solver.solve()

@@ -18,9 +18,18 @@ S = solvers.Status
 
 
 def test_exit_flags_follow_daqp_h() -> None:
-    expected = {2: S.OPTIMAL_INACCURATE, 1: S.OPTIMAL, -1: S.PRIMAL_INFEASIBLE, -2: S.ERROR,
-                -3: S.DUAL_INFEASIBLE, -4: S.MAX_ITER, -5: S.ERROR, -6: S.ERROR,
-                -7: S.TIME_LIMIT, -8: S.ERROR}
+    expected = {
+        2: S.OPTIMAL_INACCURATE,
+        1: S.OPTIMAL,
+        -1: S.PRIMAL_INFEASIBLE,
+        -2: S.ERROR,
+        -3: S.DUAL_INFEASIBLE,
+        -4: S.MAX_ITER,
+        -5: S.ERROR,
+        -6: S.ERROR,
+        -7: S.TIME_LIMIT,
+        -8: S.ERROR,
+    }
     assert {flag: st for flag, (_name, st) in DAQP_EXITFLAGS.items()} == expected
     for flag, status in expected.items():
         assert map_exitflag(flag) is status
@@ -62,8 +71,13 @@ def test_recovers_after_an_infeasible_solve() -> None:
 
 
 def test_singular_hessian_needs_eps_prox() -> None:
-    qp = solvers.QP(np.diag([1.0, 0.0]), np.array([-1.0, 1.0]), np.eye(2),
-                    np.array([-5.0, -2.0]), np.array([5.0, 2.0]))
+    qp = solvers.QP(
+        np.diag([1.0, 0.0]),
+        np.array([-1.0, 1.0]),
+        np.eye(2),
+        np.array([-5.0, -2.0]),
+        np.array([5.0, 2.0]),
+    )
     solver = DAQPSolver()  # eps_prox < 0: automatic
     solver.setup(qp)
     np.testing.assert_allclose(solver.solve().x, [1.0, -2.0], rtol=0, atol=1e-9)

@@ -74,9 +74,21 @@ SETTINGS_CASES = [
 ]
 
 
-@pytest.mark.parametrize("name", ["osqp", "daqp", "unconstrained", "qpsolvers:osqp",
-                                  "qpsolvers:clarabel", "qpsolvers:daqp", "qpsolvers:highs",
-                                  "qpsolvers:scs", "casadi:qpoases", "casadi:osqp"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "osqp",
+        "daqp",
+        "unconstrained",
+        "qpsolvers:osqp",
+        "qpsolvers:clarabel",
+        "qpsolvers:daqp",
+        "qpsolvers:highs",
+        "qpsolvers:scs",
+        "casadi:qpoases",
+        "casadi:osqp",
+    ],
+)
 def test_unknown_setting_lists_the_allowed_ones(name: str) -> None:
     if name not in solvers.available(experimental=True):
         pytest.skip(f"{name} not available here")

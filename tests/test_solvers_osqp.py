@@ -24,8 +24,9 @@ def infeasible_qp() -> solvers.QP:
 
 def unbounded_qp() -> solvers.QP:
     """P = 0, q = (-1, 0), only x2 bounded: the objective goes to -inf along x1."""
-    return solvers.QP(np.zeros((2, 2)), np.array([-1.0, 0.0]), np.array([[0.0, 1.0]]),
-                      [-1.0], [1.0])
+    return solvers.QP(
+        np.zeros((2, 2)), np.array([-1.0, 0.0]), np.array([[0.0, 1.0]]), [-1.0], [1.0]
+    )
 
 
 def test_warm_start_cuts_iterations() -> None:

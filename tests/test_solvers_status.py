@@ -56,8 +56,9 @@ def test_qpsolvers_never_returns_an_unfound_iterate() -> None:
 
 def test_qpsolvers_duals_follow_osqp_convention() -> None:
     # min ½|x|² - x1 - x2  s.t.  x1 + x2 <= 1 (upper active: y > 0), x1 - x2 >= 0.5 (lower)
-    qp = solvers.QP(np.eye(2), -np.ones(2), np.array([[1.0, 1.0], [1.0, -1.0]]),
-                    [-np.inf, 0.5], [1.0, np.inf])
+    qp = solvers.QP(
+        np.eye(2), -np.ones(2), np.array([[1.0, 1.0], [1.0, -1.0]]), [-np.inf, 0.5], [1.0, np.inf]
+    )
     ref = solvers.get_solver("daqp")
     ref.setup(qp)
     expected = ref.solve()
@@ -117,9 +118,22 @@ def test_casadi_stats_mapping() -> None:
     assert map_stats("osqp", inaccurate) is S.OPTIMAL_INACCURATE
     assert map_stats("daqp", {"success": False, "return_status": -1}) is PI
     assert map_stats("daqp", {"success": False, "return_status": 0}) is ERR
-    assert map_stats("superscs", {"success": False, "return_status": None,
-                                  "unified_return_status": "SOLVER_RET_LIMITED"}) is MAXIT
+    assert (
+        map_stats(
+            "superscs",
+            {
+                "success": False,
+                "return_status": None,
+                "unified_return_status": "SOLVER_RET_LIMITED",
+            },
+        )
+        is MAXIT
+    )
     infeasible = {"success": False, "unified_return_status": "SOLVER_RET_INFEASIBLE"}
     assert map_stats("x", infeasible) is PI
-    assert map_stats("qrqp", {"success": False,
-                              "return_status": "Failed to calculate search direction"}) is ERR
+    assert (
+        map_stats(
+            "qrqp", {"success": False, "return_status": "Failed to calculate search direction"}
+        )
+        is ERR
+    )

@@ -119,16 +119,21 @@ def kkt(qp: solvers.QP, x: np.ndarray, y: np.ndarray) -> dict[str, float]:
     aty = qp.A.T @ y
     px = qp.P @ x
     scale = 1.0 + max(np.abs(px).max(), np.abs(qp.q).max(), np.abs(aty).max(initial=0.0))
-    bound = 1.0 + max(np.abs(qp.l[np.isfinite(qp.l)]).max(initial=0.0),
-                      np.abs(qp.u[np.isfinite(qp.u)]).max(initial=0.0))
+    bound = 1.0 + max(
+        np.abs(qp.l[np.isfinite(qp.l)]).max(initial=0.0),
+        np.abs(qp.u[np.isfinite(qp.u)]).max(initial=0.0),
+    )
     ypos, yneg = np.maximum(y, 0.0), np.maximum(-y, 0.0)
     with np.errstate(invalid="ignore"):
-        sign = max(ypos[~np.isfinite(qp.u)].max(initial=0.0),
-                   yneg[~np.isfinite(qp.l)].max(initial=0.0))
+        sign = max(
+            ypos[~np.isfinite(qp.u)].max(initial=0.0), yneg[~np.isfinite(qp.l)].max(initial=0.0)
+        )
         up = np.isfinite(qp.u)
         lo = np.isfinite(qp.l)
-        comp = max(np.abs(ypos[up] * (qp.u[up] - ax[up])).max(initial=0.0),
-                   np.abs(yneg[lo] * (ax[lo] - qp.l[lo])).max(initial=0.0))
+        comp = max(
+            np.abs(ypos[up] * (qp.u[up] - ax[up])).max(initial=0.0),
+            np.abs(yneg[lo] * (ax[lo] - qp.l[lo])).max(initial=0.0),
+        )
     primal = max(0.0, (qp.l - ax).max(initial=0.0), (ax - qp.u).max(initial=0.0))
     ymax = 1.0 + np.abs(y).max(initial=0.0)
     return {

@@ -112,8 +112,9 @@ def pattern_pair(rng: np.random.Generator) -> tuple[solvers.QP, solvers.QP]:
     return solvers.QP(P1, q1, A1, lo, up), solvers.QP(P2, q2, A2, lo - 0.1, up + 0.2)
 
 
-@pytest.mark.parametrize("fields", [("P",), ("A",), ("P", "A"), ("q", "l", "u"),
-                                    ("q", "l", "u", "P", "A")])
+@pytest.mark.parametrize(
+    "fields", [("P",), ("A",), ("P", "A"), ("q", "l", "u"), ("q", "l", "u", "P", "A")]
+)
 @pytest.mark.parametrize("name", ALL)
 def test_update_equals_fresh_setup(name: str, fields: tuple[str, ...]) -> None:
     for seed in range(3):
@@ -177,8 +178,9 @@ def test_updates_without_constraints(name: str) -> None:
     solver.update(q=np.array([2.0, -2.0]), l=np.zeros(0), u=np.zeros(0))
     solver.update(P=2 * np.eye(2), A=np.zeros((0, 2)))
     sol = solver.solve()
-    np.testing.assert_allclose(sol.x, [-1.0, 1.0], rtol=0,
-                               atol=10 * max(solvers.tolerance(name), 1e-9))
+    np.testing.assert_allclose(
+        sol.x, [-1.0, 1.0], rtol=0, atol=10 * max(solvers.tolerance(name), 1e-9)
+    )
     assert sol.primal_residual == 0.0
 
 
