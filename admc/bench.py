@@ -26,7 +26,7 @@ HORIZONS = ((5, 5), (20, 10), (60, 20), (200, 50))
 #: Plant used in the replay: the paper's ARX with a mismatch, so the loop is not trivial.
 PLANT_A = (-1.80, 0.8050)
 PLANT_B = (0.0050,)
-CONSTRAINTS = Constraints(u_min=-1.2, u_max=1.2, du_min=-0.05, du_max=0.05)
+CONSTRAINTS = Constraints(u_min=-1.2, u_max=1.2, du_min=-0.1, du_max=0.1)
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,8 @@ class BenchRow:
     median_us: float
     p99_us: float
     max_us: float
+    qp_median_us: float
+    qp_p99_us: float
     active_share: float
     fallbacks: int
     max_first_move_error: float
@@ -50,7 +52,7 @@ def _setpoint(k: int) -> float:
 
 
 def replay(
-    solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-3, reference: str | None = None
+    solver: str, p: int, c: int, steps: int = 2000, r: float = 1e-2, reference: str | None = None
 ) -> BenchRow:
     """Run the closed loop once with ``solver`` and time every ``DMC.step``."""
     model = ARXModel.paper()
@@ -62,6 +64,7 @@ def replay(
     y_hist = [0.0] * na
     u_hist = [0.0] * nb
     times = np.empty(steps)
+    qp_step = np.zeros(steps, dtype=bool)
     records = []
     active = 0
     for k in range(steps):
@@ -72,7 +75,8 @@ def replay(
         t0 = time.perf_counter_ns()
         u = dmc.step(y, sp)
         times[k] = time.perf_counter_ns() - t0
-        active += not dmc.last_fast_path
+        qp_step[k] = not dmc.last_fast_path
+        active += qp_step[k]
         if y0 is not None:
             if k == 0:
                 y0[:] = y
@@ -89,7 +93,11 @@ def replay(
             ref = solve(prob, solver=reference, fast_path=False)
             errs.append(abs(move - ref.du[0]))
         err = float(np.max(errs))
-    warm = times[min(50, steps // 10) :] / 1e3
+    skip = min(50, steps // 10)
+    warm = times[skip:] / 1e3
+    qp_times = warm[qp_step[skip:]]
+    qp_med = float(np.median(qp_times)) if qp_times.size else float("nan")
+    qp_p99 = float(np.percentile(qp_times, 99)) if qp_times.size else float("nan")
     return BenchRow(
         solver,
         p,
@@ -98,6 +106,8 @@ def replay(
         float(np.median(warm)),
         float(np.percentile(warm, 99)),
         float(warm.max()),
+        qp_med,
+        qp_p99,
         active / steps,
         dmc.n_fallbacks,
         err,
@@ -112,12 +122,13 @@ def run(
 ) -> list[BenchRow]:
     """Benchmark every backend (default: :func:`admc.available_solvers`) at every horizon pair."""
     names = solvers or available_solvers()
-    reference = None
-    if check:
-        reference = "qpsolvers:clarabel" if "qpsolvers:clarabel" in available_solvers() else "daqp"
     rows = []
     for p, c in horizons:
         for name in names:
+            # DAQP (dual active set) is exact to rounding; DAQP's own row is checked by qpOASES
+            reference = None
+            if check:
+                reference = "casadi:qpoases" if name == "daqp" else "daqp"
             gc.collect()
             gc.disable()
             try:
@@ -146,13 +157,15 @@ def machine() -> str:
 def to_markdown(rows: list[BenchRow]) -> str:
     """The table as Markdown."""
     head = (
-        "| solver | p | c | median µs | p99 µs | max µs | QP share | fallbacks | "
-        "max |Δu(k) − ref| |\n|---|---|---|---|---|---|---|---|---|"
+        "| solver | p | c | median µs | p99 µs | max µs | QP-step median µs | QP-step p99 µs "
+        "| QP share | fallbacks | max abs Δu(k) error |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for r in rows:
         lines.append(
             f"| {r.solver} | {r.p} | {r.c} | {r.median_us:.1f} | {r.p99_us:.1f} | {r.max_us:.0f} | "
+            f"{r.qp_median_us:.1f} | {r.qp_p99_us:.1f} | "
             f"{r.active_share:.0%} | {r.fallbacks} | {r.max_first_move_error:.1e} |"
         )
     return "\n".join(lines)

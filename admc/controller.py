@@ -24,7 +24,7 @@ from solvers import Status
 
 from .exceptions import ProblemError
 from .problem import Constraints, DMCProblem, dynamic_matrix, gain_matrix
-from .qp import clip_moves, constraint_bounds, constraint_matrix, violation
+from .qp import clip_moves, constraint_bounds, constraint_matrix
 from .solve import CLOSED_FORMS, check_solver_name, translate_errors
 
 #: A max_iter/time_limit iterate is used if it violates no bound by more than this.
@@ -116,6 +116,22 @@ class DMC:
         self._alpha_pow = proto.alpha ** np.arange(1, proto.p + 1)
         self._u0 = float(u0)
         self._A = constraint_matrix(self.c)
+        # feasibility test in absolute terms: rows w = A du (+ u_prev on thrust rows) must lie in
+        # [mid - half, mid + half]; infinite bounds are clipped to 1e30 so mid, half stay finite
+        big = 1e30
+        lo = np.clip(
+            np.r_[np.full(self.c, constraints.u_min), np.full(self.c, constraints.du_min)],
+            -big,
+            big,
+        )
+        hi = np.clip(
+            np.r_[np.full(self.c, constraints.u_max), np.full(self.c, constraints.du_max)],
+            -big,
+            big,
+        )
+        self._mid = 0.5 * (lo + hi)
+        self._half = 0.5 * (hi - lo)
+        self._neg_Gt = np.empty((self.c, self.p))
         self._set_model(np.array(proto.step_response))
         self._backend: solvers.Solver | None = None
         if solver not in CLOSED_FORMS:
@@ -134,6 +150,7 @@ class DMC:
         self._s_ext = np.r_[s, np.full(m - s.size, s[-1])]
         self._G = dynamic_matrix(s, self.p, self.c)
         self._Gt = np.ascontiguousarray(self._G.T)
+        self._neg_Gt = -self._Gt
         self._H = gain_matrix(s, self.p, self.c, self.r)
         P = self._Gt @ self._G + self.r * np.eye(self.c)
         self._P = 0.5 * (P + P.T)
@@ -164,6 +181,18 @@ class DMC:
         except (ProblemError, ValueError) as err:
             (self.step_response_, self._s_ext, self._G, self._Gt, self._H, self._P) = old
             raise ProblemError(f"step_response: rejected ({err})") from err
+
+    def _violation(self, du: np.ndarray) -> float:
+        """Largest bound violation of ``du`` from the current input (cheap: a few numpy calls).
+
+        Same value as :func:`admc.qp.violation` up to rounding, for bounds below 1e30.
+        """
+        w = self._A @ du
+        w[: self.c] += self.u_prev
+        w -= self._mid
+        np.abs(w, out=w)
+        w -= self._half
+        return max(0.0, float(w.max()))
 
     @property
     def G(self) -> np.ndarray:
@@ -279,7 +308,7 @@ class DMC:
             du = clip_moves(du, cons, self.u_prev)
             self.last_status = Status.OPTIMAL
             self.last_fast_path = True
-        elif self.fast_path and violation(du, cons, self.u_prev) == 0.0:
+        elif self.fast_path and self._violation(du) == 0.0:
             self.last_status = Status.OPTIMAL
             self.last_fast_path = True
             self.n_fast_path += 1
@@ -304,7 +333,7 @@ class DMC:
         self.last_fast_path = False
         self.n_solves += 1
         try:
-            backend.update(q=-(self._Gt @ e), l=self._lower, u=self._upper)
+            backend.update(q=self._neg_Gt @ e, l=self._lower, u=self._upper)
             sol = backend.solve()
         except solvers.QPError:  # never raise inside the loop
             self.last_status = Status.ERROR
@@ -316,7 +345,7 @@ class DMC:
             sol.status.is_optimal
             or (
                 sol.status in (Status.MAX_ITER, Status.TIME_LIMIT)
-                and violation(x, cons, self.u_prev) <= ITERATE_TOL
+                and self._violation(x) <= ITERATE_TOL
             )
         ):
             return np.asarray(x, dtype=np.float64)
@@ -326,7 +355,7 @@ class DMC:
         self.n_fallbacks += 1
         cons = self.constraints
         shifted = np.r_[self._plan[1:], 0.0]
-        if np.isfinite(shifted).all() and violation(shifted, cons, self.u_prev) <= ITERATE_TOL:
+        if np.isfinite(shifted).all() and self._violation(shifted) <= ITERATE_TOL:
             self.last_fallback = FALLBACKS[0]
             return shifted
         if np.isfinite(du_unc).all():

@@ -1,0 +1,143 @@
+"""Adaptive DMC: pole distance, the supervisor's switching rule, RLS inside the loop, rejection."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import admc
+from admc.adaptive import DISTURBANCE, NOMINAL, AdaptiveDMC, Supervisor, SupervisorConfig, pole_distance
+from tests.test_controller import ARXPlant
+
+NOM = np.array([0.9, 0.8])
+FAR = np.array([0.9, 0.6])  # distance 0.2
+
+
+def test_pole_distance_by_hand() -> None:
+    assert pole_distance([0.5, 0.9], [0.9, 0.5]) == 0.0
+    assert pole_distance([0.5, 0.9], [0.5, 0.8]) == pytest.approx(0.1)
+    assert pole_distance([0.5 + 0.1j, 0.5 - 0.1j], [0.5, 0.5]) == pytest.approx(0.1)
+    # Hausdorff: both poles near 0.9 vs a set with one far pole
+    assert pole_distance([0.9, 0.9], [0.9, 0.3]) == pytest.approx(0.6)
+
+
+def _run(sup: Supervisor, seq: list[np.ndarray]) -> list[str]:
+    return [sup.update(p) for p in seq]
+
+
+def test_supervisor_switches_after_confirm_and_back() -> None:
+    cfg = SupervisorConfig(on_threshold=0.1, off_threshold=0.05, confirm=5, dwell=20, warmup=0)
+    sup = Supervisor(NOM, cfg)
+    modes = _run(sup, [NOM] * 50 + [FAR] * 50 + [NOM] * 50)
+    # the 5th consecutive far sample (index 54) switches; the 5th near one after it (104) back
+    assert modes[53] == NOMINAL and modes[54] == DISTURBANCE
+    assert modes[103] == DISTURBANCE and modes[104] == NOMINAL
+    assert sup.switches == [(54, DISTURBANCE), (104, NOMINAL)]
+
+
+def test_supervisor_does_not_chatter() -> None:
+    cfg = SupervisorConfig(on_threshold=0.1, off_threshold=0.05, confirm=3, dwell=30, warmup=0)
+    sup = Supervisor(NOM, cfg)
+    # alternating every sample never confirms
+    _run(sup, [NOM, FAR] * 100)
+    assert sup.switches == []
+    # inside the hysteresis band (0.05 < d < 0.1) nothing happens in either mode
+    band = np.array([0.9, 0.72])  # d = 0.08
+    _run(sup, [FAR] * 10 + [band] * 200)
+    assert [m for _, m in sup.switches] == [DISTURBANCE]
+    # dwell: a quick return is held until 30 samples in the mode have passed
+    sup2 = Supervisor(NOM, cfg)
+    modes = _run(sup2, [FAR] * 3 + [NOM] * 40)
+    assert sup2.switches[0] == (2, DISTURBANCE)
+    assert sup2.switches[1][0] == 32  # 30 samples after entering
+
+
+def test_supervisor_ignores_warmup_and_invalid_estimates() -> None:
+    sup = Supervisor(NOM, SupervisorConfig(confirm=1, dwell=0, warmup=10))
+    _run(sup, [FAR] * 10 + [None] * 10)  # type: ignore[list-item]
+    assert sup.mode == NOMINAL
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"on_threshold": 0.0}, "on_threshold"), ({"off_threshold": 0.2, "on_threshold": 0.1}, "off_threshold"),
+     ({"confirm": 0}, "confirm"), ({"dwell": -1}, "dwell"), ({"warmup": 1.5}, "warmup")],
+)
+def test_bad_supervisor_config(kwargs: dict, field: str) -> None:
+    with pytest.raises(admc.ProblemError, match=rf"^{field}"):
+        SupervisorConfig(**kwargs)
+
+
+def _loop(ctl: AdaptiveDMC, plant: ARXPlant, n: int, sp) -> None:
+    for k in range(n):
+        u = ctl.step(plant.output(), sp(k))
+        plant.apply(u)
+
+
+def test_rls_inside_equals_standalone_rls_on_the_logged_data() -> None:
+    """The estimator in the loop sees phi(k) = [-y(k-1), -y(k-2), u(k-1)] of the deviation data."""
+    nominal = admc.ARXModel.paper()
+    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", adapt=False)
+    plant = ARXPlant([-1.8, 0.81], [0.005])
+    ys, us = [], []
+    for k in range(300):
+        y = plant.output()
+        u = ctl.step(y, 1.0 if (k // 50) % 2 else 0.0)
+        ys.append(y)
+        us.append(u)
+        plant.apply(u)
+    ref = admc.RLS(3, theta0=[1.0, 1.0, 0.0])
+    y = np.array(ys) - ys[0]
+    u = np.array(us)
+    for k in range(len(y)):
+        phi = [-(y[k - 1] if k >= 1 else 0.0), -(y[k - 2] if k >= 2 else 0.0), u[k - 1] if k >= 1 else 0.0]
+        ref.update(phi, y[k])
+    np.testing.assert_allclose(ctl.rls.theta, ref.theta, rtol=1e-12, atol=1e-12)
+    # with noise-free data from an ARX(2,1) plant the estimate converges to the plant
+    np.testing.assert_allclose(ctl.rls.theta, [-1.8, 0.81, 0.005], rtol=0, atol=1e-6)
+
+
+def test_disturbance_mode_uses_the_estimated_step_response() -> None:
+    """Plant far from the nominal model: the supervisor switches and the DMC's step response is
+    the estimate's, checked against lfilter of the estimated coefficients."""
+    nominal = admc.ARXModel.paper()
+    cfg = SupervisorConfig(on_threshold=0.05, off_threshold=0.02, confirm=3, dwell=10, warmup=30)
+    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", supervisor=cfg, refresh=1)
+    plant = ARXPlant([-1.6, 0.64], [0.02])  # poles 0.8, 0.8
+    _loop(ctl, plant, 400, lambda k: 1.0 if (k // 50) % 2 else 0.0)
+    assert ctl.mode == DISTURBANCE
+    theta = ctl.rls.theta
+    n = ctl.dmc.step_response_.size
+    expect = lfilter([0.0, theta[2]], [1.0, theta[0], theta[1]], np.ones(n + 1))[1:]
+    np.testing.assert_allclose(ctl.dmc.step_response_, expect, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(theta, [-1.6, 0.64, 0.02], rtol=0, atol=1e-6)
+
+
+def test_unstable_estimates_are_rejected_and_model_kept() -> None:
+    nominal = admc.ARXModel.paper()
+    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp",
+                      supervisor=SupervisorConfig(confirm=1, dwell=0, warmup=0))
+    before = ctl.dmc.step_response_.copy()
+    assert ctl._valid_poles(np.array([-2.5, 1.5, 0.1])) is None  # poles 1.5 and 1.0
+    assert ctl._valid_poles(np.array([np.nan, 0.0, 0.1])) is None
+    assert ctl._valid_poles(np.array([-1.8, 0.81, -0.01])) is None  # negative DC gain
+    np.testing.assert_array_equal(ctl.dmc.step_response_, before)
+
+
+def test_noisy_closed_loop_has_no_nan() -> None:
+    from admc.loops import admc_loop
+    from admc.quadrotor import Quadrotor
+    from admc.scenarios import SCENARIOS
+    from admc.simulate import simulate
+
+    tr = simulate(Quadrotor(), admc_loop(solver="daqp"), SCENARIOS["noise"], seed=3)
+    for name in ("altitude", "command", "thrust", "compute_time"):
+        assert np.isfinite(getattr(tr, name)).all(), name
+    assert np.isfinite(tr.extra["theta"]).all()
+    assert np.isfinite(tr.extra["trace_P"]).all()
+    assert (tr.extra["trace_P"] > 0).all()
+    assert set(tr.extra["mode"]) <= {NOMINAL, DISTURBANCE}
+    assert not any(math.isnan(v) for v in tr.extra["pole_distance"])
