@@ -48,11 +48,10 @@ def test_supervisor_does_not_chatter() -> None:
     band = np.array([0.9, 0.72])  # d = 0.08
     _run(sup, [FAR] * 10 + [band] * 200)
     assert [m for _, m in sup.switches] == [DISTURBANCE]
-    # dwell: a quick return is held until 30 samples in the mode have passed
+    # dwell: each switch waits until 30 samples in the current mode (the first one included)
     sup2 = Supervisor(NOM, cfg)
-    modes = _run(sup2, [FAR] * 3 + [NOM] * 40)
-    assert sup2.switches[0] == (2, DISTURBANCE)
-    assert sup2.switches[1][0] == 32  # 30 samples after entering
+    _run(sup2, [FAR] * 35 + [NOM] * 40)
+    assert sup2.switches == [(29, DISTURBANCE), (59, NOMINAL)]
 
 
 def test_supervisor_ignores_warmup_and_invalid_estimates() -> None:
