@@ -9,7 +9,14 @@ import pytest
 from scipy.signal import lfilter
 
 import admc
-from admc.adaptive import DISTURBANCE, NOMINAL, AdaptiveDMC, Supervisor, SupervisorConfig, pole_distance
+from admc.adaptive import (
+    DISTURBANCE,
+    NOMINAL,
+    AdaptiveDMC,
+    Supervisor,
+    SupervisorConfig,
+    pole_distance,
+)
 from tests.test_controller import ARXPlant
 
 NOM = np.array([0.9, 0.8])
@@ -62,8 +69,13 @@ def test_supervisor_ignores_warmup_and_invalid_estimates() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"on_threshold": 0.0}, "on_threshold"), ({"off_threshold": 0.2, "on_threshold": 0.1}, "off_threshold"),
-     ({"confirm": 0}, "confirm"), ({"dwell": -1}, "dwell"), ({"warmup": 1.5}, "warmup")],
+    [
+        ({"on_threshold": 0.0}, "on_threshold"),
+        ({"off_threshold": 0.2, "on_threshold": 0.1}, "off_threshold"),
+        ({"confirm": 0}, "confirm"),
+        ({"dwell": -1}, "dwell"),
+        ({"warmup": 1.5}, "warmup"),
+    ],
 )
 def test_bad_supervisor_config(kwargs: dict, field: str) -> None:
     with pytest.raises(admc.ProblemError, match=rf"^{field}"):
@@ -92,7 +104,11 @@ def test_rls_inside_equals_standalone_rls_on_the_logged_data() -> None:
     y = np.array(ys) - ys[0]
     u = np.array(us)
     for k in range(len(y)):
-        phi = [-(y[k - 1] if k >= 1 else 0.0), -(y[k - 2] if k >= 2 else 0.0), u[k - 1] if k >= 1 else 0.0]
+        phi = [
+            -(y[k - 1] if k >= 1 else 0.0),
+            -(y[k - 2] if k >= 2 else 0.0),
+            u[k - 1] if k >= 1 else 0.0,
+        ]
         ref.update(phi, y[k])
     np.testing.assert_allclose(ctl.rls.theta, ref.theta, rtol=1e-12, atol=1e-12)
     # with noise-free data from an ARX(2,1) plant the estimate converges to the plant
@@ -117,8 +133,14 @@ def test_disturbance_mode_uses_the_estimated_step_response() -> None:
 
 def test_unstable_estimates_are_rejected_and_model_kept() -> None:
     nominal = admc.ARXModel.paper()
-    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp",
-                      supervisor=SupervisorConfig(confirm=1, dwell=0, warmup=0))
+    ctl = AdaptiveDMC(
+        nominal,
+        p=10,
+        c=3,
+        r=0.1,
+        solver="daqp",
+        supervisor=SupervisorConfig(confirm=1, dwell=0, warmup=0),
+    )
     before = ctl.dmc.step_response_.copy()
     assert ctl._valid_poles(np.array([-2.5, 1.5, 0.1])) is None  # poles 1.5 and 1.0
     assert ctl._valid_poles(np.array([np.nan, 0.0, 0.1])) is None
