@@ -30,6 +30,7 @@ from .arx import ARXModel, step_response_function
 from .controller import DMC
 from .exceptions import ProblemError
 from .problem import Constraints
+from .identification import excitation
 from .rls import RLS, ARXRegressor
 
 NOMINAL = "nominal"
@@ -60,6 +61,13 @@ class SupervisorConfig:
     ``off_threshold`` for ``confirm`` samples. Either switch is allowed only after ``dwell``
     samples in the current mode. ``off_threshold < on_threshold`` is the hysteresis band.
     ``warmup`` samples are ignored at start while the RLS converges from θ(0).
+
+    ``gain_on`` / ``gain_off`` add a second signature, the relative deviation of the estimated
+    DC gain :math:`\hat B(1)/\hat A(1)` from the reference's: leave when *either* signature
+    crosses its ``on`` threshold, return when *both* are below their ``off`` thresholds. The
+    defaults (``inf``) give the paper's pure pole rule; :data:`MEASURED_RULE` is the rule our
+    measurements support (docs/adaptive.md: under a force disturbance the estimated poles barely
+    move but the estimated gain collapses).
     """
 
     on_threshold: float = 0.05
@@ -67,6 +75,8 @@ class SupervisorConfig:
     confirm: int = 5
     dwell: int = 40
     warmup: int = 80
+    gain_on: float = math.inf
+    gain_off: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("on_threshold", "off_threshold"):
@@ -78,6 +88,14 @@ class SupervisorConfig:
                 f"off_threshold: must be < on_threshold ({self.on_threshold}), "
                 f"got {self.off_threshold}"
             )
+        for name in ("gain_on", "gain_off"):
+            v = float(getattr(self, name))
+            if math.isnan(v) or v <= 0:
+                raise ProblemError(f"{name}: must be > 0 (inf disables), got {v!r}")
+        if self.gain_off > self.gain_on or (
+            math.isfinite(self.gain_on) and self.gain_off == self.gain_on
+        ):
+            raise ProblemError(f"gain_off: must be < gain_on ({self.gain_on}), got {self.gain_off}")
         for name in ("confirm", "dwell", "warmup"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "confirm" else 0):
@@ -86,11 +104,24 @@ class SupervisorConfig:
                 )
 
 
-class Supervisor:
-    """Hysteresis-and-dwell mode switch on the pole distance (:func:`pole_distance`)."""
+#: The rule our measurements support: poles as the paper, plus the DC-gain signature.
+MEASURED_RULE = SupervisorConfig(
+    on_threshold=0.1, off_threshold=0.06, gain_on=0.5, gain_off=0.25, confirm=5, dwell=40
+)
 
-    def __init__(self, nominal_poles: np.ndarray, config: SupervisorConfig | None = None) -> None:
+
+class Supervisor:
+    """Hysteresis-and-dwell mode switch on the pole distance (:func:`pole_distance`) and,
+    optionally, the relative DC-gain deviation."""
+
+    def __init__(
+        self,
+        nominal_poles: np.ndarray,
+        config: SupervisorConfig | None = None,
+        nominal_gain: float = 1.0,
+    ) -> None:
         self.nominal_poles = np.asarray(nominal_poles, dtype=complex)
+        self.nominal_gain = float(nominal_gain)
         self.config = config or SupervisorConfig()
         self.reset()
 
@@ -101,10 +132,14 @@ class Supervisor:
         self._in_mode = 0
         self._streak = 0
         self.distance = 0.0
+        self.gain_deviation = 0.0
         self.switches: list[tuple[int, str]] = []
 
-    def update(self, poles: np.ndarray | None) -> str:
-        """Feed this sample's estimated poles (``None``: no valid estimate); return the mode."""
+    def update(self, poles: np.ndarray | None, gain: float | None = None) -> str:
+        """Feed this sample's estimated poles and DC gain (``None``: no valid estimate).
+
+        Returns the mode, ``"nominal"`` or ``"disturbance"``.
+        """
         cfg = self.config
         self.k += 1
         self._in_mode += 1
@@ -112,7 +147,14 @@ class Supervisor:
             self._streak = 0
             return self.mode
         self.distance = d = pole_distance(poles, self.nominal_poles)
-        leaving = d > cfg.on_threshold if self.mode == NOMINAL else d < cfg.off_threshold
+        g = 0.0
+        if gain is not None and self.nominal_gain:
+            g = abs(gain - self.nominal_gain) / abs(self.nominal_gain)
+        self.gain_deviation = g
+        if self.mode == NOMINAL:
+            leaving = d > cfg.on_threshold or g > cfg.gain_on
+        else:
+            leaving = d < cfg.off_threshold and g < cfg.gain_off
         self._streak = self._streak + 1 if leaving else 0
         if self._streak >= cfg.confirm and self._in_mode >= cfg.dwell:
             self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
@@ -141,6 +183,15 @@ class AdaptiveDMC:
         that still runs the estimator for the record.
     refresh
         Samples between re-evaluations of the step response in disturbance mode.
+    reference
+        The model whose poles and gain the supervisor compares the estimates with (default
+        ``nominal``). Use a model of the real loop (e.g. :func:`admc.identify_plant`): the RLS
+        converges to the real loop, not to the paper's.
+    dither
+        Amplitude of a PRBS added to the controller's output, the persistent excitation RLS needs
+        (§3.1: the paper uses a PWM signal); 0 disables it.
+    dither_hold
+        Samples each PRBS bit is held.
     """
 
     def __init__(
@@ -159,6 +210,10 @@ class AdaptiveDMC:
         supervisor: SupervisorConfig | None = None,
         adapt: bool = True,
         refresh: int = 10,
+        reference: ARXModel | None = None,
+        dither: float = 0.0,
+        dither_hold: int = 8,
+        dither_seed: int = 0,
         **dmc_kwargs: Any,
     ) -> None:
         self.nominal = nominal or ARXModel.paper()
@@ -188,7 +243,19 @@ class AdaptiveDMC:
                 f"rls: expected {na + nb} parameters for na={na}, nb={nb}, got {rls.n_params}"
             )
         self.rls = rls
-        self.supervisor = Supervisor(self.nominal.poles, supervisor)
+        ref = reference or self.nominal
+        self.reference = ref
+        self.supervisor = Supervisor(ref.poles, supervisor, nominal_gain=ref.dc_gain)
+        dither = float(dither)
+        if not (math.isfinite(dither) and dither >= 0):
+            raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
+        self.dither = dither
+        self._gain = math.nan
+        self._dither_seq = (
+            excitation("prbs", 1 << 14, dither, max(1, int(dither_hold)), dither_seed)
+            if dither
+            else None
+        )
         if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
             raise ProblemError(f"refresh: must be an integer >= 1, got {refresh!r}")
         self.refresh = refresh
@@ -203,7 +270,7 @@ class AdaptiveDMC:
         self._since_refresh = 0
         self.last_estimate_ok = False
         self.history: dict[str, list[Any]] = {
-            k: [] for k in ("mode", "theta", "poles", "trace_P", "distance")
+            k: [] for k in ("mode", "theta", "poles", "trace_P", "distance", "gain_deviation")
         }
 
     # controllers' interface ------------------------------------------------------------------
@@ -217,10 +284,12 @@ class AdaptiveDMC:
         if self._reg is not None and math.isfinite(y):
             theta = self.rls.update(self._reg.phi(), y - self._y0)
             poles = self._valid_poles(theta)
-        mode = self.supervisor.update(poles)
+        mode = self.supervisor.update(poles, self._gain if poles is not None else None)
         if self.adapt:
             self._apply_mode(mode)
         u = self.dmc.step(y, setpoint)
+        if self._dither_seq is not None:
+            u += float(self._dither_seq[self.dmc.n_steps % self._dither_seq.size])
         if self._reg is not None and math.isfinite(y):
             self._reg.push(y - self._y0, u - self._u0)
         self._record()
@@ -239,6 +308,7 @@ class AdaptiveDMC:
         poles = np.roots(np.r_[1.0, a]) if self._na else np.zeros(0)
         b_sum = float(np.sum(theta[self._na :]))
         a_sum = 1.0 + float(np.sum(a))
+        self._gain = b_sum / a_sum if a_sum else math.inf
         self.last_estimate_ok = bool(
             np.all(np.abs(poles) < 1.0) and a_sum != 0 and b_sum / a_sum > 0
         )
@@ -275,6 +345,7 @@ class AdaptiveDMC:
         )
         h["trace_P"].append(self.rls.trace_P)
         h["distance"].append(self.supervisor.distance)
+        h["gain_deviation"].append(self.supervisor.gain_deviation)
 
     # inspection ------------------------------------------------------------------------------
     @property
@@ -306,4 +377,5 @@ class AdaptiveDMC:
             "poles": h["poles"][-1],
             "trace_P": h["trace_P"][-1],
             "pole_distance": h["distance"][-1],
+            "gain_deviation": h["gain_deviation"][-1],
         }

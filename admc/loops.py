@@ -10,6 +10,7 @@ integrator with no settled step response.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any, Protocol
 
 from .arx import ARXModel
@@ -169,8 +170,17 @@ def admc_loop(
     params: QuadrotorParams | None = None,
     **adaptive_kwargs: Any,
 ) -> Cascade:
-    """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID."""
+    """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID.
+
+    ``reference="identified"`` (default) gives the supervisor the ARX identified from this
+    plant's stabilised loop (:func:`admc.identify_plant`, cached per ``dt``) to compare the RLS
+    estimates with; pass an :class:`ARXModel` or ``None`` (the nominal model) instead.
+    """
     from .adaptive import AdaptiveDMC
+
+    reference = adaptive_kwargs.pop("reference", "identified")
+    if reference == "identified":
+        reference = identified_model(dt)
 
     model = model or ARXModel.paper()
     if abs(model.dt - dt) > 1e-12 * dt:
@@ -194,6 +204,15 @@ def admc_loop(
         solver=solver,
         n_model=n,
         u0=h0,
+        reference=reference,
         **adaptive_kwargs,
     )
     return Cascade(ctl, altitude_pid(params, dt), name=f"ADMC({solver})")
+
+
+@lru_cache(maxsize=8)
+def identified_model(dt: float = 0.025) -> ARXModel:
+    """ARX(2,1) of the default PID-stabilised quadrotor at ``dt`` (cached)."""
+    from .identification import identify_plant
+
+    return identify_plant(dt)[0]

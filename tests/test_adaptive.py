@@ -162,3 +162,26 @@ def test_noisy_closed_loop_has_no_nan() -> None:
     assert (tr.extra["trace_P"] > 0).all()
     assert set(tr.extra["mode"]) <= {NOMINAL, DISTURBANCE}
     assert not any(math.isnan(v) for v in tr.extra["pole_distance"])
+
+
+def test_supervisor_switches_under_the_step_disturbance_and_back() -> None:
+    """On the nonlinear quadrotor: the 1 N force from t = 2 s to t = 10 s drives the estimated
+    DC gain away from the identified loop's; with the PRBS dither the estimate comes back after
+    the force is gone, and the supervisor follows, with a bounded number of switches."""
+    from admc.adaptive import MEASURED_RULE
+    from admc.loops import admc_loop
+    from admc.quadrotor import Quadrotor
+    from admc.scenarios import SCENARIOS
+    from admc.simulate import simulate
+
+    ctl = admc_loop(solver="daqp", supervisor=MEASURED_RULE, dither=0.02)
+    tr = simulate(Quadrotor(), ctl, SCENARIOS["disturbance"], seed=1)
+    switches = [(k * tr.dt, mode) for k, mode in ctl.outer.switch_times]
+    assert 1 <= len(switches) <= 4
+    assert switches[0][1] == DISTURBANCE and 2.0 <= switches[0][0] <= 4.0
+    assert switches[-1][1] == NOMINAL and switches[-1][0] >= 10.0
+    modes = tr.extra["mode"]
+    assert modes[int(5.0 / tr.dt)] == DISTURBANCE  # inside the disturbance
+    assert modes[-1] == NOMINAL
+    # before the force acts nothing switches
+    assert all(m == NOMINAL for m in modes[: int(2.0 / tr.dt)])
