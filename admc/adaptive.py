@@ -29,8 +29,8 @@ import numpy as np
 from .arx import ARXModel, step_response_function
 from .controller import DMC
 from .exceptions import ProblemError
-from .problem import Constraints
 from .identification import excitation
+from .problem import Constraints
 from .rls import RLS, ARXRegressor
 
 NOMINAL = "nominal"
@@ -63,7 +63,7 @@ class SupervisorConfig:
     ``warmup`` samples are ignored at start while the RLS converges from θ(0).
 
     ``gain_on`` / ``gain_off`` add a second signature, the relative deviation of the estimated
-    DC gain :math:`\hat B(1)/\hat A(1)` from the reference's: leave when *either* signature
+    DC gain :math:`\\hat B(1)/\\hat A(1)` from the reference's: leave when *either* signature
     crosses its ``on`` threshold, return when *both* are below their ``off`` thresholds. The
     defaults (``inf``) give the paper's pure pole rule; :data:`MEASURED_RULE` is the rule our
     measurements support (docs/adaptive.md: under a force disturbance the estimated poles barely
