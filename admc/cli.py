@@ -72,6 +72,62 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _paper(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from . import paper
+
+    cols = [
+        "case",
+        "controller",
+        "iae",
+        "tracking_rmse",
+        "overshoot",
+        "settling_time",
+        "recovery_time",
+        "peak_deviation",
+        "altitude_std_tail",
+        "thrust_tv",
+        "compute_median_us",
+        "compute_p99_us",
+        "deadline_misses",
+        "switches",
+    ]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s4 = paper.section4(seed=args.seed)
+    s4.to_csv(out / "section4.csv", index=False)
+    print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
+    print(s4[cols].to_markdown(index=False, floatfmt=".3g"))
+    st = paper.sampling_times(seed=args.seed)
+    st.to_csv(out / "sampling_times.csv", index=False)
+    print("\n## §4: sampling time (step case)\n")
+    keep = [
+        c
+        for c in [
+            "dt",
+            "controller",
+            "iae",
+            "overshoot",
+            "settling_time",
+            "compute_median_us",
+            "compute_p99_us",
+            "deadline_misses",
+            "error",
+        ]
+        if c in st.columns
+    ]
+    print(st[keep].to_markdown(index=False, floatfmt=".3g"))
+    print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")
+    import pandas as pd
+
+    rls = pd.DataFrame([paper.rls_convergence(rho) for rho in (1e6, 1e4)])
+    rls.to_csv(out / "rls_convergence.csv", index=False)
+    print(rls.to_markdown(index=False, floatfmt=".4g"))
+    print(f"\nCSV files in {out}/")
+    return 0
+
+
 def _solvers(args: argparse.Namespace) -> int:
     from . import available_solvers
 
@@ -92,6 +148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench.add_argument("--steps", type=int, default=2000, help="closed-loop steps per row")
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
     bench.set_defaults(func=_bench)
+    pap = sub.add_parser("paper", help="the paper's §4 comparison and Figs 4-5 (docs/adaptive.md)")
+    pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
+    pap.add_argument("--seed", type=int, default=1, help="measurement-noise seed")
+    pap.set_defaults(func=_paper)
     lst = sub.add_parser("solvers", help="list the solver names that work here")
     lst.set_defaults(func=_solvers)
     args = parser.parse_args(argv)

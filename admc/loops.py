@@ -88,6 +88,25 @@ DEFAULT_DMC = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.0}
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
 
+def _model_and_limits(
+    model: ARXModel | None, constraints: Constraints | None, dt: float
+) -> tuple[ARXModel, Constraints]:
+    """The internal model at ``dt`` (default the paper's, resampled) and the command limits
+    (default :data:`DEFAULT_COMMAND_LIMITS`, the rate converted to a per-sample move)."""
+    model = model or ARXModel.paper()
+    if abs(model.dt - dt) > 1e-12 * dt:
+        model = model.resample(dt)
+    if constraints is None:
+        rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
+        constraints = Constraints(
+            u_min=DEFAULT_COMMAND_LIMITS["u_min"],
+            u_max=DEFAULT_COMMAND_LIMITS["u_max"],
+            du_min=-rate,
+            du_max=rate,
+        )
+    return model, constraints
+
+
 def dmc_loop(
     model: ARXModel | None = None,
     dt: float = 0.025,
@@ -115,17 +134,7 @@ def dmc_loop(
     h0
         Initial hover altitude (the command the loop starts with).
     """
-    model = model or ARXModel.paper()
-    if abs(model.dt - dt) > 1e-12 * dt:
-        model = model.resample(dt)
-    if constraints is None:
-        rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
-        constraints = Constraints(
-            u_min=DEFAULT_COMMAND_LIMITS["u_min"],
-            u_max=DEFAULT_COMMAND_LIMITS["u_max"],
-            du_min=-rate,
-            du_max=rate,
-        )
+    model, constraints = _model_and_limits(model, constraints, dt)
     n = n_model or max(p + 1, settling_samples(model))
     dmc = DMC(
         model.step_response(n),
@@ -182,17 +191,7 @@ def admc_loop(
     if reference == "identified":
         reference = identified_model(dt)
 
-    model = model or ARXModel.paper()
-    if abs(model.dt - dt) > 1e-12 * dt:
-        model = model.resample(dt)
-    if constraints is None:
-        rate = DEFAULT_COMMAND_LIMITS["du_rate"] * dt
-        constraints = Constraints(
-            u_min=DEFAULT_COMMAND_LIMITS["u_min"],
-            u_max=DEFAULT_COMMAND_LIMITS["u_max"],
-            du_min=-rate,
-            du_max=rate,
-        )
+    model, constraints = _model_and_limits(model, constraints, dt)
     n = max(p + 1, settling_samples(model))
     ctl = AdaptiveDMC(
         model,
