@@ -25,3 +25,25 @@ def test_readme_has_exactly_two_fresh_machine_commands() -> None:
     fresh = [b for b in blocks if b.startswith("python3 -m venv")]
     assert len(fresh) == 2
     assert any(b.endswith("admc demo") for b in fresh)
+
+
+def test_readme_closed_loop_example_runs(tmp_path, monkeypatch) -> None:
+    """The five-line PID-vs-DMC ramp example, run as written (in a temporary folder)."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    example = next(b for b in blocks if "simulate(" in b)
+    code_lines = [ln for ln in example.strip().splitlines() if ln and not ln.startswith("from")]
+    assert len(code_lines) <= 5
+    monkeypatch.chdir(tmp_path)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    exec(compile(example, "README-example", "exec"), {})
+    assert (tmp_path / "ramp.png").stat().st_size > 1000
+
+
+def test_readme_solve_example_runs() -> None:
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    example = next(b for b in blocks if "admc.solve(" in b)
+    exec(compile(example, "README-solve", "exec"), {})

@@ -137,3 +137,20 @@ def test_bad_simulate_input() -> None:
         simulate(Quadrotor(), pid_loop(), "step")  # type: ignore[arg-type]
     with pytest.raises(admc.ProblemError, match=r"^controller"):
         simulate(Quadrotor(), object(), SCENARIOS["step"])
+
+
+@pytest.mark.parametrize("case", sorted(SCENARIOS))
+@pytest.mark.parametrize("which", ["PID", "DMC", "ADMC"])
+def test_every_section4_case_runs_for_every_controller(case: str, which: str) -> None:
+    """Short runs of every scenario: finite signals, thrust within the motor limits."""
+    from admc.loops import admc_loop
+
+    make = {
+        "PID": pid_loop,
+        "DMC": lambda: dmc_loop(solver="daqp"),
+        "ADMC": lambda: admc_loop(solver="daqp", dither=0.02),
+    }[which]
+    tr = simulate(Quadrotor(), make(), SCENARIOS[case].with_(t_end=4.0), seed=0)
+    assert np.isfinite(tr.altitude).all() and np.isfinite(tr.thrust).all()
+    assert tr.thrust.min() >= 0.0 and tr.thrust.max() <= 2 * 0.55 * G + 1e-9
+    assert len(tr) == 160
