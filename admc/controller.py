@@ -132,6 +132,8 @@ class DMC:
         self._mid = 0.5 * (lo + hi)
         self._half = 0.5 * (hi - lo)
         self._neg_Gt = np.empty((self.c, self.p))
+        self._e = np.empty(self.p)
+        self._py_check = self.c <= 16  # below this a Python loop beats numpy's call overhead
         self._set_model(np.array(proto.step_response))
         self._backend: solvers.Solver | None = None
         if solver not in CLOSED_FORMS:
@@ -187,6 +189,15 @@ class DMC:
 
         Same value as :func:`admc.qp.violation` up to rounding, for bounds below 1e30.
         """
+        if self._py_check:
+            cons = self.constraints
+            u_min, u_max, du_min, du_max = cons.u_min, cons.u_max, cons.du_min, cons.du_max
+            u = self.u_prev
+            worst = 0.0
+            for d in du.tolist():
+                u += d
+                worst = max(worst, du_min - d, d - du_max, u_min - u, u - u_max)
+            return worst
         w = self._A @ du
         w[: self.c] += self.u_prev
         w -= self._mid
@@ -285,18 +296,34 @@ class DMC:
         """
         self.n_steps += 1
         y = float(y)
-        y_ref = self._reference(y, setpoint) if math.isfinite(y) else None
-        if y_ref is None:
-            self.n_invalid += 1
-            self.last_status = "invalid_input"
-            self.last_fallback = "hold"
-            self._apply(0.0)
-            return self.u_prev
-        if not self._started:
-            self._y0[:] = y
-            self._started = True
         y0 = self._y0
-        e = y_ref - (y0[1 : self.p + 1] + (y - y0[0]))
+        e = self._e
+        if type(setpoint) is float and math.isfinite(y) and math.isfinite(setpoint):
+            # scalar set-point: e = y_ref - y0[1:p+1] - (y - y0[0]) in as few numpy calls as
+            # possible; y_ref(k+i) = sp + α^i (y - sp) is eq. (16) solved for a constant y_sp
+            if not self._started:
+                y0[:] = y
+                self._started = True
+            shift = setpoint - (y - y0[0])
+            if self.alpha == 0.0:
+                np.subtract(shift, y0[1 : self.p + 1], out=e)
+            else:
+                np.multiply(self._alpha_pow, y - setpoint, out=e)
+                e += shift
+                e -= y0[1 : self.p + 1]
+        else:
+            y_ref = self._reference(y, setpoint) if math.isfinite(y) else None
+            if y_ref is None:
+                self.n_invalid += 1
+                self.last_status = "invalid_input"
+                self.last_fallback = "hold"
+                self._apply(0.0)
+                return self.u_prev
+            if not self._started:
+                y0[:] = y
+                self._started = True
+            np.subtract(y_ref, y0[1 : self.p + 1], out=e)
+            e -= y - y0[0]
         du = self._H @ e
         self.last_fallback = None
         self.last_iterations = 0
@@ -332,20 +359,19 @@ class DMC:
         self._upper[: self.c] = cons.u_max - self.u_prev
         self.last_fast_path = False
         self.n_solves += 1
-        try:
-            backend.update(q=self._neg_Gt @ e, l=self._lower, u=self._upper)
-            sol = backend.solve()
+        try:  # the data is valid by construction: bounds from validated Constraints
+            x, status, iterations = backend.solve_trusted(
+                self._neg_Gt @ e, self._lower, self._upper
+            )
         except solvers.QPError:  # never raise inside the loop
             self.last_status = Status.ERROR
             return self._fallback(du_unc)
-        self.last_status = sol.status
-        self.last_iterations = sol.iterations
-        x = sol.x
+        self.last_status = status
+        self.last_iterations = iterations
         if x is not None and (
-            sol.status.is_optimal
+            status.is_optimal
             or (
-                sol.status in (Status.MAX_ITER, Status.TIME_LIMIT)
-                and self._violation(x) <= ITERATE_TOL
+                status in (Status.MAX_ITER, Status.TIME_LIMIT) and self._violation(x) <= ITERATE_TOL
             )
         ):
             return np.asarray(x, dtype=np.float64)

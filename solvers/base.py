@@ -313,6 +313,36 @@ class Solver(abc.ABC):
             self._K[self._n :] = An
         self._setup_time = perf_counter() - t0
 
+    def solve_trusted(
+        self,
+        q: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+    ) -> tuple[np.ndarray | None, Status, int]:
+        """Hot path for a caller that guarantees valid data: push ``q``, ``l``, ``u``, solve.
+
+        The caller guarantees float64 arrays of the setup shapes, a finite ``q`` and
+        ``l <= u`` with no NaN (``admc.DMC`` does, by construction). Nothing is validated, and
+        no :class:`~solvers.solution.QPSolution` is built (no objective, residual or extras):
+        only ``(x, status, iterations)``, with ``x = None`` when there is no usable iterate, as
+        in :meth:`solve`. The stored data (:meth:`current_qp`) is kept up to date.
+
+        The default is :meth:`update` followed by :meth:`solve`; OSQP and DAQP override it.
+        """
+        self.update(q=q, l=l, u=u)
+        sol = self.solve()
+        return sol.x, sol.status, sol.iterations
+
+    def _store_trusted(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:  # noqa: E741
+        """Copy trusted data into the stored QP (clipped like :meth:`update` would)."""
+        _copyto(self._q, q)
+        if self._clip is None:
+            _copyto(self._l, l)
+            _copyto(self._u, u)
+        else:
+            _maximum(l, self._clip[0], out=self._l)
+            _minimum(u, self._clip[1], out=self._u)
+
     @abc.abstractmethod
     def solve(self) -> QPSolution:
         """Solve the current QP; infeasibility and limits are statuses, never exceptions.

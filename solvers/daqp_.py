@@ -256,6 +256,29 @@ class DAQPSolver(Solver):
         if flag is not None and flag < 0:
             raise SolverError(f"{self.name}: daqp update failed with exit flag {flag}")
 
+    def solve_trusted(
+        self,
+        q: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+    ) -> tuple[np.ndarray | None, Status, int]:
+        """See :meth:`solvers.base.Solver.solve_trusted`: ``daqp.Model.update`` then ``solve``."""
+        if not self._ready or self._kind == "gather" or not self._m:
+            return super().solve_trusted(q, l, u)
+        self._store_trusted(q, l, u)
+        model = self._model
+        try:
+            model.update(f=self._q, bupper=self._u, blower=self._l)
+            x, _fval, flag, info = model.solve()
+        except (ValueError, TypeError, IndexError, RuntimeError) as err:
+            raise SolverError(f"{self.name}: daqp solve failed: {err}") from err
+        status, keeps_x, _name = _TABLE.get(flag, _UNKNOWN)
+        if not keeps_x:
+            return None, status, info["iterations"]
+        if not _isfinite(x.dot(x)):
+            x = usable(x)
+        return x, status, info["iterations"]
+
     def solve(self) -> QPSolution:
         """Solve with DAQP; see :class:`~solvers.base.Solver`."""
         if not self._ready:

@@ -291,6 +291,41 @@ class OSQPSolver(Solver):
         except (osqp.OSQPException, ValueError) as err:
             raise SolverError(f"{self.name}: osqp warm_start failed: {_error_name(err)}") from err
 
+    def solve_trusted(
+        self,
+        q: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+    ) -> tuple[np.ndarray | None, Status, int]:
+        """See :meth:`solvers.base.Solver.solve_trusted`: one native vector update and solve."""
+        fast = self._fast
+        if not self._ready or fast is None:
+            return super().solve_trusted(q, l, u)
+        self._store_trusted(q, l, u)  # bounds clipped to ±OSQP_INFTY: raw inf stalls OSQP
+        if fast.update_data_vec(self._q, self._l, self._u):
+            raise SolverError(f"{self.name}: osqp rejected the new q, l, u")
+        mute = not self.settings.verbose
+        if mute:  # OSQP prints "Polishing not needed ..." whatever `verbose` says (osqp#785)
+            stdout, sys.stdout = sys.stdout, NULL_WRITER
+        try:
+            code = fast.solve()
+            info = fast.info
+            x = fast.solution.x
+        except (osqp.OSQPException, ValueError, RuntimeError) as err:
+            raise SolverError(f"{self.name}: osqp solve failed: {_error_name(err)}") from err
+        finally:
+            if mute:
+                sys.stdout = stdout
+        if code:
+            raise SolverError(f"{self.name}: osqp solve returned error code {code}")
+        status, keeps_x = _TABLE.get(info.status_val, _ERROR_ENTRY)
+        if not keeps_x:
+            return None, status, info.iter
+        x = without_sentinel(x)
+        if x is None:
+            return None, _ERROR, info.iter
+        return x, status, info.iter
+
     def solve(self) -> QPSolution:
         """Solve with OSQP; see :class:`~solvers.base.Solver`."""
         if not self._ready:
