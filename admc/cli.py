@@ -33,8 +33,9 @@ def _demo(args: argparse.Namespace) -> int:
         "closed-form-clipped",
         "osqp",
         "daqp",
+        "qpsolvers:osqp",
+        "qpsolvers:daqp",
         "qpsolvers:clarabel",
-        "qpsolvers:highs",
         "casadi:qpoases",
         "casadi:osqp",
     ]

@@ -10,7 +10,7 @@ from admc.cli import main
 def test_demo_solves_with_every_backend(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["demo"]) == 0
     out = capsys.readouterr().out
-    for name in ("closed-form", "osqp", "daqp", "casadi:qpoases"):
+    for name in ("closed-form", "osqp", "daqp", "qpsolvers:osqp", "casadi:qpoases"):
         assert name in out
     assert "optimal" in out
 
