@@ -20,6 +20,7 @@ makes :math:`G^\\top G + rI` not positive definite.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +38,23 @@ NOMINAL = "nominal"
 DISTURBANCE = "disturbance"
 
 
+def polynomial_roots(a: list[float]) -> np.ndarray:
+    """Roots of :math:`z^n + a_1 z^{n-1} + \\dots + a_n` (the poles of :math:`A(z)`).
+
+    Closed form for orders 1 and 2 (the paper's model; ``numpy.roots`` costs ~15 µs a call),
+    ``numpy.roots`` above.
+    """
+    if len(a) == 0:
+        return np.zeros(0, dtype=complex)
+    if len(a) == 1:
+        return np.array([-a[0]], dtype=complex)
+    if len(a) == 2:
+        half = -0.5 * a[0]
+        root = cmath.sqrt(half * half - a[1])
+        return np.array([half + root, half - root], dtype=complex)
+    return np.roots(np.r_[1.0, a]).astype(complex)
+
+
 def pole_distance(poles: np.ndarray, reference: np.ndarray) -> float:
     """Hausdorff distance between two pole sets in the complex plane.
 
@@ -44,12 +62,13 @@ def pole_distance(poles: np.ndarray, reference: np.ndarray) -> float:
 
     Zero iff the sets coincide; invariant to ordering, so no pole matching is needed.
     """
-    p = np.asarray(poles, dtype=complex).ravel()
-    q = np.asarray(reference, dtype=complex).ravel()
-    if p.size == 0 or q.size == 0:
-        return 0.0 if p.size == q.size else math.inf
-    dist = np.abs(p[:, None] - q[None, :])
-    return float(max(dist.min(axis=1).max(), dist.min(axis=0).max()))
+    p = np.asarray(poles, dtype=complex).ravel().tolist()
+    q = np.asarray(reference, dtype=complex).ravel().tolist()
+    if not p or not q:
+        return 0.0 if len(p) == len(q) else math.inf
+    forward = max(min(abs(pi - qj) for qj in q) for pi in p)
+    backward = max(min(abs(pi - qj) for pi in p) for qj in q)
+    return float(max(forward, backward))
 
 
 @dataclass(frozen=True)
@@ -251,6 +270,7 @@ class AdaptiveDMC:
             raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
         self.dither = dither
         self._gain = math.nan
+        self._poles = polynomial_roots(self.rls.theta[: self.nominal.na].tolist())
         self._dither_seq = (
             excitation("prbs", 1 << 14, dither, max(1, int(dither_hold)), dither_seed)
             if dither
@@ -301,16 +321,18 @@ class AdaptiveDMC:
 
     # internals -------------------------------------------------------------------------------
     def _valid_poles(self, theta: np.ndarray) -> np.ndarray | None:
-        if not np.isfinite(theta).all():
+        values = theta.tolist()
+        if not all(math.isfinite(v) for v in values):
             self.last_estimate_ok = False
+            self._poles = np.full(self._na, np.nan)
             return None
-        a = theta[: self._na]
-        poles = np.roots(np.r_[1.0, a]) if self._na else np.zeros(0)
-        b_sum = float(np.sum(theta[self._na :]))
-        a_sum = 1.0 + float(np.sum(a))
+        a = values[: self._na]
+        poles = self._poles = polynomial_roots(a)
+        b_sum = math.fsum(values[self._na :])
+        a_sum = 1.0 + math.fsum(a)
         self._gain = b_sum / a_sum if a_sum else math.inf
         self.last_estimate_ok = bool(
-            np.all(np.abs(poles) < 1.0) and a_sum != 0 and b_sum / a_sum > 0
+            a_sum != 0 and b_sum / a_sum > 0 and all(abs(z) < 1.0 for z in poles.tolist())
         )
         return poles if self.last_estimate_ok else None
 
@@ -339,10 +361,7 @@ class AdaptiveDMC:
         h = self.history
         h["mode"].append(self.mode)
         h["theta"].append(np.array(self.rls.theta))
-        a = self.rls.theta[: self._na]
-        h["poles"].append(
-            np.roots(np.r_[1.0, a]) if np.isfinite(a).all() else np.full(self._na, np.nan)
-        )
+        h["poles"].append(self._poles)
         h["trace_P"].append(self.rls.trace_P)
         h["distance"].append(self.supervisor.distance)
         h["gain_deviation"].append(self.supervisor.gain_deviation)
