@@ -185,3 +185,14 @@ def test_supervisor_switches_under_the_step_disturbance_and_back() -> None:
     assert modes[-1] == NOMINAL
     # before the force acts nothing switches
     assert all(m == NOMINAL for m in modes[: int(2.0 / tr.dt)])
+
+
+@pytest.mark.parametrize(
+    "a", [[-1.811, 0.8147], [-1.9214, 0.9264], [0.5, 0.9], [-0.3], [0.1, -0.2, 0.05], []]
+)
+def test_polynomial_roots_match_numpy(a: list[float]) -> None:
+    from admc.adaptive import polynomial_roots
+
+    got = np.sort_complex(polynomial_roots(a))
+    ref = np.sort_complex(np.roots(np.r_[1.0, a]).astype(complex)) if a else np.zeros(0)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
