@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 import admc
@@ -197,3 +199,30 @@ def test_bad_controller_raises_naming_field(kwargs: dict, field: str) -> None:
     base.update(kwargs)
     with pytest.raises((admc.ProblemError, admc.SolverNotFound), match=rf"^{field}"):
         admc.DMC(**base)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp", "closed-form-clipped"])
+@settings(max_examples=40, deadline=None)
+@given(
+    ys=st.lists(
+        st.one_of(st.floats(-1e6, 1e6), st.sampled_from([math.nan, math.inf, -math.inf])),
+        min_size=1,
+        max_size=40,
+    ),
+    sps=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=40),
+    slew=st.floats(1e-3, 1.0),
+    span=st.floats(1e-2, 5.0),
+)
+def test_step_never_raises_and_applies_feasible_inputs(backend, ys, sps, slew, span) -> None:
+    """Whatever the measurements do (NaN, inf, 1e6 jumps), step returns a finite input inside
+    the thrust and slew boxes and never raises."""
+    cons = admc.Constraints(u_min=-span, u_max=span, du_min=-slew, du_max=slew)
+    dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1, constraints=cons, solver=backend)
+    u_prev = 0.0
+    for k, y in enumerate(ys):
+        u = dmc.step(y, sps[k % len(sps)])
+        assert math.isfinite(u)
+        assert -span - 1e-9 <= u <= span + 1e-9
+        assert abs(u - u_prev) <= slew + 1e-9
+        u_prev = u
+    assert dmc.n_steps == len(ys)
