@@ -21,7 +21,14 @@ from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
 from .identification import fit_percent, identify_arx, identify_plant
 from .loops import Cascade, admc_loop, dmc_loop, pid_loop
 from .pid import PID, PIDGains, tune_altitude_pid
-from .problem import Constraints, DMCProblem, dynamic_matrix, gain_matrix, reference_trajectory
+from .problem import (
+    Constraints,
+    DMCProblem,
+    OutputConstraint,
+    dynamic_matrix,
+    gain_matrix,
+    reference_trajectory,
+)
 from .qp import build_qp
 from .quadrotor import Quadrotor, QuadrotorParams, linearize
 from .rls import RLS, ARXRegressor
@@ -46,6 +53,7 @@ __all__ = [
     "Constraints",
     "DMCProblem",
     "DMCSolution",
+    "OutputConstraint",
     "PIDGains",
     "ProblemError",
     "Quadrotor",

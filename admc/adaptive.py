@@ -319,6 +319,10 @@ class AdaptiveDMC:
         """As :meth:`admc.DMC.record_applied`."""
         self.dmc.record_applied(u)
 
+    def record_output(self, z: float) -> None:
+        """As :meth:`admc.DMC.record_output` (the measured auxiliary output, e.g. thrust)."""
+        self.dmc.record_output(z)
+
     # internals -------------------------------------------------------------------------------
     def _valid_poles(self, theta: np.ndarray) -> np.ndarray | None:
         values = theta.tolist()

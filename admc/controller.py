@@ -18,12 +18,13 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.linalg import toeplitz
 
 import solvers
 from solvers import Status
 
 from .exceptions import ProblemError
-from .problem import Constraints, DMCProblem, dynamic_matrix, gain_matrix
+from .problem import Constraints, DMCProblem, OutputConstraint, dynamic_matrix, gain_matrix
 from .qp import clip_moves, constraint_bounds, constraint_matrix
 from .solve import CLOSED_FORMS, check_solver_name, translate_errors
 
@@ -60,6 +61,13 @@ class DMC:
         Skip the solver when :math:`H\\mathbf e` is feasible (it is then the QP optimum).
     solver_settings
         Backend settings, e.g. ``{"eps_abs": 1e-7}``.
+    output_constraint
+        Bounds on an auxiliary output and its rate (:class:`admc.OutputConstraint`), added to the
+        QP as rows :math:`G_z\\Delta\\mathbf u`; e.g. the thrust a PID will ask for when the
+        manipulated variable is its altitude command. Tell the controller the measured value
+        each sample with :meth:`record_output`. The closed forms ignore it.
+    z0
+        The auxiliary output's value before the first step (e.g. the hover thrust).
 
     Notes
     -----
@@ -84,8 +92,15 @@ class DMC:
         u0: float = 0.0,
         fast_path: bool = True,
         solver_settings: dict[str, Any] | None = None,
+        output_constraint: OutputConstraint | None = None,
+        z0: float = 0.0,
     ) -> None:
         constraints = Constraints() if constraints is None else constraints
+        if output_constraint is not None and not isinstance(output_constraint, OutputConstraint):
+            raise ProblemError(
+                f"output_constraint: expected admc.OutputConstraint, got "
+                f"{type(output_constraint).__name__}"
+            )
         try:
             u0 = float(u0)
         except (TypeError, ValueError) as err:
@@ -112,7 +127,7 @@ class DMC:
         self.solver = solver
         self.fast_path = bool(fast_path)
         self._n = proto.step_response.size
-        self._bounded = not constraints.is_unbounded
+        self._bounded = not constraints.is_unbounded or output_constraint is not None
         self._alpha_pow = proto.alpha ** np.arange(1, proto.p + 1)
         self._u0 = float(u0)
         self._A = constraint_matrix(self.c)
@@ -135,14 +150,96 @@ class DMC:
         self._e = np.empty(self.p)
         self._py_check = self.c <= 16  # below this a Python loop beats numpy's call overhead
         self._set_model(np.array(proto.step_response))
+        self._oc = output_constraint
+        if output_constraint is not None:
+            self._setup_output_constraint(output_constraint, z0)
         self._backend: solvers.Solver | None = None
         if solver not in CLOSED_FORMS:
             lower, upper = constraint_bounds(constraints, self._u0, self.c)
+            if self._oc is not None:
+                self._A = np.vstack([self._A, self._Az])
+                lower, upper = np.r_[lower, self._zl], np.r_[upper, self._zu]
+                self._output_bounds(lower, upper)
             with translate_errors():
                 self._backend = solvers.get_solver(solver, **(solver_settings or {}))
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
         self.reset(u=self._u0)
+
+    # -- auxiliary output (e.g. thrust) ------------------------------------------------------
+    def _setup_output_constraint(self, oc: OutputConstraint, z0: float) -> None:
+        try:
+            z0 = float(z0)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"z0: not a number ({z0!r})") from err
+        if not math.isfinite(z0):
+            raise ProblemError(f"z0: must be finite, got {z0!r}")
+        h = oc.horizon or self.c
+        g = oc.step_response
+        m = max(g.size, h + 1)
+        self._zg = np.r_[g, np.full(m - g.size, g[-1])]
+        Gz = np.asarray(toeplitz(self._zg[:h], np.zeros(self.c)), dtype=np.float64)
+        rows = [Gz]
+        self._z_rate = oc.n_rows == 2
+        if self._z_rate:  # z(k+i) - z(k+i-1): the first row differs from the measured z(k-1)
+            R = Gz.copy()
+            R[1:] -= Gz[:-1]
+            rows.append(R)
+        self._Az = np.vstack(rows)
+        self._Gz = Gz
+        self._zh = h
+        self._z_init = z0
+        self._zl = np.empty(self._Az.shape[0])
+        self._zu = np.empty(self._Az.shape[0])
+        self._z0 = np.full(m, z0)
+        self._z_meas: float | None = None
+
+    def _z_free(self) -> tuple[np.ndarray, float]:
+        r"""Free response :math:`z^{free}(k \dots k+h-1)` and :math:`z(k-1)`, feedback-corrected."""
+        z0 = self._z0
+        if self._z_meas is None:
+            return z0[1 : self._zh + 1], float(z0[0])
+        corr = self._z_meas - z0[0]
+        return z0[1 : self._zh + 1] + corr, self._z_meas
+
+    def _output_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Write the auxiliary rows' bounds (after the 2c box rows) into ``lower``, ``upper``."""
+        oc = self._oc
+        assert oc is not None
+        zf, z_prev = self._z_free()
+        h, k = self._zh, 2 * self.c
+        lower[k : k + h] = oc.lower - zf
+        upper[k : k + h] = oc.upper - zf
+        if self._z_rate:
+            dz = zf.copy()
+            dz[1:] -= zf[:-1]
+            dz[0] -= z_prev
+            lower[k + h : k + 2 * h] = oc.rate_lower - dz
+            upper[k + h : k + 2 * h] = oc.rate_upper - dz
+
+    def _output_violation(self, du: np.ndarray) -> float:
+        oc = self._oc
+        assert oc is not None
+        zf, z_prev = self._z_free()
+        z = self._Gz @ du
+        z += zf
+        worst = max(0.0, oc.lower - z.min(), z.max() - oc.upper)
+        if self._z_rate:
+            dz = z.copy()
+            dz[1:] -= z[:-1]
+            dz[0] -= z_prev
+            worst = max(worst, oc.rate_lower - dz.min(), dz.max() - oc.rate_upper)
+        return float(worst)
+
+    def record_output(self, z: float) -> None:
+        """The auxiliary output measured this sample (e.g. the thrust the motors applied).
+
+        Its difference from the model's prediction corrects the auxiliary free response, as
+        eq. (19)'s :math:`y(k) - f(k|k)` does for the output. Non-finite values are ignored.
+        """
+        z = float(z)
+        if self._oc is not None and math.isfinite(z):
+            self._z_meas = z
 
     # -- model -----------------------------------------------------------------------------
     def _set_model(self, s: np.ndarray) -> None:
@@ -197,13 +294,18 @@ class DMC:
             for d in du.tolist():
                 u += d
                 worst = max(worst, du_min - d, d - du_max, u_min - u, u - u_max)
+            if self._oc is not None:
+                worst = max(worst, self._output_violation(du))
             return worst
-        w = self._A @ du
+        w = self._A[: 2 * self.c] @ du
         w[: self.c] += self.u_prev
         w -= self._mid
         np.abs(w, out=w)
         w -= self._half
-        return max(0.0, float(w.max()))
+        worst = max(0.0, float(w.max()))
+        if self._oc is not None:
+            worst = max(worst, self._output_violation(du))
+        return worst
 
     @property
     def G(self) -> np.ndarray:
@@ -225,6 +327,9 @@ class DMC:
         if y is not None:
             self._y0[:] = float(y)
         self._plan = np.zeros(self.c)
+        if self._oc is not None:
+            self._z0[:] = self._z_init
+            self._z_meas = None
         self.last_status: Status | str = "reset"
         self.last_fallback: str | None = None
         self.last_fast_path = False
@@ -357,6 +462,8 @@ class DMC:
         cons = self.constraints
         self._lower[: self.c] = cons.u_min - self.u_prev
         self._upper[: self.c] = cons.u_max - self.u_prev
+        if self._oc is not None:
+            self._output_bounds(self._lower, self._upper)
         self.last_fast_path = False
         self.n_solves += 1
         try:  # the data is valid by construction: bounds from validated Constraints
@@ -395,6 +502,14 @@ class DMC:
         y0[:-1] = y0[1:]
         if move:
             y0 += self._s_ext * move
+        if self._oc is not None:
+            z0 = self._z0
+            if self._z_meas is not None:  # fold the correction in before shifting
+                z0 += self._z_meas - z0[0]
+                self._z_meas = None
+            z0[:-1] = z0[1:]
+            if move:
+                z0 += self._zg * move
         self.u_prev += move
 
     @property

@@ -13,10 +13,13 @@ import math
 from functools import lru_cache
 from typing import Any, Protocol
 
+import control
+import numpy as np
+
 from .arx import ARXModel
 from .controller import DMC
-from .pid import PID, altitude_pid
-from .problem import Constraints
+from .pid import PID, altitude_pid, command_to_thrust
+from .problem import Constraints, OutputConstraint
 from .quadrotor import QuadrotorParams
 
 
@@ -62,8 +65,12 @@ class Cascade:
         return self.inner.step(y, command)
 
     def record_applied(self, thrust: float) -> None:
-        """Pass the applied thrust to the PID's anti-windup."""
+        """Pass the applied thrust to the PID's anti-windup and to the outer controller's
+        thrust prediction (if it constrains the thrust)."""
         self.inner.record_applied(thrust)
+        record = getattr(self.outer, "record_output", None)
+        if record is not None:
+            record(thrust)
 
     def trace_fields(self) -> dict[str, Any]:
         """Per-sample values of the outer controller for :class:`admc.Trace`."""
@@ -107,6 +114,33 @@ def _model_and_limits(
     return model, constraints
 
 
+def thrust_constraint(
+    pid: PID, params: QuadrotorParams | None = None, horizon: int = 20, n: int | None = None
+) -> OutputConstraint:
+    r"""The motors' limits as a constraint on the thrust the PID will ask for.
+
+    The step response of the unsaturated PID loop from altitude command to thrust
+    (:func:`admc.pid.command_to_thrust`, python-control) predicts the thrust; the bounds are
+    the plant's own, :math:`0 \le u_1 \le T_{max}` and :math:`|\Delta u_1| \le` slew rate
+    · dt, so the QP's thrust and slew constraints mean physical thrust and thrust rate.
+    """
+    params = params or QuadrotorParams()
+    dt = pid.gains.dt
+    n = n or max(horizon + 1, 400)
+    tf = command_to_thrust(pid.gains, params)
+    _, g = control.step_response(tf, T=np.arange(n) * dt)
+    rate = params.thrust_slew_rate * dt
+    return OutputConstraint(
+        np.ravel(g),
+        lower=0.0,
+        upper=params.max_thrust,
+        rate_lower=-rate,
+        rate_upper=rate,
+        horizon=horizon,
+        name="thrust",
+    )
+
+
 def dmc_loop(
     model: ARXModel | None = None,
     dt: float = 0.025,
@@ -120,6 +154,7 @@ def dmc_loop(
     n_model: int | None = None,
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
+    thrust_limits: bool = True,
     **dmc_kwargs: Any,
 ) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
@@ -133,9 +168,16 @@ def dmc_loop(
         Limits on the altitude command and its rate; default a 0-20 m envelope and 2 m/s.
     h0
         Initial hover altitude (the command the loop starts with).
+    thrust_limits
+        Add the motors' thrust and thrust-rate limits to the QP (:func:`thrust_constraint`),
+        predicted through the PID loop.
     """
     model, constraints = _model_and_limits(model, constraints, dt)
     n = n_model or max(p + 1, settling_samples(model))
+    pid = altitude_pid(params, dt)
+    if thrust_limits:
+        dmc_kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=p))
+        dmc_kwargs.setdefault("z0", (params or QuadrotorParams()).hover_thrust)
     dmc = DMC(
         model.step_response(n),
         p,
@@ -147,7 +189,7 @@ def dmc_loop(
         u0=h0,
         **dmc_kwargs,
     )
-    return Cascade(dmc, altitude_pid(params, dt), name=f"DMC({solver})")
+    return Cascade(dmc, pid, name=f"DMC({solver})")
 
 
 def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int:
@@ -177,6 +219,7 @@ def admc_loop(
     solver: str = "osqp",
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
+    thrust_limits: bool = True,
     **adaptive_kwargs: Any,
 ) -> Cascade:
     """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID.
@@ -193,6 +236,10 @@ def admc_loop(
 
     model, constraints = _model_and_limits(model, constraints, dt)
     n = max(p + 1, settling_samples(model))
+    pid = altitude_pid(params, dt)
+    if thrust_limits:
+        adaptive_kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=p))
+        adaptive_kwargs.setdefault("z0", (params or QuadrotorParams()).hover_thrust)
     ctl = AdaptiveDMC(
         model,
         p,
@@ -206,7 +253,7 @@ def admc_loop(
         reference=reference,
         **adaptive_kwargs,
     )
-    return Cascade(ctl, altitude_pid(params, dt), name=f"ADMC({solver})")
+    return Cascade(ctl, pid, name=f"ADMC({solver})")
 
 
 @lru_cache(maxsize=8)

@@ -312,6 +312,16 @@ def altitude_closed_loop(gains: PIDGains, params: QuadrotorParams) -> control.Tr
     return control.tf(np.polymul(num_r, num_g), den, gains.dt)
 
 
+def command_to_thrust(gains: PIDGains, params: QuadrotorParams) -> control.TransferFunction:
+    r""":math:`h_{ref} \to u_1`: :math:`C_r / (1 + C_y G)`, unsaturated, at hover (thrust
+    deviation from the hover thrust). Its step response is what a DMC on the altitude command
+    needs to predict the thrust the PID will ask for."""
+    num_r, num_y, den_c = _pid_polynomials(gains)
+    num_g, den_g = _plant_polynomials(params, gains.dt)
+    den = np.polyadd(np.polymul(den_c, den_g), np.polymul(num_y, num_g))
+    return control.tf(np.polymul(num_r, den_g), den, gains.dt)
+
+
 @dataclass(frozen=True)
 class LoopMargins:
     r"""Stability margins of the discrete altitude loop (python-control ``stability_margins``).

@@ -107,6 +107,70 @@ class Constraints:
         )
 
 
+@dataclass(frozen=True)
+class OutputConstraint:
+    r"""Bounds on an auxiliary output :math:`z` (e.g. the thrust) that the moves drive through a
+    known step response, and on its rate.
+
+    .. math::
+
+        z(k+i) = z^{free}(k+i) + \sum_{j=0}^{i} g(i-j)\,\Delta u(k+j),
+        \qquad z_{min} \le z(k+i) \le z_{max},
+        \qquad \Delta z_{min} \le z(k+i) - z(k+i-1) \le \Delta z_{max},
+
+    for :math:`i = 0 \dots h-1`, with :math:`z(k-1)` the last measured value. ``g[0]`` is the
+    *same-sample* response (a PID reacts to its set-point at once), unlike the output's step
+    response whose first entry is one sample later.
+
+    Parameters
+    ----------
+    step_response
+        :math:`g(0) \dots g(N-1)` of :math:`z` to a unit step of the manipulated variable.
+    lower, upper
+        :math:`z_{min}, z_{max}` (infinite for none).
+    rate_lower, rate_upper
+        :math:`\Delta z_{min}, \Delta z_{max}` per sample (infinite for none).
+    horizon
+        :math:`h`, the number of future samples constrained (default: the control horizon).
+    name
+        Label used in messages.
+    """
+
+    step_response: np.ndarray
+    lower: float = -math.inf
+    upper: float = math.inf
+    rate_lower: float = -math.inf
+    rate_upper: float = math.inf
+    horizon: int | None = None
+    name: str = "z"
+
+    def __post_init__(self) -> None:
+        g = _finite_vector("step_response", self.step_response)
+        if g.size < 1:
+            raise ProblemError("step_response: needs at least one value")
+        object.__setattr__(self, "step_response", g)
+        for field_name in ("lower", "upper", "rate_lower", "rate_upper"):
+            object.__setattr__(self, field_name, _number(field_name, getattr(self, field_name)))
+        if self.lower > self.upper or self.lower == math.inf or self.upper == -math.inf:
+            raise ProblemError(
+                f"lower, upper: need -inf <= lower <= upper <= inf, got {self.lower}, {self.upper}"
+            )
+        if self.rate_lower > 0 or self.rate_upper < 0:
+            raise ProblemError(
+                f"rate_lower, rate_upper: need rate_lower <= 0 <= rate_upper, got "
+                f"{self.rate_lower}, {self.rate_upper}"
+            )
+        if self.horizon is not None:
+            h = _horizon("horizon", self.horizon)
+            if h < 1:
+                raise ProblemError(f"horizon: must be >= 1, got {h}")
+
+    @property
+    def n_rows(self) -> int:
+        """Constraint rows per sample: level rows, plus rate rows where a rate bound is finite."""
+        return 2 if (math.isfinite(self.rate_lower) or math.isfinite(self.rate_upper)) else 1
+
+
 def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
     """The ``p x c`` dynamic matrix :math:`G` of eq. (19).
 
