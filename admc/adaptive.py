@@ -29,7 +29,7 @@ import numpy as np
 
 from .arx import ARXModel, step_response_function
 from .controller import DMC
-from .exceptions import ProblemError
+from .exceptions import AdmcError, ProblemError
 from .identification import excitation
 from .problem import Constraints
 from .rls import RLS, ARXRegressor
@@ -269,6 +269,8 @@ class AdaptiveDMC:
         if not (math.isfinite(dither) and dither >= 0):
             raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
         self.dither = dither
+        self._last_dither = 0.0
+        self._last_output: float | None = None
         self._gain = math.nan
         self._poles = polynomial_roots(self.rls.theta[: self.nominal.na].tolist())
         self._dither_seq = (
@@ -309,15 +311,32 @@ class AdaptiveDMC:
             self._apply_mode(mode)
         u = self.dmc.step(y, setpoint)
         if self._dither_seq is not None:
-            u += float(self._dither_seq[self.dmc.n_steps % self._dither_seq.size])
+            u = self._dithered(u)
         if self._reg is not None and math.isfinite(y):
             self._reg.push(y - self._y0, u - self._u0)
         self._record()
         return u
 
+    def _dithered(self, u: float) -> float:
+        """Add this sample's PRBS dither, kept inside the input box and the move limits relative
+        to the last *output* (so the dither never breaks the constraints the DMC honoured)."""
+        assert self._dither_seq is not None
+        cons = self.dmc.constraints
+        d = float(self._dither_seq[self.dmc.n_steps % self._dither_seq.size])
+        lo, hi = cons.u_min, cons.u_max
+        if self._last_output is not None:
+            lo = max(lo, self._last_output + cons.du_min)
+            hi = min(hi, self._last_output + cons.du_max)
+        out = min(max(u + d, lo), hi) if lo <= hi else u
+        self._last_dither = out - u
+        self._last_output = out
+        return out
+
     def record_applied(self, u: float) -> None:
-        """As :meth:`admc.DMC.record_applied`."""
-        self.dmc.record_applied(u)
+        """As :meth:`admc.DMC.record_applied`; ``u`` is what the plant got, dither included
+        (the dither is taken out before the DMC's history is corrected)."""
+        self.dmc.record_applied(float(u) - self._last_dither)
+        self._last_output = float(u)
 
     def record_output(self, z: float) -> None:
         """As :meth:`admc.DMC.record_output` (the measured auxiliary output, e.g. thrust)."""
@@ -343,8 +362,11 @@ class AdaptiveDMC:
     def _apply_mode(self, mode: str) -> None:
         if mode == NOMINAL:
             if self.mode != NOMINAL:
-                self.dmc.set_step_response(self._s_nominal)
-                self.n_model_updates += 1
+                try:
+                    self.dmc.set_step_response(self._s_nominal)
+                    self.n_model_updates += 1
+                except AdmcError:  # never raise inside the loop; the model stays as it was
+                    self.n_rejected += 1
             self.mode = NOMINAL
             return
         entering = self.mode != DISTURBANCE
@@ -357,7 +379,7 @@ class AdaptiveDMC:
                     raise ProblemError("step_response: non-finite")
                 self.dmc.set_step_response(s)
                 self.n_model_updates += 1
-            except ProblemError:
+            except AdmcError:  # a rejected model, or a backend rebuilt on the old one
                 self.n_rejected += 1
         self.mode = DISTURBANCE
 

@@ -3,9 +3,9 @@
 For each backend and horizon pair the controller runs a closed loop on the paper's ARX plant
 (eqs 6-7, with a deliberate gain and pole mismatch) tracking a square-wave set-point under thrust
 and slew limits chosen so that the bounds are active on a good share of the steps. Each call of
-``DMC.step`` is timed with ``time.perf_counter_ns``; afterwards every recorded instant is re-solved
-by an exact reference (Clarabel through qpsolvers, interior point, tight tolerances; DAQP where
-Clarabel is missing) and the largest error of the first move is reported.
+``DMC.step`` is timed with ``time.perf_counter_ns``; afterwards every 10th recorded instant is
+re-solved by an exact reference — DAQP (dual active set, exact to rounding), or qpOASES for
+DAQP's own rows — and the largest error of the first move is reported.
 """
 
 from __future__ import annotations

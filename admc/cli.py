@@ -1,4 +1,4 @@
-"""The ``admc`` command line: ``admc demo``, ``admc bench solve``, ``admc solvers``."""
+"""The ``admc`` command line: ``demo``, ``bench solve``, ``paper`` and ``solvers``."""
 
 from __future__ import annotations
 

@@ -23,10 +23,14 @@ from scipy.linalg import toeplitz
 import solvers
 from solvers import Status
 
-from .exceptions import ProblemError
+from .exceptions import ProblemError, SolverError
 from .problem import Constraints, DMCProblem, OutputConstraint, dynamic_matrix, gain_matrix
 from .qp import clip_moves, constraint_bounds, constraint_matrix
 from .solve import CLOSED_FORMS, check_solver_name, translate_errors
+
+#: Measurements and set-points at or beyond this magnitude (or NaN) are not acted on: the input
+#: is held and :attr:`DMC.n_invalid` counts them. Below it no step can overflow float64.
+MAX_MAGNITUDE = 1e100
 
 #: A max_iter/time_limit iterate is used if it violates no bound by more than this.
 ITERATE_TOL = 1e-6
@@ -146,7 +150,6 @@ class DMC:
         )
         self._mid = 0.5 * (lo + hi)
         self._half = 0.5 * (hi - lo)
-        self._neg_Gt = np.empty((self.c, self.p))
         self._e = np.empty(self.p)
         self._py_check = self.c <= 16  # below this a Python loop beats numpy's call overhead
         self._set_model(np.array(proto.step_response))
@@ -271,21 +274,37 @@ class DMC:
         s = s[: self._n]
         if not np.isfinite(s).all():
             raise ProblemError("step_response: contains non-finite values")
-        old = (self.step_response_, self._s_ext, self._G, self._Gt, self._H, self._P)
+        names = ("step_response_", "_s_ext", "_G", "_Gt", "_neg_Gt", "_H", "_P")
+        old = {name: getattr(self, name) for name in names}
         try:
             self._set_model(s)
             if self._backend is not None:
                 with translate_errors():
                     self._backend.update(P=self._P)
         except (ProblemError, ValueError) as err:
-            (self.step_response_, self._s_ext, self._G, self._Gt, self._H, self._P) = old
+            self.__dict__.update(old)
             raise ProblemError(f"step_response: rejected ({err})") from err
+        except SolverError:
+            # a native update failure leaves the backend unusable: rebuild it on the old model
+            self.__dict__.update(old)
+            self._rebuild_backend()
+            raise
+
+    def _rebuild_backend(self) -> None:
+        """Set the backend up again on the current model and bounds (after a native failure)."""
+        assert self._backend is not None
+        with translate_errors():
+            self._backend.setup(
+                solvers.QP(self._P, np.zeros(self.c), self._A, self._lower, self._upper)
+            )
 
     def _violation(self, du: np.ndarray) -> float:
         """Largest bound violation of ``du`` from the current input (cheap: a few numpy calls).
 
         Same value as :func:`admc.qp.violation` up to rounding, for bounds below 1e30.
         """
+        if not math.isfinite(du.dot(du)) and not np.isfinite(du).all():
+            return math.inf  # NaN would compare as feasible below (max(0.0, nan) == 0.0)
         if self._py_check:
             cons = self.constraints
             u_min, u_max, du_min, du_max = cons.u_min, cons.u_max, cons.du_min, cons.du_max
@@ -302,10 +321,10 @@ class DMC:
         w -= self._mid
         np.abs(w, out=w)
         w -= self._half
-        worst = max(0.0, float(w.max()))
+        worst_np = max(0.0, float(w.max()))
         if self._oc is not None:
-            worst = max(worst, self._output_violation(du))
-        return worst
+            worst_np = max(worst_np, self._output_violation(du))
+        return worst_np
 
     @property
     def G(self) -> np.ndarray:
@@ -321,6 +340,11 @@ class DMC:
     def reset(self, y: float | None = None, u: float | None = None) -> None:
         """Forget the past: the plant is taken at rest at output ``y`` (default: the next
         measurement) with input ``u`` (default: ``u0``)."""
+        for name, value in (("y", y), ("u", u)):
+            if value is not None and not (
+                isinstance(value, int | float | np.floating) and math.isfinite(value)
+            ):
+                raise ProblemError(f"{name}: must be a finite number, got {value!r}")
         self.u_prev = self._u0 if u is None else float(u)
         self._y0 = np.zeros(self._s_ext.size)
         self._started = y is not None
@@ -357,13 +381,15 @@ class DMC:
         correction = u - self.u_prev
         if correction:
             self._y0 += self._s_ext * correction
+            if self._oc is not None:
+                self._z0 += self._zg * correction
             self.u_prev = u
 
     # -- the loop --------------------------------------------------------------------------
     def _reference(self, y: float, setpoint: Any) -> np.ndarray | None:
         if isinstance(setpoint, float | int):
             sp = float(setpoint)
-            if not math.isfinite(sp):
+            if not abs(sp) < MAX_MAGNITUDE:  # NaN fails too
                 return None
             if self.alpha == 0.0:
                 return np.full(self.p, sp)
@@ -375,7 +401,7 @@ class DMC:
             raise ProblemError(
                 f"setpoint: expected a scalar or shape ({self.p},), got {sp_arr.shape}"
             )
-        if not np.isfinite(sp_arr).all():
+        if not np.abs(sp_arr).max() < MAX_MAGNITUDE:  # NaN fails too
             return None
         out = np.empty(self.p)
         prev = y
@@ -403,7 +429,7 @@ class DMC:
         y = float(y)
         y0 = self._y0
         e = self._e
-        if type(setpoint) is float and math.isfinite(y) and math.isfinite(setpoint):
+        if type(setpoint) is float and abs(y) < MAX_MAGNITUDE and abs(setpoint) < MAX_MAGNITUDE:
             # scalar set-point: e = y_ref - y0[1:p+1] - (y - y0[0]) in as few numpy calls as
             # possible; y_ref(k+i) = sp + α^i (y - sp) is eq. (16) solved for a constant y_sp
             if not self._started:
@@ -417,7 +443,7 @@ class DMC:
                 e += shift
                 e -= y0[1 : self.p + 1]
         else:
-            y_ref = self._reference(y, setpoint) if math.isfinite(y) else None
+            y_ref = self._reference(y, setpoint) if abs(y) < MAX_MAGNITUDE else None
             if y_ref is None:
                 self.n_invalid += 1
                 self.last_status = "invalid_input"
@@ -427,11 +453,25 @@ class DMC:
             if not self._started:
                 y0[:] = y
                 self._started = True
-            np.subtract(y_ref, y0[1 : self.p + 1], out=e)
-            e -= y - y0[0]
+            with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+                np.subtract(y_ref, y0[1 : self.p + 1], out=e)
+                e -= y - y0[0]
+            if not np.isfinite(e).all():  # overflow (|y - sp| ~ 1e308): nothing to act on
+                self.n_invalid += 1
+                self.last_status = "invalid_input"
+                self.last_fallback = "hold"
+                self._apply(0.0)
+                return self.u_prev
         du = self._H @ e
         self.last_fallback = None
         self.last_iterations = 0
+        if not math.isfinite(du.dot(du)) and not np.isfinite(du).all():
+            # finite but overflowing data (|y - sp| ~ 1e308): no move can be computed from it
+            self.n_invalid += 1
+            self.last_status = "invalid_input"
+            self._plan = self._fallback(du)
+            self._apply(float(self._plan[0]))
+            return self.u_prev
         cons = self.constraints
         if self.solver == "closed-form" or not self._bounded:
             self.last_status = Status.OPTIMAL
@@ -453,6 +493,9 @@ class DMC:
             lo = max(cons.du_min, cons.u_min - self.u_prev)
             hi = min(cons.du_max, cons.u_max - self.u_prev)
             move = min(max(move, lo), hi) if lo <= hi else clip_moves(du[:1], cons, self.u_prev)[0]
+        if not math.isfinite(move):  # cannot happen with the guards above; never apply it
+            move = 0.0
+            self.last_fallback = FALLBACKS[2]
         self._apply(float(move))
         return self.u_prev
 
@@ -466,10 +509,12 @@ class DMC:
             self._output_bounds(self._lower, self._upper)
         self.last_fast_path = False
         self.n_solves += 1
+        q = self._neg_Gt @ e
+        if not math.isfinite(q.dot(q)) and not np.isfinite(q).all():
+            self.last_status = Status.ERROR
+            return self._fallback(du_unc)
         try:  # the data is valid by construction: bounds from validated Constraints
-            x, status, iterations = backend.solve_trusted(
-                self._neg_Gt @ e, self._lower, self._upper
-            )
+            x, status, iterations = backend.solve_trusted(q, self._lower, self._upper)
         except solvers.QPError:  # never raise inside the loop
             self.last_status = Status.ERROR
             return self._fallback(du_unc)

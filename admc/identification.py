@@ -131,7 +131,8 @@ def identify_plant(
     train = run_experiment("prbs", dt=dt, seed=seed, **experiment)
     model = identify_arx(train.u, train.y, na, nb, dt)
     val = run_experiment("prbs", dt=dt, seed=seed + 1, **experiment)
-    step = run_experiment("step", dt=dt, t_end=20.0, amplitude=0.5)
+    step_kwargs = {k: v for k, v in experiment.items() if k not in ("t_end", "amplitude")}
+    step = run_experiment("step", dt=dt, t_end=20.0, amplitude=0.5, **step_kwargs)
     return model, {
         "fit_train": fit_percent(model, train.u, train.y),
         "fit_validation": fit_percent(model, val.u, val.y),

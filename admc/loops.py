@@ -88,9 +88,6 @@ def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning:
 
 #: The paper's §4 tuning, p = c = 5 (r and α are not given).
 PAPER_DMC = {"p": 5, "c": 5}
-#: Our default for the altitude-command cascade, from the sweep in docs/loops.md: p = 5 covers
-#: only 0.125 s of a loop whose dominant time constant is ~1.1 s and is poorly damped here.
-DEFAULT_DMC = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.0}
 #: Altitude-command limits: a 0-20 m flight envelope and 2 m/s command rate.
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
@@ -235,7 +232,7 @@ def admc_loop(
         reference = identified_model(dt)
 
     model, constraints = _model_and_limits(model, constraints, dt)
-    n = max(p + 1, settling_samples(model))
+    n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
     pid = altitude_pid(params, dt)
     if thrust_limits:
         adaptive_kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=p))

@@ -65,6 +65,8 @@ def build_qp(problem: DMCProblem) -> solvers.QP:
 
 def violation(du: np.ndarray, constraints: Constraints, u_prev: float) -> float:
     """Largest violation of the thrust and slew bounds by the moves ``du`` (0 if none)."""
+    if not np.isfinite(du).all():
+        return float("inf")  # max(0.0, nan) would report a NaN sequence as feasible
     u = u_prev + np.cumsum(du)
     return float(
         max(

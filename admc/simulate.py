@@ -53,8 +53,9 @@ def simulate(
         ``p`` samples (eq. 19's :math:`y^{sp}(k+1 \\dots k+p)`) instead of the current value.
     deadline
         ``"flag"`` only marks samples whose compute time exceeded ``dt``; ``"hold"`` also makes
-        the plant keep the previous thrust for that sample (the late result is applied at the
-        next one), as a real-time loop would.
+        the plant keep, for a late sample, the command computed at the sample before (as a
+        real-time loop whose output register still holds the last value); the late command
+        itself is superseded by the next sample's unless that one is late too.
     """
     if not isinstance(scenario, Scenario):
         raise ProblemError(f"scenario: expected admc.Scenario, got {type(scenario).__name__}")

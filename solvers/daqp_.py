@@ -277,6 +277,8 @@ class DAQPSolver(Solver):
             return None, status, info["iterations"]
         if not _isfinite(x.dot(x)):
             x = usable(x)
+            if x is None:  # "optimal" without a usable iterate is not a solution
+                return None, Status.ERROR, info["iterations"]
         return x, status, info["iterations"]
 
     def solve(self) -> QPSolution:

@@ -196,3 +196,26 @@ def test_polynomial_roots_match_numpy(a: list[float]) -> None:
     got = np.sort_complex(polynomial_roots(a))
     ref = np.sort_complex(np.roots(np.r_[1.0, a]).astype(complex)) if a else np.zeros(0)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+
+
+def test_dither_stays_inside_the_limits_and_does_not_accumulate() -> None:
+    cons = admc.Constraints(u_min=-1.0, u_max=1.0, du_min=-0.05, du_max=0.05)
+    ctl = AdaptiveDMC(
+        admc.ARXModel.paper(),
+        p=10,
+        c=3,
+        r=1e6,
+        constraints=cons,
+        solver="daqp",
+        dither=0.02,
+        dither_hold=1,
+    )
+    out, prev = [], 0.0
+    for _ in range(300):
+        u = ctl.step(0.0, 0.0)  # nothing to do: the output is the dither alone
+        ctl.record_applied(u)  # the actuator did exactly that
+        out.append(u)
+        assert -1.0 <= u <= 1.0 and abs(u - prev) <= 0.05 + 1e-12
+        prev = u
+    assert max(abs(v) for v in out) <= 0.02 + 1e-12  # no stacking through record_applied
+    assert len({round(v, 12) for v in out}) == 2  # ±0.02

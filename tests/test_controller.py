@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 import admc
+import admc.qp
 import solvers
 from tests.conftest import arx_step_response, cvxpy_dmc
 
@@ -202,27 +203,96 @@ def test_bad_controller_raises_naming_field(kwargs: dict, field: str) -> None:
 
 
 @pytest.mark.parametrize("backend", ["osqp", "daqp", "closed-form-clipped"])
+@pytest.mark.parametrize("with_thrust", [False, True])
 @settings(max_examples=40, deadline=None)
 @given(
     ys=st.lists(
-        st.one_of(st.floats(-1e6, 1e6), st.sampled_from([math.nan, math.inf, -math.inf])),
+        st.one_of(
+            st.floats(-1e6, 1e6),
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308]),
+        ),
         min_size=1,
         max_size=40,
     ),
-    sps=st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=40),
+    sps=st.lists(
+        st.one_of(st.floats(-1e3, 1e3), st.sampled_from([1e308, -1e308])), min_size=1, max_size=40
+    ),
     slew=st.floats(1e-3, 1.0),
     span=st.floats(1e-2, 5.0),
+    alpha=st.floats(0.0, 0.95),
 )
-def test_step_never_raises_and_applies_feasible_inputs(backend, ys, sps, slew, span) -> None:
-    """Whatever the measurements do (NaN, inf, 1e6 jumps), step returns a finite input inside
-    the thrust and slew boxes and never raises."""
+def test_step_never_raises_and_applies_feasible_inputs(
+    backend, with_thrust, ys, sps, slew, span, alpha
+) -> None:
+    """Whatever the measurements do (NaN, inf, 1e308, 1e6 jumps), step returns a finite input
+    inside the input and move boxes, never raises, and its state stays finite."""
     cons = admc.Constraints(u_min=-span, u_max=span, du_min=-slew, du_max=slew)
-    dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1, constraints=cons, solver=backend)
+    extra = {}
+    if with_thrust:
+        extra = {
+            "output_constraint": admc.OutputConstraint(
+                2.0 * 0.8 ** np.arange(30) + 0.5,
+                lower=0.0,
+                upper=10.0,
+                rate_lower=-1.0,
+                rate_upper=1.0,
+            ),
+            "z0": 5.0,
+        }
+    dmc = admc.DMC(
+        arx_step_response(A, B, 60),
+        5,
+        3,
+        0.1,
+        alpha=alpha,
+        constraints=cons,
+        solver=backend,
+        **extra,
+    )
     u_prev = 0.0
     for k, y in enumerate(ys):
         u = dmc.step(y, sps[k % len(sps)])
+        if with_thrust:
+            dmc.record_output(5.0 + 0.1 * k)
         assert math.isfinite(u)
         assert -span - 1e-9 <= u <= span + 1e-9
         assert abs(u - u_prev) <= slew + 1e-9
         u_prev = u
+    assert np.isfinite(dmc.free_response).all()
     assert dmc.n_steps == len(ys)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp", "closed-form-clipped"])
+@pytest.mark.parametrize("c", [3, 20])
+def test_overflowing_data_never_reaches_the_plant(backend: str, c: int) -> None:
+    """y and set-point near ±1e308 make e overflow; no NaN/inf move may be applied or stick."""
+    cons = admc.Constraints(u_min=-2.0, u_max=2.0, du_min=-0.5, du_max=0.5)
+    dmc = admc.DMC(
+        arx_step_response(A, B, 60), 25, c, 0.1, alpha=0.5, constraints=cons, solver=backend
+    )
+    u = dmc.step(-1e308, 1e308)
+    assert math.isfinite(u) and -2.0 <= u <= 2.0
+    assert np.isfinite(dmc.free_response).all()
+    u2 = dmc.step(0.0, 1.0)
+    assert math.isfinite(u2) and abs(u2 - u) <= 0.5 + 1e-12
+    assert dmc._violation(np.full(c, math.nan)) == math.inf
+    assert admc.qp.violation(np.full(c, math.nan), cons, 0.0) == math.inf
+
+
+def test_rejected_swap_restores_every_model_array() -> None:
+    s = arx_step_response(A, B, 60)
+    dmc = admc.DMC(s, 5, 3, 0.0, constraints=CONS, solver="daqp")
+    neg_gt = dmc._neg_Gt.copy()
+    with pytest.raises(admc.ProblemError):
+        dmc.set_step_response(np.zeros(60))  # r = 0: G'G singular
+    np.testing.assert_array_equal(dmc._neg_Gt, neg_gt)
+    np.testing.assert_array_equal(dmc._neg_Gt, -dmc.G.T)
+
+
+def test_reset_validates() -> None:
+    dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1, constraints=CONS)
+    with pytest.raises(admc.ProblemError, match=r"^y:"):
+        dmc.reset(y=math.nan)
+    with pytest.raises(admc.ProblemError, match=r"^u:"):
+        dmc.reset(u=math.inf)

@@ -139,3 +139,72 @@ def test_thrust_limits_are_honoured_by_the_plan_on_the_quadrotor() -> None:
     assert tr.altitude[-1] == pytest.approx(3.0, abs=0.05)  # with limits: settled
     assert sat[False] > 300 and sat[True] < sat[False] / 10
     assert iae[True] < iae[False] / 5
+
+
+def test_record_applied_corrects_the_auxiliary_free_response_too() -> None:
+    """If the actuator applied 0 instead of the planned move, the thrust prediction must forget
+    the move just as the output prediction does."""
+    oc = admc.OutputConstraint(G_Z, horizon=3)
+    dmc = _dmc(oc, solver="closed-form")
+    dmc.step(0.0, 1.0)
+    dmc.record_applied(0.0)
+    zf, z_prev = dmc._z_free()
+    np.testing.assert_allclose(zf, 5.0, rtol=0, atol=1e-12)
+    assert z_prev == pytest.approx(5.0, abs=1e-12)
+    np.testing.assert_allclose(dmc.free_response, 0.0, rtol=0, atol=1e-12)
+
+
+def test_closed_loop_replay_with_measured_thrust_matches_cvxpy() -> None:
+    """60 closed-loop steps, thrust measured on every other sample with an offset: every first
+    move equals cvxpy + Clarabel on data rebuilt by explicit sums over the applied moves."""
+    import cvxpy as cp
+
+    s = arx_step_response(A, B, 80)
+    p, c, r, h = 6, 3, 1e-3, 6
+    cons = admc.Constraints(-5, 5, -1, 1)
+    oc = admc.OutputConstraint(
+        G_Z, lower=4.0, upper=6.0, rate_lower=-0.8, rate_upper=0.8, horizon=h
+    )
+    dmc = admc.DMC(s, p, c, r, constraints=cons, solver="daqp", output_constraint=oc, z0=5.0)
+    rng = np.random.default_rng(3)
+    moves: list[float] = []
+
+    def zmodel(t: int) -> float:
+        return 5.0 + sum(G_Z[min(t - j, G_Z.size - 1)] * m for j, m in enumerate(moves) if t >= j)
+
+    def ymodel(t: int) -> float:
+        return sum(s[min(t - j - 1, s.size - 1)] * m for j, m in enumerate(moves) if t > j)
+
+    G = loop_dynamic_matrix(s, p, c)
+    Gz = np.array([[G_Z[i - j] if i >= j else 0.0 for j in range(c)] for i in range(h)])
+    corr, z_last, y_init, yplant, n_qp = 0.0, None, None, 0.0, 0
+    for k in range(60):
+        y = yplant + 0.05 * rng.normal()
+        sp = 1.5 if (k // 15) % 2 == 0 else -1.0
+        y_init = y if y_init is None else y_init
+        f = np.array([y_init + ymodel(k + i) for i in range(1, p + 1)]) + (y - y_init - ymodel(k))
+        zf = np.array([zmodel(k + i) + corr for i in range(h)])
+        zprev = z_last if z_last is not None else zmodel(k - 1) + corr
+        du = cp.Variable(c)
+        u = dmc.u_prev + cp.cumsum(du)
+        z = zf + Gz @ du
+        dz = cp.hstack([z[0] - zprev, z[1:] - z[:-1]])
+        con = [u >= -5, u <= 5, du >= -1, du <= 1, z >= 4, z <= 6, dz >= -0.8, dz <= 0.8]
+        prob = cp.Problem(
+            cp.Minimize(cp.sum_squares(sp - f - G @ du) + r * cp.sum_squares(du)), con
+        )
+        prob.solve(solver=cp.CLARABEL)
+        u_prev = dmc.u_prev
+        u_now = dmc.step(y, sp)
+        moves.append(u_now - u_prev)
+        assert prob.status == "optimal"
+        assert moves[-1] == pytest.approx(du.value[0], abs=1e-5), k
+        n_qp += not dmc.last_fast_path
+        yplant = 0.9 * yplant + 0.1 * u_now
+        if k % 2 == 0:
+            z_meas = zmodel(k) + 0.3 * math.sin(k)
+            dmc.record_output(z_meas)
+            corr, z_last = z_meas - zmodel(k), z_meas
+        else:
+            z_last = None
+    assert n_qp > 5 and dmc.n_fallbacks == 0
