@@ -190,8 +190,12 @@ class AdaptiveDMC:
     ----------
     nominal
         The nominal ARX model (default the paper's, eqs 6-7); its order sets the RLS regressor.
-    p, c, r, alpha, constraints, solver, n_model, u0
+    p, c, r, alpha, constraints, solver, u0
         As :class:`admc.DMC`.
+    n_model
+        Length of the step responses generated from the nominal model and from each estimate
+        (default ``max(p + 1, 300)``); unlike :class:`admc.DMC`'s ``n_model`` it is not a
+        truncation of a given response but the length evaluated.
     rls
         The estimator (default :meth:`admc.RLS.paper_arx`-like: λ = 0.97, ρ = 1e6, initial pole
         estimates 1, eqs 13-14), sized for ``nominal``'s orders.
