@@ -138,6 +138,15 @@ def thrust_constraint(
     )
 
 
+def _add_thrust_limits(
+    kwargs: dict[str, Any], pid: PID, params: QuadrotorParams | None, horizon: int
+) -> None:
+    """Put :func:`thrust_constraint` and the hover thrust into a controller's keyword arguments
+    (unless the caller gave their own)."""
+    kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=horizon))
+    kwargs.setdefault("z0", (params or QuadrotorParams()).hover_thrust)
+
+
 def dmc_loop(
     model: ARXModel | None = None,
     dt: float = 0.025,
@@ -173,8 +182,7 @@ def dmc_loop(
     n = n_model or max(p + 1, settling_samples(model))
     pid = altitude_pid(params, dt)
     if thrust_limits:
-        dmc_kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=p))
-        dmc_kwargs.setdefault("z0", (params or QuadrotorParams()).hover_thrust)
+        _add_thrust_limits(dmc_kwargs, pid, params, p)
     dmc = DMC(
         model.step_response(n),
         p,
@@ -235,8 +243,7 @@ def admc_loop(
     n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
     pid = altitude_pid(params, dt)
     if thrust_limits:
-        adaptive_kwargs.setdefault("output_constraint", thrust_constraint(pid, params, horizon=p))
-        adaptive_kwargs.setdefault("z0", (params or QuadrotorParams()).hover_thrust)
+        _add_thrust_limits(adaptive_kwargs, pid, params, p)
     ctl = AdaptiveDMC(
         model,
         p,
