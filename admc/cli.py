@@ -1,4 +1,4 @@
-"""The ``admc`` command line: ``demo``, ``bench solve``, ``paper`` and ``solvers``."""
+"""The ``admc`` command line: ``demo``, ``bench solve``, ``paper``, ``study run``, ``solvers``."""
 
 from __future__ import annotations
 
@@ -129,6 +129,20 @@ def _paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .study import load_study, run_study
+
+    study = load_study(args.file)
+    out = Path(args.out) if args.out else Path("results") / f"{study.name}.csv"
+    n = sum(1 for _ in study.points())
+    print(f"study {study.name}: {n} runs -> {out}")
+    df = run_study(study, out, workers=args.workers)
+    print(f"{len(df)} rows in {out}")
+    return 0
+
+
 def _solvers(args: argparse.Namespace) -> int:
     from . import available_solvers
 
@@ -153,6 +167,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
     pap.add_argument("--seed", type=int, default=1, help="measurement-noise seed")
     pap.set_defaults(func=_paper)
+    std = sub.add_parser("study", help="run a study declared in a TOML file (studies/)")
+    std.add_argument("action", choices=["run"])
+    std.add_argument("file", help="the study's TOML file")
+    std.add_argument("--out", help="CSV file (default results/<name>.csv)")
+    std.add_argument("--workers", type=int, help="processes (default: one per core)")
+    std.set_defaults(func=_study)
     lst = sub.add_parser("solvers", help="list the solver names that work here")
     lst.set_defaults(func=_solvers)
     args = parser.parse_args(argv)

@@ -1,0 +1,162 @@
+"""Studies: a TOML declaration, a runner that writes rows as they finish and resumes.
+
+A study file (``studies/*.toml``) names the controller, the scenarios, fixed settings and a grid:
+
+.. code-block:: toml
+
+    name = "dmc_tuning"
+    controller = "dmc"            # "pid", "dmc" or "admc" (admc.loops factories)
+    scenarios = ["step", "disturbance"]
+    seed = 1
+    [fixed]
+    solver = "daqp"
+    [grid]
+    p = [5, 20, 60]
+    r = [0.01, 1.0]
+    climb_rate = [2.0, 0.5]       # m/s, converted to the command's move limit
+
+Every grid point × scenario is one closed-loop run (:func:`admc.simulate`) whose metrics become
+one row. Rows are appended to the CSV as runs finish (``concurrent.futures`` processes, one per
+core by default), so an interrupted study loses at most the runs in flight, and a second call
+skips the rows already written.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import tomllib
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .exceptions import ProblemError
+
+CONTROLLERS = ("pid", "dmc", "admc")
+
+
+@dataclass(frozen=True)
+class Study:
+    """A parsed, validated study declaration."""
+
+    name: str
+    controller: str
+    scenarios: tuple[str, ...]
+    grid: dict[str, tuple[Any, ...]] = field(default_factory=dict)
+    fixed: dict[str, Any] = field(default_factory=dict)
+    seed: int = 1
+    dt: float = 0.025
+
+    def __post_init__(self) -> None:
+        from .scenarios import SCENARIOS
+
+        if self.controller not in CONTROLLERS:
+            raise ProblemError(f"controller: must be one of {CONTROLLERS}, got {self.controller!r}")
+        unknown = [s for s in self.scenarios if s not in SCENARIOS]
+        if not self.scenarios or unknown:
+            raise ProblemError(f"scenarios: unknown {unknown} (known: {sorted(SCENARIOS)})")
+        for key, values in self.grid.items():
+            if not isinstance(values, tuple) or not values:
+                raise ProblemError(f"grid.{key}: needs a non-empty list of values")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ProblemError(f"dt: must be finite and > 0, got {self.dt!r}")
+
+    def points(self) -> Iterator[dict[str, Any]]:
+        """Every grid point × scenario, as the keyword arguments of one run."""
+        keys = sorted(self.grid)
+        for values in itertools.product(*(self.grid[k] for k in keys)):
+            for scenario in self.scenarios:
+                yield {"scenario": scenario, **dict(zip(keys, values, strict=True))}
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study TOML file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ProblemError(f"study: cannot read {path}: {err}") from err
+    try:
+        return Study(
+            name=str(data.get("name", path.stem)),
+            controller=str(data["controller"]),
+            scenarios=tuple(data["scenarios"]),
+            grid={
+                k: tuple(v) if isinstance(v, list) else v for k, v in data.get("grid", {}).items()
+            },
+            fixed=dict(data.get("fixed", {})),
+            seed=int(data.get("seed", 1)),
+            dt=float(data.get("dt", 0.025)),
+        )
+    except KeyError as err:
+        raise ProblemError(f"{err.args[0]}: missing in {path}") from err
+
+
+def _key(point: dict[str, Any]) -> str:
+    return "|".join(f"{k}={point[k]!r}" for k in sorted(point))
+
+
+def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
+    """One closed-loop run; returns plain data (picklable) for the row."""
+    from .loops import admc_loop, dmc_loop, identified_model, pid_loop
+    from .problem import Constraints
+    from .quadrotor import Quadrotor
+    from .scenarios import SCENARIOS
+    from .simulate import simulate
+
+    settings = {**study.fixed, **{k: v for k, v in point.items() if k != "scenario"}}
+    dt = study.dt
+    ctl: Any
+    if study.controller == "pid":
+        ctl = pid_loop(dt, **settings)
+    else:
+        rate = settings.pop("climb_rate", None)
+        if rate is not None:
+            settings["constraints"] = Constraints(0.0, 20.0, -rate * dt, rate * dt)
+        if settings.get("model") == "identified":
+            settings["model"] = identified_model(dt)
+        elif settings.get("model") == "paper":
+            settings["model"] = None
+        ctl = (dmc_loop if study.controller == "dmc" else admc_loop)(dt=dt, **settings)
+    scenario = SCENARIOS[point["scenario"]]
+    tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=study.seed)
+    t_dist = scenario.t_dist if scenario.disturbance else None
+    return {"key": _key(point), **point, **tr.metrics(t_dist=t_dist)}
+
+
+def run_study(study: Study, out: str | Path, workers: int | None = None) -> Any:
+    """Run every point not yet in ``out`` (CSV), appending rows as they finish.
+
+    Parameters
+    ----------
+    workers
+        Processes (default: one per core); 1 runs in this process.
+    """
+    import pandas as pd
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done: set[str] = set()
+    if out.exists() and out.stat().st_size:
+        done = set(pd.read_csv(out, usecols=["key"])["key"])
+    todo = [pt for pt in study.points() if _key(pt) not in done]
+    header = not (out.exists() and out.stat().st_size)
+
+    def write(row: dict[str, Any]) -> None:
+        nonlocal header
+        pd.DataFrame([row]).to_csv(out, mode="a", header=header, index=False)
+        header = False
+
+    n = workers or os.cpu_count() or 1
+    if n == 1 or len(todo) <= 1:
+        for pt in todo:
+            write(run_point(study, pt))
+    else:
+        with ProcessPoolExecutor(max_workers=n) as pool:
+            futures = [pool.submit(run_point, study, pt) for pt in todo]
+            for fut in as_completed(futures):
+                write(fut.result())
+    return pd.read_csv(out)

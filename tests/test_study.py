@@ -1,0 +1,62 @@
+"""Studies: TOML declarations, rows written as they finish, resume without recomputing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import admc
+from admc.study import Study, load_study, run_study
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_committed_studies_parse() -> None:
+    for path in (ROOT / "studies").glob("*.toml"):
+        study = load_study(path)
+        assert sum(1 for _ in study.points()) > 0
+
+
+def test_study_runs_writes_and_resumes(tmp_path: Path) -> None:
+    toml = tmp_path / "tiny.toml"
+    toml.write_text(
+        'name = "tiny"\ncontroller = "dmc"\nscenarios = ["step"]\n'
+        '[fixed]\nsolver = "daqp"\nthrust_limits = false\n[grid]\nr = [0.01, 1.0]\n'
+    )
+    study = load_study(toml)
+    out = tmp_path / "tiny.csv"
+    df = run_study(study, out, workers=1)
+    assert len(df) == 2 and set(df["r"]) == {0.01, 1.0}
+    # the metrics are those of a direct simulation with the same settings
+    from admc.loops import dmc_loop
+    from admc.quadrotor import Quadrotor
+
+    tr = admc.simulate(
+        Quadrotor(),
+        dmc_loop(solver="daqp", thrust_limits=False, r=1.0),
+        admc.SCENARIOS["step"],
+        seed=1,
+    )
+    row = df[df["r"] == 1.0].iloc[0]
+    assert row["iae"] == pytest.approx(tr.metrics()["iae"], rel=1e-12)
+    # resume: nothing left to do, the file is untouched
+    before = out.read_text()
+    again = run_study(study, out, workers=1)
+    assert out.read_text() == before and len(again) == 2
+    # an extended grid computes only the new point
+    bigger = Study(study.name, "dmc", ("step",), grid={"r": (0.01, 1.0, 10.0)}, fixed=study.fixed)
+    assert len(run_study(bigger, out, workers=1)) == 3
+    assert len(pd.read_csv(out)) == 3
+
+
+def test_bad_studies_name_the_field(tmp_path: Path) -> None:
+    with pytest.raises(admc.ProblemError, match=r"^controller"):
+        Study("x", "lqr", ("step",))
+    with pytest.raises(admc.ProblemError, match=r"^scenarios"):
+        Study("x", "dmc", ("hurricane",))
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nscenarios = ["step"]\n')
+    with pytest.raises(admc.ProblemError, match=r"^controller: missing"):
+        load_study(bad)
