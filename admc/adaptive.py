@@ -274,7 +274,7 @@ class AdaptiveDMC:
             raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
         self.dither = dither
         self._last_dither = 0.0
-        self._last_output: float | None = None
+        self._last_output: float | None = float(u0)  # the input before the first step
         self._gain = math.nan
         self._poles = polynomial_roots(self.rls.theta[: self.nominal.na].tolist())
         self._dither_seq = (

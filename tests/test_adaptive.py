@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 import admc
@@ -219,3 +221,35 @@ def test_dither_stays_inside_the_limits_and_does_not_accumulate() -> None:
         prev = u
     assert max(abs(v) for v in out) <= 0.02 + 1e-12  # no stacking through record_applied
     assert len({round(v, 12) for v in out}) == 2  # ±0.02
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    ys=st.lists(
+        st.one_of(st.floats(-10, 10), st.sampled_from([math.nan, math.inf, -math.inf, 1e308])),
+        min_size=1,
+        max_size=120,
+    ),
+    dither=st.sampled_from([0.0, 0.02]),
+)
+def test_adaptive_step_never_raises(ys: list[float], dither: float) -> None:
+    """RLS, supervisor and model swaps on wild data: finite inputs inside the limits, no raise."""
+    cons = admc.Constraints(u_min=-2.0, u_max=2.0, du_min=-0.1, du_max=0.1)
+    cfg = SupervisorConfig(confirm=1, dwell=0, warmup=0)
+    ctl = AdaptiveDMC(
+        admc.ARXModel.paper(),
+        p=8,
+        c=3,
+        r=0.01,
+        constraints=cons,
+        solver="daqp",
+        supervisor=cfg,
+        refresh=1,
+        dither=dither,
+    )
+    prev = 0.0
+    for k, y in enumerate(ys):
+        u = ctl.step(y, 1.0 if k % 20 < 10 else -1.0)
+        assert math.isfinite(u) and -2.0 <= u <= 2.0 and abs(u - prev) <= 0.1 + 1e-9
+        prev = u
+    assert np.isfinite(ctl.rls.theta).all()
