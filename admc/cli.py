@@ -119,6 +119,10 @@ def _paper(args: argparse.Namespace) -> int:
         if c in st.columns
     ]
     print(st[keep].to_markdown(index=False, floatfmt=".3g"))
+    spread = paper.dither_spread()
+    spread.to_csv(out / "admc_dither_spread.csv", index=False)
+    print("\n## ADMC over 8 dither seeds\n")
+    print(spread.to_markdown(index=False, floatfmt=".3g"))
     print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")
     import pandas as pd
 

@@ -149,3 +149,43 @@ def rls_convergence(
         "a2_ref": float(ref[1]),
         "b1_ref": float(ref[2]),
     }
+
+
+def dither_spread(
+    cases: tuple[str, ...] = ("disturbance", "payload", "noise"),
+    seeds: int = 8,
+    dt: float = 0.025,
+    seed: int = 1,
+) -> Any:
+    """ADMC's sensitivity to its PRBS dither: the same case with ``seeds`` dither seeds.
+
+    One row per case: median, min and max IAE and peak deviation, and the switch counts. The
+    single-seed §4 rows are one draw from this spread.
+    """
+    import pandas as pd
+
+    rows = []
+    for case in cases:
+        runs = []
+        for ds in range(seeds):
+            ctl = admc_loop(
+                dt=dt, solver="daqp", supervisor=MEASURED_RULE, dither=0.02, dither_seed=ds
+            )
+            sc = SCENARIOS[case]
+            tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
+            t_dist = sc.t_dist if sc.disturbance else (sc.t_mass if sc.mass_change else None)
+            m = tr.metrics(t_dist=t_dist)
+            runs.append((m["iae"], m.get("peak_deviation", math.nan), len(ctl.outer.switch_times)))
+        arr = np.array(runs)
+        rows.append(
+            {
+                "case": case,
+                "seeds": seeds,
+                "iae_median": float(np.median(arr[:, 0])),
+                "iae_min": float(arr[:, 0].min()),
+                "iae_max": float(arr[:, 0].max()),
+                "peak_median": float(np.nanmedian(arr[:, 1])),
+                "switches": ",".join(str(int(v)) for v in arr[:, 2]),
+            }
+        )
+    return pd.DataFrame(rows)
