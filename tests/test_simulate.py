@@ -154,3 +154,16 @@ def test_every_section4_case_runs_for_every_controller(case: str, which: str) ->
     assert np.isfinite(tr.altitude).all() and np.isfinite(tr.thrust).all()
     assert tr.thrust.min() >= 0.0 and tr.thrust.max() <= 2 * 0.55 * G + 1e-9
     assert len(tr) == 160
+
+
+@pytest.mark.parametrize("dt", [0.1, 1e-4])
+@pytest.mark.parametrize("which", ["PID", "DMC"])
+def test_sampling_time_variants_run(dt: float, which: str) -> None:
+    """§4's sampling-time observation: the step case at 0.1 s and 1e-4 s (short runs)."""
+    make = {"PID": lambda: pid_loop(dt), "DMC": lambda: dmc_loop(dt=dt, solver="daqp")}[which]
+    t_end = 3.0 if dt > 1e-3 else 0.3
+    tr = simulate(Quadrotor(), make(), SCENARIOS["step"].with_(t_ref=0.05), dt=dt, t_end=t_end)
+    assert len(tr) == round(t_end / dt)
+    assert np.isfinite(tr.altitude).all()
+    assert tr.deadline_miss.dtype == bool
+    assert np.all((tr.compute_time > dt) == tr.deadline_miss)
