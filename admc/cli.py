@@ -142,7 +142,7 @@ def _study(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / f"{study.name}.csv"
     n = sum(1 for _ in study.points())
     print(f"study {study.name}: {n} runs -> {out}")
-    df = run_study(study, out, workers=args.workers)
+    df = run_study(study, out, workers=args.workers, scheduler=args.scheduler)
     print(f"{len(df)} rows in {out}")
     return 0
 
@@ -176,6 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     std.add_argument("file", help="the study's TOML file")
     std.add_argument("--out", help="CSV file (default results/<name>.csv)")
     std.add_argument("--workers", type=int, help="processes (default: one per core)")
+    std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786)")
     std.set_defaults(func=_study)
     lst = sub.add_parser("solvers", help="list the solver names that work here")
     lst.set_defaults(func=_solvers)

@@ -18,7 +18,8 @@ A study file (``studies/*.toml``) names the controller, the scenarios, fixed set
 Every grid point × scenario is one closed-loop run (:func:`admc.simulate`) whose metrics become
 one row. Rows are appended to the CSV as runs finish (``concurrent.futures`` processes, one per
 core by default), so an interrupted study loses at most the runs in flight, and a second call
-skips the rows already written.
+skips the rows already written. Given a Dask scheduler's address, the runs go to that
+cluster instead.
 """
 
 from __future__ import annotations
@@ -124,16 +125,26 @@ def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
     scenario = SCENARIOS[point["scenario"]]
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=study.seed)
     t_dist = scenario.t_dist if scenario.disturbance else None
-    return {"key": _key(point), **point, **tr.metrics(t_dist=t_dist)}
+    metrics = tr.metrics(t_dist=t_dist)
+    metrics.setdefault("recovery_time", math.nan)  # one schema for every scenario's rows
+    metrics.setdefault("peak_deviation", math.nan)
+    return {"key": _key(point), **point, **metrics}
 
 
-def run_study(study: Study, out: str | Path, workers: int | None = None) -> Any:
+def run_study(
+    study: Study, out: str | Path, workers: int | None = None, scheduler: str | None = None
+) -> Any:
     """Run every point not yet in ``out`` (CSV), appending rows as they finish.
 
     Parameters
     ----------
     workers
-        Processes (default: one per core); 1 runs in this process.
+        Local processes (default: one per core); 1 runs in this process.
+    scheduler
+        Address of a Dask scheduler (``tcp://host:8786``): the runs go to that cluster instead
+        (``pip install "admc[cluster]"``; the workers need admc installed too). Every run is
+        submitted with ``pure=False`` so that identical-looking calls are never merged
+        (PITFALLS: Dask's default ``pure=True`` would run one and return it for all).
     """
     import pandas as pd
 
@@ -143,15 +154,33 @@ def run_study(study: Study, out: str | Path, workers: int | None = None) -> Any:
     if out.exists() and out.stat().st_size:
         done = set(pd.read_csv(out, usecols=["key"])["key"])
     todo = [pt for pt in study.points() if _key(pt) not in done]
-    header = not (out.exists() and out.stat().st_size)
+    columns: list[str] | None = None
+    if out.exists() and out.stat().st_size:
+        columns = list(pd.read_csv(out, nrows=0).columns)
 
     def write(row: dict[str, Any]) -> None:
-        nonlocal header
-        pd.DataFrame([row]).to_csv(out, mode="a", header=header, index=False)
-        header = False
+        nonlocal columns
+        frame = pd.DataFrame([row])
+        if columns is None:  # the first row fixes the schema; later rows follow it
+            columns = list(frame.columns)
+            frame.to_csv(out, mode="a", header=True, index=False)
+        else:
+            frame.reindex(columns=columns).to_csv(out, mode="a", header=False, index=False)
 
     n = workers or os.cpu_count() or 1
-    if n == 1 or len(todo) <= 1:
+    if scheduler is not None:
+        try:
+            from distributed import Client
+            from distributed import as_completed as dask_completed
+        except ImportError as err:
+            raise ProblemError(
+                'scheduler: needs dask.distributed (pip install "admc[cluster]")'
+            ) from err
+        with Client(scheduler) as client:
+            dask_futures = [client.submit(run_point, study, pt, pure=False) for pt in todo]
+            for fut in dask_completed(dask_futures):
+                write(fut.result())
+    elif n == 1 or len(todo) <= 1:
         for pt in todo:
             write(run_point(study, pt))
     else:

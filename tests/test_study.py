@@ -60,3 +60,25 @@ def test_bad_studies_name_the_field(tmp_path: Path) -> None:
     bad.write_text('name = "x"\nscenarios = ["step"]\n')
     with pytest.raises(admc.ProblemError, match=r"^controller: missing"):
         load_study(bad)
+
+
+def test_study_on_a_dask_cluster_matches_the_local_run(tmp_path: Path) -> None:
+    """The same rows from a Dask LocalCluster (in-process, one worker) as from a serial run."""
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is the cluster extra")
+    study = Study(
+        "d",
+        "dmc",
+        ("step", "disturbance"),
+        grid={"r": (0.01, 1.0)},
+        fixed={"solver": "daqp", "thrust_limits": False},
+    )
+    local = run_study(study, tmp_path / "local.csv", workers=1)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        remote = run_study(study, tmp_path / "dask.csv", scheduler=cluster.scheduler_address)
+    assert len(remote) == len(local) == 4  # four distinct runs, none merged
+    key = ["scenario", "r"]
+    a = local.sort_values(key).reset_index(drop=True)
+    b = remote.sort_values(key).reset_index(drop=True)
+    pd.testing.assert_series_equal(a["iae"], b["iae"], check_exact=False, rtol=1e-12)
