@@ -96,7 +96,7 @@ def _paper(args: argparse.Namespace) -> int:
     ]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    s4 = paper.section4(seed=args.seed)
+    s4 = paper.section4(seed=args.seed, figures=str(out))
     s4.to_csv(out / "section4.csv", index=False)
     print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
     print(s4[cols].to_markdown(index=False, floatfmt=".3g"))
@@ -129,7 +129,7 @@ def _paper(args: argparse.Namespace) -> int:
     rls = pd.DataFrame([paper.rls_convergence(rho) for rho in (1e6, 1e4)])
     rls.to_csv(out / "rls_convergence.csv", index=False)
     print(rls.to_markdown(index=False, floatfmt=".4g"))
-    print(f"\nCSV files in {out}/")
+    print(f"\nCSV files and figures (section4_<case>.png) in {out}/")
     return 0
 
 

@@ -41,10 +41,18 @@ CASES: dict[str, tuple[str, ...]] = {
 
 
 def _row(
-    case: str, name: str, scenario: Scenario, dt: float, seed: int, t_end: float | None = None
+    case: str,
+    name: str,
+    scenario: Scenario,
+    dt: float,
+    seed: int,
+    t_end: float | None = None,
+    traces: dict[tuple[str, str], Any] | None = None,
 ) -> dict[str, Any]:
     ctl = CONTROLLERS[name](dt)
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, t_end=t_end, seed=seed)
+    if traces is not None:
+        traces[(case, name)] = tr
     t_dist = (
         scenario.t_dist
         if scenario.disturbance
@@ -65,16 +73,60 @@ def _row(
     return row
 
 
-def section4(seed: int = 1, dt: float = 0.025) -> Any:
-    """PID vs DMC vs ADMC on every §4 case; one row per (case, controller)."""
+def section4(seed: int = 1, dt: float = 0.025, figures: str | None = None) -> Any:
+    """PID vs DMC vs ADMC on every §4 case; one row per (case, controller).
+
+    With ``figures`` (a folder), also writes one PNG per case overlaying the controllers'
+    altitude and thrust, the counterparts of the paper's Figs 7-10.
+    """
     import pandas as pd
 
+    traces: dict[tuple[str, str], Any] = {}
     rows = [
-        _row(case, name, SCENARIOS[case], dt, seed)
+        _row(case, name, SCENARIOS[case], dt, seed, traces=traces)
         for case, names in CASES.items()
         for name in names
     ]
+    if figures is not None:
+        write_figures(traces, figures)
     return pd.DataFrame(rows)
+
+
+#: The paper's figure for each case.
+FIGURE_OF = {
+    "ramp": "Fig. 7",
+    "sinusoid": "Fig. 8",
+    "disturbance": "Fig. 9",
+    "noise": "Fig. 10",
+    "payload": "not in the paper",
+}
+
+
+def write_figures(traces: dict[tuple[str, str], Any], folder: str) -> list[str]:
+    """One PNG per case: every controller's altitude over the set-point, and its thrust."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for case in dict.fromkeys(c for c, _ in traces):
+        handle = None
+        for (c, name), tr in traces.items():
+            if c == case:
+                handle = tr.plot(axes=None if handle is None else handle["axes"], label=name)
+        assert handle is not None
+        handle["axes"][0].set_title(f"{case} ({FIGURE_OF.get(case, '')}): PID vs DMC vs ADMC")
+        path = out / f"section4_{case}.png"
+        handle["fig"].tight_layout()
+        handle["fig"].savefig(path, dpi=110)
+        plt.close(handle["fig"])
+        paths.append(str(path))
+    return paths
 
 
 def sampling_times(seed: int = 1, t_end_fine: float = 6.0) -> Any:
