@@ -236,7 +236,7 @@ def dither_spread(
                 "iae_median": float(np.median(arr[:, 0])),
                 "iae_min": float(arr[:, 0].min()),
                 "iae_max": float(arr[:, 0].max()),
-                "peak_median": float(np.nanmedian(arr[:, 1])),
+                "peak_median": float(np.median(arr[:, 1])),  # nan where no disturbance
                 "switches": ",".join(str(int(v)) for v in arr[:, 2]),
             }
         )
