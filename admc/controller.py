@@ -24,7 +24,14 @@ import solvers
 from solvers import Status
 
 from .exceptions import ProblemError, SolverError
-from .problem import Constraints, DMCProblem, OutputConstraint, dynamic_matrix, gain_matrix
+from .problem import (
+    Constraints,
+    DMCProblem,
+    OutputConstraint,
+    dynamic_matrix,
+    gain_matrix,
+    reference_trajectory,
+)
 from .qp import clip_moves, constraint_bounds, constraint_matrix
 from .solve import CLOSED_FORMS, check_solver_name, translate_errors
 
@@ -37,6 +44,14 @@ ITERATE_TOL = 1e-6
 
 #: Fallback names, in the order they are tried when the QP gives no usable solution.
 FALLBACKS = ("shifted-plan", "clipped-closed-form", "hold")
+
+
+def _first_difference(z: np.ndarray, z_prev: float) -> np.ndarray:
+    """:math:`z(k+i) - z(k+i-1)` for ``i = 0 … h-1``, with :math:`z(k-1)` = ``z_prev``."""
+    dz = z.copy()
+    dz[1:] -= z[:-1]
+    dz[0] -= z_prev
+    return dz
 
 
 class DMC:
@@ -214,9 +229,7 @@ class DMC:
         lower[k : k + h] = oc.lower - zf
         upper[k : k + h] = oc.upper - zf
         if self._z_rate:
-            dz = zf.copy()
-            dz[1:] -= zf[:-1]
-            dz[0] -= z_prev
+            dz = _first_difference(zf, z_prev)
             lower[k + h : k + 2 * h] = oc.rate_lower - dz
             upper[k + h : k + 2 * h] = oc.rate_upper - dz
 
@@ -228,9 +241,7 @@ class DMC:
         z += zf
         worst = max(0.0, oc.lower - z.min(), z.max() - oc.upper)
         if self._z_rate:
-            dz = z.copy()
-            dz[1:] -= z[:-1]
-            dz[0] -= z_prev
+            dz = _first_difference(z, z_prev)
             worst = max(worst, oc.rate_lower - dz.min(), dz.max() - oc.rate_upper)
         return float(worst)
 
@@ -403,12 +414,7 @@ class DMC:
             )
         if not np.abs(sp_arr).max() < MAX_MAGNITUDE:  # NaN fails too
             return None
-        out = np.empty(self.p)
-        prev = y
-        for i in range(self.p):  # eq. (16)
-            prev = self.alpha * prev + (1.0 - self.alpha) * sp_arr[i]
-            out[i] = prev
-        return out
+        return reference_trajectory(y, sp_arr, self.alpha)  # eq. (16)
 
     def step(self, y: float, setpoint: Any) -> float:
         """One sample: take the measured output and set-point, return the input to apply now.
