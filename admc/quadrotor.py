@@ -544,6 +544,20 @@ class Quadrotor:
     :math:`[0, T_{max}]`, slew rate, rotor speeds in :math:`[0, \omega_{max}]`), keeps the
     result in ``last_applied`` and integrates eqs. (1)-(2) over ``dt`` with that input held.
 
+    A rotor efficiency :math:`\eta \in (0, 1]` (:meth:`set_thrust_efficiency`; 1 after
+    :meth:`reset` unless given) models rotors that lose thrust in flight (a damaged propeller,
+    a sagging battery): each rotor produces :math:`\eta\, b\,\omega_i^2` instead of
+    :math:`b\,\omega_i^2`, so the input integrated is
+
+    .. math::
+
+        u_{eff} = [\eta\, u_1,\; \eta\, \tau_\phi,\; \eta\, \tau_\theta,\; \tau_\psi]
+
+    with :math:`u` the limited input. The roll and pitch torques are thrust differences and
+    scale with :math:`\eta`; the yaw torque is the rotors' drag, :math:`d\,\omega^2`, taken
+    as unchanged. ``last_applied`` stays :math:`u`, what the motors were commanded after the
+    limits (all a flight controller knows), not the force produced.
+
     Parameters
     ----------
     params
@@ -581,17 +595,21 @@ class Quadrotor:
         *,
         state: npt.ArrayLike | None = None,
         mass: float | None = None,
+        thrust_efficiency: float = 1.0,
     ) -> FloatArray:
-        """Hover at ``altitude`` (or start at ``state``), nominal mass unless ``mass`` is given.
+        r"""Hover at ``altitude`` (or start at ``state``), nominal mass unless ``mass`` is given.
 
-        The slew limiter starts from the hover thrust of that mass, clamped to
+        The rotor efficiency is ``thrust_efficiency`` (default 1). The slew limiter starts
+        from the hover thrust :math:`m g / \eta` of that mass and efficiency, clamped to
         :math:`[0, T_{max}]`. Returns a copy of the state.
         """
+        eta = _efficiency(thrust_efficiency)
         self._mass = self.params.mass if mass is None else _positive("mass", mass)
+        self.set_thrust_efficiency(eta)
         self._x = hover_state(altitude) if state is None else _vector("state", state, NX).copy()
         if not np.isfinite(self._x).all():
             raise ProblemError("state: contains non-finite values")
-        u1 = min(self._mass * self.params.gravity, self.params.max_thrust)
+        u1 = min(self._mass * self.params.gravity / self._eta, self.params.max_thrust)
         self.last_applied: FloatArray = np.array([u1, 0.0, 0.0, 0.0])
         self.last_rotor_speeds: FloatArray = np.sqrt(
             np.maximum(np.linalg.solve(self._mixer, self.last_applied), 0.0)
@@ -614,6 +632,24 @@ class Quadrotor:
         """Change the mass mid-flight (payload); motor limits stay those of ``params``."""
         self._mass = _positive("mass", mass)
 
+    @property
+    def thrust_efficiency(self) -> float:
+        r"""Current rotor efficiency :math:`\eta` (1: every rotor gives its full thrust)."""
+        return self._eta
+
+    def set_thrust_efficiency(self, eta: float) -> None:
+        r"""Change the rotor efficiency :math:`\eta \in (0, 1]` mid-flight (thrust loss).
+
+        Raises
+        ------
+        ProblemError
+            If :math:`\eta` is not a real number in :math:`(0, 1]`.
+        """
+        v = _efficiency(eta)
+        self._eta = v
+        # the force produced is diag(eta, eta, eta, 1) @ applied (class docstring)
+        self._eta_scale = np.array([v, v, v, 1.0])
+
     def altitude(self, x: npt.ArrayLike | None = None) -> float:
         """Altitude :math:`h = -z` of ``x`` (default: the current state)."""
         return -float(self._x[IZ]) if x is None else altitude(x)
@@ -635,12 +671,17 @@ class Quadrotor:
             Step length (s), > 0.
         disturbance
             External vertical force :math:`F_d` (N, positive up), held over the step.
+
+        The motors apply the limited input :math:`u` (kept in ``last_applied``); the rotors
+        produce :math:`u_{eff}` (class docstring), which is what is integrated.
         """
         h = _positive("dt", dt)
         p = _runtime_params(self.params, self._mass, disturbance)
         applied, w2 = limit_input(u_cmd, float(self.last_applied[0]), h, self.params)
+        # u_eff = diag(eta, eta, eta, 1) u: the rotors give eta of the limited thrust
+        u_eff = applied if self._eta == 1.0 else applied * self._eta_scale
         try:
-            x_next = self._step_fn(self._x, applied, p, h)
+            x_next = self._step_fn(self._x, u_eff, p, h)
         except RuntimeError as err:  # CVODES gives up (e.g. a diverging state)
             raise SolverError(f"{self.integrator} integration failed at t = {self.time}") from err
         self._x = np.asarray(x_next, dtype=np.float64).ravel()
@@ -685,6 +726,13 @@ def _finite(name: str, value: float) -> float:
         raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
     if not math.isfinite(v):
         raise ProblemError(f"{name}: must be finite, got {v!r}")
+    return v
+
+
+def _efficiency(value: float) -> float:
+    v = _positive("thrust_efficiency", value)
+    if v > 1.0:
+        raise ProblemError(f"thrust_efficiency: must lie in (0, 1], got {v!r}")
     return v
 
 
