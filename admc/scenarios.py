@@ -1,9 +1,11 @@
-"""The §4 test cases as data: set-point, force disturbance, noise and mass profiles.
+"""The §4 test cases as data: set-point, force disturbance, gust, noise, mass and thrust profiles.
 
 Every scenario starts at hover at ``h0`` and is a frozen, validated :class:`Scenario`; the
-simulator asks it for the set-point, the disturbance force, the noise level and the mass at each
-sample. :data:`SCENARIOS` holds the paper's cases (Figs 7-10) and the payload change it leaves
-out; the sampling-time observation of §4 is any of them run at another ``dt``.
+simulator asks it for the set-point, the disturbance force, the noise level, the mass and the
+rotor efficiency at each sample, and for the whole gust sequence once (:meth:`Scenario.gust_force`).
+:data:`SCENARIOS` holds the paper's cases (Figs 7-10) and the cases where the plant really changes,
+which it leaves out (payloads, a thrust loss, a random gust); the sampling-time observation of §4
+is any of them run at another ``dt``.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import math
 from dataclasses import dataclass, replace
 from typing import Literal
 
+import numpy as np
+
 from .exceptions import ProblemError
 
 Reference = Literal["hold", "step", "ramp", "sinusoid"]
@@ -19,7 +23,7 @@ Reference = Literal["hold", "step", "ramp", "sinusoid"]
 
 @dataclass(frozen=True)
 class Scenario:
-    """One closed-loop test case.
+    r"""One closed-loop test case.
 
     Parameters
     ----------
@@ -43,6 +47,15 @@ class Scenario:
         Standard deviation of white Gaussian measurement noise on the altitude (m).
     mass_change
         The mass (kg) after ``t_mass`` (a payload picked up or dropped); ``None`` for none.
+    thrust_efficiency
+        Rotor efficiency :math:`\eta \in (0, 1]` after ``t_thrust``: every rotor then gives
+        :math:`\eta` of the thrust it is commanded (:meth:`admc.Quadrotor.set_thrust_efficiency`);
+        ``None`` for none.
+    gust_std
+        Stationary standard deviation :math:`\sigma_g` (N) of a random vertical gust force,
+        active from ``t_gust`` for ``gust_duration`` seconds (:meth:`gust_force`); 0 for none.
+    gust_tau
+        Correlation time :math:`\tau_g` (s) of the gust (its low-pass time constant).
     h0
         Initial and base altitude (m).
     t_end
@@ -61,6 +74,12 @@ class Scenario:
     noise_std: float = 0.0
     mass_change: float | None = None
     t_mass: float = 0.0
+    thrust_efficiency: float | None = None
+    t_thrust: float = 0.0
+    gust_std: float = 0.0
+    gust_tau: float = 1.0
+    t_gust: float = 0.0
+    gust_duration: float = math.inf
     h0: float = 1.0
     t_end: float = 20.0
 
@@ -77,6 +96,10 @@ class Scenario:
             "t_dist",
             "noise_std",
             "t_mass",
+            "t_thrust",
+            "gust_std",
+            "gust_tau",
+            "t_gust",
             "h0",
             "t_end",
         ):
@@ -84,7 +107,7 @@ class Scenario:
             if not math.isfinite(v):
                 raise ProblemError(f"{name}: must be finite, got {v!r}")
             object.__setattr__(self, name, v)
-        for name in ("ramp_duration", "dist_duration"):
+        for name in ("ramp_duration", "dist_duration", "gust_duration"):
             v = float(getattr(self, name))
             if math.isnan(v) or v < 0:
                 raise ProblemError(f"{name}: must be >= 0, got {v!r}")
@@ -95,6 +118,10 @@ class Scenario:
             raise ProblemError(f"noise_std: must be >= 0, got {self.noise_std}")
         if self.frequency <= 0:
             raise ProblemError(f"frequency: must be > 0, got {self.frequency}")
+        if self.gust_std < 0:
+            raise ProblemError(f"gust_std: must be >= 0, got {self.gust_std}")
+        if self.gust_tau <= 0:
+            raise ProblemError(f"gust_tau: must be > 0, got {self.gust_tau}")
         if self.mass_change is not None:
             m = float(self.mass_change)
             if not (math.isfinite(m) and m > 0):
@@ -102,6 +129,17 @@ class Scenario:
                     f"mass_change: must be a positive mass, got {self.mass_change!r}"
                 )
             object.__setattr__(self, "mass_change", m)
+        if self.thrust_efficiency is not None:
+            try:
+                eta = float(self.thrust_efficiency)
+            except (TypeError, ValueError) as err:
+                raise ProblemError(
+                    f"thrust_efficiency: must be a real number in (0, 1], "
+                    f"got {self.thrust_efficiency!r}"
+                ) from err
+            if not 0.0 < eta <= 1.0:  # False for NaN too
+                raise ProblemError(f"thrust_efficiency: must lie in (0, 1], got {eta!r}")
+            object.__setattr__(self, "thrust_efficiency", eta)
 
     def setpoint(self, t: float) -> float:
         """Altitude set-point :math:`h^{sp}(t)` (m)."""
@@ -126,12 +164,73 @@ class Scenario:
             return self.mass_change
         return nominal
 
+    def efficiency(self, t: float) -> float:
+        r"""Rotor efficiency :math:`\eta` at ``t`` (1 before ``t_thrust`` or without a loss)."""
+        if self.thrust_efficiency is not None and t >= self.t_thrust:
+            return self.thrust_efficiency
+        return 1.0
+
+    def gust_force(self, n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
+        r"""The random gust force (N, positive up) at the samples :math:`t_k = k\,dt`, k < n.
+
+        A vertical force that is an Ornstein-Uhlenbeck process (white noise through a
+        first-order low-pass of time constant :math:`\tau_g`), sampled exactly at
+        :math:`t_k` and held over each sample like the step disturbance:
+
+        .. math::
+
+            g_0 = \sigma_g\, w_0, \qquad
+            g_j = a\,g_{j-1} + \sigma_g \sqrt{1 - a^2}\; w_j, \qquad
+            a = e^{-dt/\tau_g}, \qquad w_j \sim \mathcal N(0, 1),
+
+        over the samples :math:`j = 0, 1, \dots` of the window
+        :math:`t_{gust} \le t_k < t_{gust} + T_{gust}` (``t_gust``, ``gust_duration``), and 0
+        outside it. This is the exact discretisation of
+        :math:`\tau_g \dot g = -g + \sigma_g \sqrt{2\tau_g}\,\xi(t)` with :math:`\xi` white.
+        It starts from the **stationary** distribution,
+        :math:`g_0 \sim \mathcal N(0, \sigma_g^2)`, so every sample of the window has standard
+        deviation :math:`\sigma_g` and lag-1 correlation :math:`a` (no onset transient; the
+        force may jump at both ends of the window). Draws one normal per sample of the window
+        from ``rng`` and none when ``gust_std`` is 0 (:func:`admc.simulate` passes a stream
+        independent of the measurement noise).
+
+        Parameters
+        ----------
+        n
+            Number of samples.
+        dt
+            Sampling time (s), > 0.
+        rng
+            Source of the innovations :math:`w_j`.
+        """
+        if isinstance(n, bool) or int(n) != n or n < 0:
+            raise ProblemError(f"n: must be an integer >= 0, got {n!r}")
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0):
+            raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
+        out = np.zeros(int(n))
+        if self.gust_std == 0.0:
+            return out
+        t = np.arange(int(n)) * dt
+        window = np.flatnonzero((t >= self.t_gust) & (t < self.t_gust + self.gust_duration))
+        if window.size == 0:
+            return out
+        a = math.exp(-dt / self.gust_tau)
+        w = rng.standard_normal(window.size)
+        g = np.empty(window.size)
+        g[0] = self.gust_std * w[0]
+        b = self.gust_std * math.sqrt(1.0 - a * a)
+        for j in range(1, window.size):
+            g[j] = a * g[j - 1] + b * w[j]
+        out[window] = g
+        return out
+
     def with_(self, **changes: object) -> Scenario:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)  # type: ignore[arg-type]
 
 
-#: The paper's §4 cases and the payload change it leaves out.
+#: The paper's §4 cases and the cases where the plant really changes, which it leaves out.
 SCENARIOS: dict[str, Scenario] = {
     "step": Scenario("step", reference="step", amplitude=1.0, t_ref=1.0, t_end=15.0),
     # Fig. 7: a ramp reference
@@ -152,6 +251,14 @@ SCENARIOS: dict[str, Scenario] = {
     ),
     # not in the paper: a 30 % payload picked up at hover
     "payload": Scenario("payload", mass_change=0.55 * 1.3, t_mass=2.0, t_end=20.0),
+    # not in the paper: a 50 % payload picked up at hover (hover thrust 75 % of T_max)
+    "payload50": Scenario("payload50", mass_change=0.55 * 1.5, t_mass=2.0, t_end=20.0),
+    # not in the paper: every rotor loses 25 % of its thrust at hover (trim m g / 0.75)
+    "thrust_loss": Scenario("thrust_loss", thrust_efficiency=0.75, t_thrust=2.0, t_end=20.0),
+    # not in the paper: a random vertical gust, sigma 0.4 N (7 % of the weight), tau 1 s
+    "gust": Scenario(
+        "gust", gust_std=0.4, gust_tau=1.0, t_gust=2.0, gust_duration=10.0, t_end=20.0
+    ),
 }
 
 #: §4's sampling-time observation: the same case at these sampling times (s).

@@ -28,10 +28,11 @@ def simulate(
 ) -> Trace:
     """Run ``controller`` against ``plant`` through ``scenario`` and record everything.
 
-    Each sample :math:`k` (time :math:`t = k\\,dt`): the mass and disturbance of the scenario
-    are set, the altitude is measured (plus seeded Gaussian noise), ``controller.step(y, sp)``
-    returns the thrust (timed), the plant applies its motor limits and integrates one step,
-    and the applied thrust is handed back through ``controller.record_applied`` if it has one.
+    Each sample :math:`k` (time :math:`t = k\\,dt`): the mass and rotor efficiency of the
+    scenario are set, the altitude is measured (plus seeded Gaussian noise),
+    ``controller.step(y, sp)`` returns the thrust (timed), the plant applies its motor limits
+    and integrates one step under the scenario's disturbance force (step plus gust), and the
+    applied thrust is handed back through ``controller.record_applied`` if it has one.
 
     Parameters
     ----------
@@ -47,7 +48,10 @@ def simulate(
     t_end
         Duration (default: the scenario's).
     seed
-        Seed of the measurement noise (``numpy.random.default_rng``).
+        Seed of the random inputs. The measurement noise is drawn from
+        ``numpy.random.default_rng(seed)``, exactly as before gusts existed; the gust
+        (:meth:`admc.Scenario.gust_force`) from an independent stream, the first child of
+        ``numpy.random.SeedSequence(seed).spawn``, so adding a gust leaves the noise unchanged.
     preview
         Give controllers that have a prediction horizon ``p`` the set-point over the next
         ``p`` samples (eq. 19's :math:`y^{sp}(k+1 \\dots k+p)`) instead of the current value.
@@ -70,7 +74,9 @@ def simulate(
     if not callable(getattr(controller, "step", None)):
         raise ProblemError("controller: needs a step(y, setpoint) method")
     n = round(duration / dt)
-    rng = np.random.default_rng(seed)
+    seeds = np.random.SeedSequence(seed)
+    rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
+    gust_rng = np.random.default_rng(seeds.spawn(1)[0])
     plant.reset(scenario.h0)
     nominal_mass = plant.params.mass
     horizon = getattr(controller, "p", None) if preview else None
@@ -88,6 +94,7 @@ def simulate(
             "disturbance",
             "noise",
             "mass",
+            "thrust_efficiency",
             "compute_time",
         )
     }
@@ -98,11 +105,15 @@ def simulate(
     fields = getattr(controller, "trace_fields", None)
     thrust_prev = float(plant.last_applied[0])
     noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
+    gust = scenario.gust_force(n, dt, gust_rng)
     for k in range(n):
         tk = t[k]
         mass = scenario.mass(tk, nominal_mass)
         if mass != plant.mass:
             plant.set_mass(mass)
+        eta = scenario.efficiency(tk)
+        if eta != plant.thrust_efficiency:
+            plant.set_thrust_efficiency(eta)
         h = plant.altitude()
         y = h + noise[k]
         sp_now = scenario.setpoint(tk)
@@ -114,7 +125,7 @@ def simulate(
         elapsed = time.perf_counter() - t0
         late = elapsed > dt
         applied_cmd = thrust_prev if (late and deadline == "hold") else thrust
-        d = scenario.disturbance_force(tk)
+        d = scenario.disturbance_force(tk) + gust[k]
         plant.step(applied_cmd, dt, d)
         applied = float(plant.last_applied[0])
         if record is not None:
@@ -129,6 +140,7 @@ def simulate(
         cols["disturbance"][k] = d
         cols["noise"][k] = noise[k]
         cols["mass"][k] = mass
+        cols["thrust_efficiency"][k] = eta
         cols["compute_time"][k] = elapsed
         miss[k] = late
         status.append(str(getattr(controller, "last_status", "ok")))

@@ -12,7 +12,7 @@ from . import metrics as _metrics
 
 @dataclass(frozen=True)
 class Trace:
-    """One closed-loop run, sample by sample (index ``k`` at time ``t[k] = k·dt``).
+    r"""One closed-loop run, sample by sample (index ``k`` at time ``t[k] = k·dt``).
 
     Attributes
     ----------
@@ -30,7 +30,11 @@ class Trace:
     thrust_cmd, thrust
         Thrust asked of the motors and thrust they applied after saturation and slew (N).
     disturbance, noise, mass
-        Force disturbance (N, up), measurement noise (m), vehicle mass (kg).
+        Force disturbance (N, up; the step force plus the gust), measurement noise (m),
+        vehicle mass (kg).
+    thrust_efficiency
+        Rotor efficiency :math:`\eta` (the rotors produce :math:`\eta` × ``thrust``); ones
+        when not given.
     compute_time
         Wall time of ``controller.step`` (s).
     deadline_miss
@@ -59,6 +63,12 @@ class Trace:
     status: tuple[str, ...]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    thrust_efficiency: np.ndarray = field(default_factory=lambda: np.empty(0))
+
+    def __post_init__(self) -> None:
+        # traces built before the rotor efficiency existed: full thrust throughout
+        if self.thrust_efficiency.size == 0 and self.t.size > 0:
+            object.__setattr__(self, "thrust_efficiency", np.ones(self.t.size))
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -77,6 +87,7 @@ class Trace:
             "disturbance": self.disturbance,
             "noise": self.noise,
             "mass": self.mass,
+            "thrust_efficiency": self.thrust_efficiency,
             "compute_time": self.compute_time,
             "deadline_miss": self.deadline_miss,
             "status": list(self.status),
