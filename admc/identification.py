@@ -60,7 +60,12 @@ def fit_percent(model: ARXModel, u: np.ndarray, y: np.ndarray) -> float:
 class Experiment:
     """Input-output record of the PID-stabilised quadrotor, in deviation variables.
 
-    ``u`` is the altitude command minus ``h0``, ``y`` the altitude minus ``h0``.
+    ``u`` is the altitude command minus ``h0``, ``y`` the altitude minus ``h0``. ``thrust_demand``
+    is the thrust the PID asked for at each sample (its unclamped sum :math:`v_k`, see
+    :mod:`admc.pid`) and ``thrust`` the thrust the plant applied (``plant.last_applied[0]``), in N.
+    ``thrust_initial`` is the thrust applied before sample 0 (the slew limiter's start),
+    ``max_thrust`` and ``max_thrust_step`` the plant's limits :math:`T_{max}` and
+    :math:`\\dot T_{max}\\,\\Delta t`.
     """
 
     t: np.ndarray
@@ -68,6 +73,32 @@ class Experiment:
     y: np.ndarray
     dt: float
     kind: str
+    thrust_demand: np.ndarray
+    thrust: np.ndarray
+    thrust_initial: float
+    max_thrust: float
+    max_thrust_step: float
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Per sample: the demand left :math:`[0, T_{max}]` or moved more than
+        :math:`\\dot T_{max}\\,\\Delta t` from the previous applied thrust (the plant clipped it).
+
+        .. math::
+
+            v_k < 0 \\;\\lor\\; v_k > T_{max} \\;\\lor\\;
+            |v_k - u^{applied}_{k-1}| > \\dot T_{max}\\,\\Delta t
+        """
+        v = self.thrust_demand
+        prev = np.r_[self.thrust_initial, self.thrust[:-1]]
+        out_of_range = (v < 0.0) | (v > self.max_thrust)
+        too_fast = np.abs(v - prev) > self.max_thrust_step
+        return np.asarray(out_of_range | too_fast, dtype=bool)
+
+    @property
+    def n_saturated(self) -> int:
+        """Number of samples in :attr:`saturated` (0: the loop stayed linear throughout)."""
+        return int(np.count_nonzero(self.saturated))
 
 
 def excitation(
@@ -93,7 +124,7 @@ def run_experiment(
     kind: Literal["step", "prbs"] = "prbs",
     dt: float = 0.025,
     t_end: float = 60.0,
-    amplitude: float = 0.5,
+    amplitude: float = 0.02,
     hold_time: float = 0.5,
     h0: float = 1.0,
     seed: int = 0,
@@ -102,7 +133,10 @@ def run_experiment(
 ) -> Experiment:
     """Excite the stabilised plant as the paper does (§2.2: a step; a PWM/PRBS for richness).
 
-    The PID closes the altitude loop; the excitation is added to its altitude command.
+    The PID closes the altitude loop; the excitation is added to its altitude command. The
+    default amplitude, 2 cm, keeps the loop linear: the thrust steps it asks for reach about a
+    third of the slew limit (:attr:`Experiment.n_saturated` is 0), where the paper-like 0.5 m
+    drives the thrust into its bounds and slew limit on about one sample in six (docs/loops.md).
     """
     plant = plant or Quadrotor()
     pid = pid or altitude_pid(plant.params, dt)
@@ -110,14 +144,29 @@ def run_experiment(
     u = excitation(kind, n, amplitude, max(1, round(hold_time / dt)), seed)
     plant.reset(h0)
     pid.reset()
-    y = np.empty(n)
+    thrust_initial = float(plant.last_applied[0])
+    y, demand, applied = np.empty(n), np.empty(n), np.empty(n)
     for k in range(n):
         h = plant.altitude()
         y[k] = h - h0
         thrust = pid.step(h, h0 + u[k])
+        demand[k] = pid.last_unsaturated  # before the PID's own clamp to [0, T_max]
         plant.step(thrust, dt)
-        pid.record_applied(float(plant.last_applied[0]))
-    return Experiment(np.arange(n) * dt, u, y, dt, kind)
+        applied[k] = float(plant.last_applied[0])
+        pid.record_applied(applied[k])
+    p = plant.params
+    return Experiment(
+        np.arange(n) * dt,
+        u,
+        y,
+        dt,
+        kind,
+        thrust_demand=demand,
+        thrust=applied,
+        thrust_initial=thrust_initial,
+        max_thrust=p.max_thrust,
+        max_thrust_step=p.thrust_slew_rate * dt,
+    )
 
 
 def identify_plant(
