@@ -18,7 +18,7 @@ from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
 from .arx import ARXModel, step_response_function
 from .controller import DMC
 from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
-from .identification import fit_percent, identify_arx, identify_plant
+from .identification import fit_percent, identify_arx, identify_plant, select_order
 from .loops import Cascade, admc_loop, dmc_loop, pid_loop
 from .pid import PID, PIDGains, tune_altitude_pid
 from .problem import (
@@ -78,6 +78,7 @@ __all__ = [
     "metrics",
     "pid_loop",
     "reference_trajectory",
+    "select_order",
     "simulate",
     "solve",
     "step_response_function",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -169,21 +170,137 @@ def run_experiment(
     )
 
 
+#: Candidate orders of :func:`select_order`: ARX(n, n) for n = 1..6 (the loop is 4th order).
+DEFAULT_ORDERS: tuple[tuple[int, int], ...] = tuple((n, n) for n in range(1, 7))
+
+
+@dataclass(frozen=True)
+class OrderSelection:
+    """Result of :func:`select_order`: one row per candidate ``(na, nb)``, and the choice.
+
+    ``fit_train`` and ``fit_validation`` are :func:`fit_percent` on the training and held-out
+    records (``-inf`` where the free-run simulation overflowed); ``chosen`` indexes the rows.
+    """
+
+    orders: tuple[tuple[int, int], ...]
+    models: tuple[ARXModel, ...]
+    fit_train: tuple[float, ...]
+    fit_validation: tuple[float, ...]
+    tol: float
+    chosen: int
+
+    @property
+    def order(self) -> tuple[int, int]:
+        """The chosen ``(na, nb)``."""
+        return self.orders[self.chosen]
+
+    @property
+    def model(self) -> ARXModel:
+        """The chosen model."""
+        return self.models[self.chosen]
+
+
+def _fit_or_inf(model: ARXModel, u: np.ndarray, y: np.ndarray) -> float:
+    # an unstable candidate overflows in free run: it is the worst fit, not an error
+    with np.errstate(over="ignore", invalid="ignore"):
+        fit = fit_percent(model, u, y)
+    return fit if math.isfinite(fit) else -math.inf
+
+
+def select_order(
+    u: np.ndarray,
+    y: np.ndarray,
+    u_val: np.ndarray,
+    y_val: np.ndarray,
+    dt: float,
+    orders: Sequence[tuple[int, int]] = DEFAULT_ORDERS,
+    tol: float = 0.5,
+) -> OrderSelection:
+    """Fit each candidate ARX order on ``(u, y)`` and choose on the held-out ``(u_val, y_val)``.
+
+    The criterion: the candidate with the fewest parameters :math:`n_a + n_b` (the first listed
+    among equals) whose held-out free-run fit is within ``tol`` percentage points of the best,
+
+    .. math::
+
+        \\hat n = \\min\\{n_a + n_b : \\mathrm{fit}_{val}(n_a, n_b) \\ge
+                     \\max \\mathrm{fit}_{val} - \\mathrm{tol}\\}.
+
+    Free run on other data scores what DMC uses, multi-step prediction (the step response),
+    and penalises an over-fitted order; the tolerance takes the most parsimonious order that
+    does as well. AIC/BIC on the one-step residuals would not work on noise-free records: for
+    every order at or above the true one the residual variance is rounding noise
+    (:math:`\\sim 10^{-20}`), so its logarithm, and the choice, are arbitrary.
+    """
+    tol_f = float(tol)
+    if not (math.isfinite(tol_f) and tol_f >= 0.0):
+        raise ProblemError(f"tol: must be finite and >= 0 (percentage points), got {tol!r}")
+    cands = tuple((na, nb) for na, nb in orders)
+    if not cands:
+        raise ProblemError("orders: need at least one (na, nb) candidate")
+    models = tuple(identify_arx(u, y, na, nb, dt) for na, nb in cands)
+    fit_train = tuple(_fit_or_inf(m, np.asarray(u), np.asarray(y)) for m in models)
+    fit_val = tuple(_fit_or_inf(m, np.asarray(u_val), np.asarray(y_val)) for m in models)
+    best = max(fit_val)
+    if best == -math.inf:
+        raise ProblemError("orders: every candidate diverges in free run on the validation data")
+    good = [i for i, f in enumerate(fit_val) if f >= best - tol_f]
+    chosen = min(good, key=lambda i: (sum(cands[i]), i))
+    return OrderSelection(cands, models, fit_train, fit_val, tol_f, chosen)
+
+
 def identify_plant(
-    dt: float = 0.025, na: int = 2, nb: int = 1, seed: int = 0, **experiment: Any
+    dt: float = 0.025,
+    na: int | None = None,
+    nb: int | None = None,
+    seed: int = 0,
+    *,
+    allow_saturation: bool = False,
+    orders: Sequence[tuple[int, int]] = DEFAULT_ORDERS,
+    tol: float = 0.5,
+    **experiment: Any,
 ) -> tuple[ARXModel, dict[str, float]]:
     """Identify the stabilised loop from a PRBS run and report fit % on held-out data.
 
-    Fits on a PRBS record, then scores on an independent PRBS record (another seed) and on a
-    step record. Returns the model and ``{"fit_train", "fit_validation", "fit_step"}``.
+    Fits on a PRBS record (:func:`run_experiment`, default 2 cm), scores on an independent PRBS
+    record (seed + 1) and on a step of the same amplitude. With ``na = nb = None`` the order is
+    chosen by :func:`select_order` on the held-out PRBS (ARX(4, 4) for the default loop, which is
+    exact); ``na=2, nb=1`` is the paper's structure (eqs 6-7).
+
+    Returns the model and ``{"fit_train", "fit_validation", "fit_step", "na", "nb",
+    "n_saturated"}`` (``n_saturated`` summed over the three records).
+
+    Raises
+    ------
+    ProblemError
+        If any record saturated the thrust (bounds or slew limit) and ``allow_saturation`` is
+        False: the input is at fault (``amplitude`` too large for the plant's limits), and a
+        linear model of a clipped loop is wrong however well it fits. An error, not a warning,
+        because the model is cached and reused (:func:`admc.loops.identified_model`), where a
+        warning would be seen once, if at all.
     """
+    if (na is None) != (nb is None):
+        raise ProblemError(f"na, nb: give both or neither, got na={na!r}, nb={nb!r}")
     train = run_experiment("prbs", dt=dt, seed=seed, **experiment)
-    model = identify_arx(train.u, train.y, na, nb, dt)
     val = run_experiment("prbs", dt=dt, seed=seed + 1, **experiment)
-    step_kwargs = {k: v for k, v in experiment.items() if k not in ("t_end", "amplitude")}
-    step = run_experiment("step", dt=dt, t_end=20.0, amplitude=0.5, **step_kwargs)
+    step_kwargs = {k: v for k, v in experiment.items() if k != "t_end"}
+    step = run_experiment("step", dt=dt, t_end=20.0, **step_kwargs)
+    n_saturated = train.n_saturated + val.n_saturated + step.n_saturated
+    if n_saturated and not allow_saturation:
+        raise ProblemError(
+            f"amplitude: the experiment saturated the thrust on {n_saturated} samples "
+            f"(train {train.n_saturated}, validation {val.n_saturated}, step "
+            f"{step.n_saturated}); lower the amplitude or pass allow_saturation=True"
+        )
+    if na is None or nb is None:
+        model = select_order(train.u, train.y, val.u, val.y, dt, orders, tol).model
+    else:
+        model = identify_arx(train.u, train.y, na, nb, dt)
     return model, {
         "fit_train": fit_percent(model, train.u, train.y),
         "fit_validation": fit_percent(model, val.u, val.y),
         "fit_step": fit_percent(model, step.u, step.y),
+        "na": model.na,
+        "nb": model.nb,
+        "n_saturated": n_saturated,
     }

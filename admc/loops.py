@@ -262,7 +262,13 @@ def admc_loop(
 
 @lru_cache(maxsize=8)
 def identified_model(dt: float = 0.025) -> ARXModel:
-    """ARX(2,1) of the default PID-stabilised quadrotor at ``dt`` (cached)."""
+    """ARX(2,1) of the default PID-stabilised quadrotor at ``dt`` (cached).
+
+    Identified as before the saturation check existed: a 0.5 m PRBS that saturates the thrust
+    on about 18 % of samples (``allow_saturation=True``), so the supervisor reference of
+    :func:`admc_loop` and the committed ``dmc_tuning`` results keep their model. The unsaturated
+    ARX(2,1) differs (docs/loops.md, Identification); the exact linear loop is ARX(4,4).
+    """
     from .identification import identify_plant
 
-    return identify_plant(dt)[0]
+    return identify_plant(dt, na=2, nb=1, amplitude=0.5, allow_saturation=True)[0]
