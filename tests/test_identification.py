@@ -14,7 +14,9 @@ from admc.identification import (
     identify_arx,
     identify_plant,
     run_experiment,
+    select_order,
 )
+from admc.pid import altitude_closed_loop, tune_altitude_pid
 
 
 @settings(max_examples=25, deadline=None)
@@ -53,10 +55,113 @@ def test_prbs_is_binary_and_seeded() -> None:
 
 
 def test_identified_plant_is_stable_and_fits_held_out_data() -> None:
-    model, fit = identify_plant(t_end=40.0)
+    model, fit = identify_plant(t_end=40.0, na=2, nb=1)
+    assert (model.na, model.nb) == (2, 1)
     assert model.is_stable
     assert fit["fit_validation"] > 70.0
     assert 0.8 < model.dc_gain < 1.3  # the PID loop has unit DC gain; ARX(2,1) approximates it
+
+
+def _saturated_from_params(exp, params: admc.QuadrotorParams) -> np.ndarray:
+    """The samples the plant clipped, from the recorded thrusts and the params' limits alone."""
+    limit = params.thrust_slew_rate * exp.dt
+    previous = np.r_[params.mass * params.gravity, exp.thrust[:-1]]  # reset() starts at hover
+    demand = exp.thrust_demand
+    return (demand < 0) | (demand > params.max_thrust) | (np.abs(demand - previous) > limit)
+
+
+def test_small_prbs_never_saturates_and_the_old_half_metre_one_does() -> None:
+    params = admc.QuadrotorParams()
+    small = run_experiment()  # the default amplitude
+    big = run_experiment(amplitude=0.5)
+    for exp in (small, big):
+        mask = _saturated_from_params(exp, params)
+        assert exp.n_saturated == int(mask.sum())
+        # a second count: the plant changed the thrust the PID asked for (beyond rounding)
+        clipped = np.abs(exp.thrust - exp.thrust_demand) > 1e-9
+        np.testing.assert_array_equal(clipped, mask)
+    assert small.n_saturated == 0
+    assert big.n_saturated > 0.05 * big.u.size
+
+
+def test_identify_plant_refuses_a_saturated_experiment() -> None:
+    with pytest.raises(admc.ProblemError, match=r"^amplitude"):
+        identify_plant(amplitude=0.5, t_end=20.0)
+    _, fit = identify_plant(amplitude=0.5, t_end=20.0, na=2, nb=1, allow_saturation=True)
+    assert fit["n_saturated"] > 0
+    with pytest.raises(admc.ProblemError, match=r"^na, nb"):
+        identify_plant(na=2)
+
+
+def _loop_tf():
+    params = admc.QuadrotorParams()
+    return altitude_closed_loop(tune_altitude_pid(params, 0.025), params)
+
+
+def test_small_amplitude_identification_recovers_the_linear_loop() -> None:
+    """The unsaturated record is exact samples of the linear loop (RK4 integrates the hover
+    double integrator with a held thrust exactly; the PID is linear while unclamped), so the
+    selected ARX(4, 4) equals ``altitude_closed_loop`` up to float64 rounding amplified by the
+    regression's conditioning (cond(Phi) ~ 3e4): 1e-8 on a unit step leaves a wide margin and
+    is six orders below the ARX(2, 1)'s error."""
+    import control
+
+    model, fit = identify_plant()
+    assert (fit["na"], fit["nb"], fit["n_saturated"]) == (4, 4, 0)
+    tf = _loop_tf()
+    n = 400  # 10 s: the slowest pole (0.976) has decayed to 6e-5
+    _, y_ref = control.step_response(tf, T=np.arange(n + 1) * 0.025)
+    np.testing.assert_allclose(model.step_response(n), np.ravel(y_ref)[1:], rtol=0, atol=1e-8)
+    ref_poles = np.roots(np.ravel(tf.den[0][0]))
+    assert ref_poles.size == model.poles.size == 4
+    for pole in ref_poles:  # each reference pole has an identified one next to it
+        assert np.min(np.abs(model.poles - pole)) < 1e-8
+    np.testing.assert_allclose(model.dc_gain, 1.0, rtol=0, atol=1e-8)  # integral action
+
+
+def test_order_criterion_picks_four_on_the_fourth_order_loop() -> None:
+    train, val = run_experiment(seed=0), run_experiment(seed=1)
+    sel = select_order(train.u, train.y, val.u, val.y, 0.025)
+    assert sel.orders == tuple((n, n) for n in range(1, 7))
+    assert sel.order == (4, 4)
+    # no lower order is within tol of the best: the choice is not a tie-break accident
+    assert max(sel.fit_validation[:3]) < max(sel.fit_validation) - 5 * sel.tol
+
+
+def test_order_criterion_picks_two_on_a_known_arx21() -> None:
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(7)
+    a, b = [1.0, -1.5, 0.7], [0.0, 0.4]  # y(k) = 1.5 y(k-1) - 0.7 y(k-2) + 0.4 u(k-1)
+    u, u_val = rng.normal(size=600), rng.normal(size=600)
+    y, y_val = lfilter(b, a, u), lfilter(b, a, u_val)
+    assert select_order(u, y, u_val, y_val, 0.1).order == (2, 2)
+    pairs = [(na, nb) for na in range(1, 4) for nb in range(1, 4)]
+    sel = select_order(u, y, u_val, y_val, 0.1, orders=pairs)
+    assert sel.order == (2, 1)
+    np.testing.assert_allclose(sel.model.theta, [-1.5, 0.7, 0.4], rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize(("na", "nb"), [(2, 1), (4, 4), (3, 5)])
+def test_identify_arx_is_exact_least_squares(na: int, nb: int) -> None:
+    exp = run_experiment(t_end=20.0)
+    u, y = exp.u, exp.y
+    m = max(na, nb)
+    rows = [
+        [-y[k - i] for i in range(1, na + 1)] + [u[k - j] for j in range(1, nb + 1)]
+        for k in range(m, y.size)
+    ]
+    theta, *_ = np.linalg.lstsq(np.array(rows), y[m:], rcond=None)
+    est = identify_arx(u, y, na, nb, exp.dt)
+    np.testing.assert_allclose(est.theta, theta, rtol=1e-10, atol=0)
+
+
+def test_identified_model_stays_the_papers_arx21() -> None:
+    from admc.loops import identified_model
+
+    model = identified_model(0.025)
+    assert (model.na, model.nb) == (2, 1)
+    assert model.is_stable
 
 
 def test_experiment_is_in_deviation_variables() -> None:
@@ -101,3 +206,8 @@ def test_bad_identification_input() -> None:
         excitation("sine", 10)  # type: ignore[arg-type]
     with pytest.raises(admc.ProblemError, match=r"^dt"):
         admc.ARXModel.paper().resample(0.0)
+    u = np.random.default_rng(0).normal(size=50)
+    with pytest.raises(admc.ProblemError, match=r"^tol"):
+        select_order(u, u, u, u, 0.1, tol=-1.0)
+    with pytest.raises(admc.ProblemError, match=r"^orders"):
+        select_order(u, u, u, u, 0.1, orders=())
