@@ -428,3 +428,227 @@ class AdaptiveDMC:
             "pole_distance": h["distance"][-1],
             "gain_deviation": h["gain_deviation"][-1],
         }
+
+
+# --------------------------------------------------------------------------- force-adaptive DMC
+
+
+@dataclass(frozen=True)
+class ForceSupervisorConfig:
+    r"""The switching rule of :class:`ForceSupervisor`, in units of the observer's noise.
+
+    The two competing models are the nominal one (no force, :math:`F = 0`) and the disturbance
+    one (the force :math:`\hat F` the observer estimates, fed forward through
+    :math:`\mathbf s^d`). For the linear-Gaussian observer the log-likelihood ratio of the two
+    given the data is :math:`\tfrac12 z^2` with :math:`z = \hat F/\sigma_F` (the Wald statistic
+    of :math:`F = 0`; :math:`\sigma_F` = :attr:`admc.observer.ForceObserver.force_std`), so the
+    rule thresholds :math:`|z|`:
+
+    - enter ``disturbance`` when :math:`|z| > z_{on}` and :math:`|\hat F| > F_{min}` for
+      ``confirm`` consecutive samples;
+    - return to ``nominal`` when :math:`|z| < z_{off}` (or :math:`|\hat F| < F_{min}/2`) for
+      ``confirm`` consecutive samples;
+    - no switch within ``dwell`` samples of the last one; the first ``warmup`` samples are
+      ignored and count towards neither ``confirm`` nor ``dwell``.
+
+    The defaults make a false switch on 2 cm noise a > 5σ event held for 4 samples.
+    """
+
+    z_on: float = 5.0
+    z_off: float = 2.5
+    min_force: float = 0.15
+    confirm: int = 4
+    dwell: int = 20
+    warmup: int = 10
+
+    def __post_init__(self) -> None:
+        for name in ("z_on", "z_off", "min_force"):
+            try:
+                v = float(getattr(self, name))
+            except (TypeError, ValueError, OverflowError) as err:
+                raise ProblemError(f"{name}: must be a real number") from err
+            if not (math.isfinite(v) and v >= 0):
+                raise ProblemError(f"{name}: must be finite and >= 0, got {v!r}")
+            object.__setattr__(self, name, v)
+        if not self.z_off < self.z_on:
+            raise ProblemError(f"z_off: must be < z_on ({self.z_on}), got {self.z_off}")
+        for name in ("confirm", "dwell", "warmup"):
+            v = getattr(self, name)
+            low = 1 if name == "confirm" else 0
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ProblemError(f"{name}: must be an integer >= {low}, got {v!r}")
+
+
+class ForceSupervisor:
+    """Hysteresis-confirm-dwell switch on the observer's force statistic
+    (:class:`ForceSupervisorConfig`)."""
+
+    def __init__(self, force_std: float, config: ForceSupervisorConfig | None = None) -> None:
+        force_std = float(force_std)
+        if not (math.isfinite(force_std) and force_std > 0):
+            raise ProblemError(f"force_std: must be finite and > 0, got {force_std!r}")
+        self.force_std = force_std
+        self.config = config or ForceSupervisorConfig()
+        if not isinstance(self.config, ForceSupervisorConfig):
+            raise ProblemError("supervisor: expected admc.ForceSupervisorConfig")
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to nominal, counters cleared."""
+        self.mode = NOMINAL
+        self.k = 0
+        self._in_mode = 0
+        self._streak = 0
+        self.statistic = 0.0
+        self.switches: list[tuple[int, str]] = []
+
+    def update(self, force: float) -> str:
+        """Feed this sample's force estimate (N); returns the mode."""
+        cfg = self.config
+        self.k += 1
+        if self.k <= cfg.warmup or not math.isfinite(force):
+            self._streak = 0
+            return self.mode
+        self._in_mode += 1
+        z = self.statistic = abs(force) / self.force_std
+        if self.mode == NOMINAL:
+            leaving = z > cfg.z_on and abs(force) > cfg.min_force
+        else:
+            leaving = z < cfg.z_off or abs(force) < 0.5 * cfg.min_force
+        self._streak = self._streak + 1 if leaving else 0
+        if self._streak >= cfg.confirm and self._in_mode >= cfg.dwell:
+            self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
+            self.switches.append((self.k - 1, self.mode))
+            self._in_mode = 0
+            self._streak = 0
+        return self.mode
+
+
+class ForceAdaptiveDMC:
+    r"""ADMC that adapts the prediction to the disturbance (the default of :func:`admc.admc_loop`).
+
+    A :class:`admc.DMC` on the nominal step-response model of the loop, a
+    :class:`admc.observer.ForceObserver` estimating the vertical force from the altitude and the
+    applied thrust, and a :class:`ForceSupervisor` that switches between the two models of the
+    paper's scheme (§3.1, Fig. 6): ``nominal`` (eq. 19's correction alone) and ``disturbance``,
+    where the estimated force enters the prediction through eq. (17)'s
+    :math:`\mathbf s^d \Delta\hat d(k)` — "a single step response model for different
+    disturbance influence": the loop's response to a unit force, the same for a gust, a payload
+    (:math:`-\Delta m\, g`) or a thrust loss (:math:`-(1-\eta)u_1`).
+
+    Parameters
+    ----------
+    nominal
+        The step response :math:`\mathbf s^u` (array) of the loop.
+    p, c, r, alpha, constraints, solver, n_model, u0, output_constraint, z0
+        As :class:`admc.DMC`.
+    disturbance_response, disturbance_output_response
+        :math:`\mathbf s^d` of the output (and of the auxiliary output) to a unit force step.
+    observer
+        The :class:`admc.observer.ForceObserver`.
+    supervisor
+        :class:`ForceSupervisorConfig`.
+    adapt
+        ``False``: the observer and supervisor run for the record, nothing is fed forward.
+    always
+        Feed :math:`\hat F` forward on every sample, with no supervisor (for comparison).
+    """
+
+    def __init__(
+        self,
+        nominal: np.ndarray,
+        p: int,
+        c: int,
+        r: float,
+        alpha: float = 0.0,
+        constraints: Constraints | None = None,
+        solver: str = "osqp",
+        n_model: int | None = None,
+        *,
+        disturbance_response: np.ndarray,
+        observer: Any,
+        disturbance_output_response: np.ndarray | None = None,
+        supervisor: ForceSupervisorConfig | None = None,
+        adapt: bool = True,
+        always: bool = False,
+        **dmc_kwargs: Any,
+    ) -> None:
+        from .observer import ForceObserver
+
+        if not isinstance(observer, ForceObserver):
+            raise ProblemError(
+                f"observer: expected admc.observer.ForceObserver, got {type(observer).__name__}"
+            )
+        self.dmc = DMC(
+            nominal,
+            p,
+            c,
+            r,
+            alpha=alpha,
+            constraints=constraints,
+            solver=solver,
+            n_model=n_model,
+            disturbance_response=disturbance_response,
+            disturbance_output_response=disturbance_output_response,
+            **dmc_kwargs,
+        )
+        self.observer = observer
+        self.supervisor = ForceSupervisor(observer.force_std, supervisor)
+        self.adapt = bool(adapt)
+        self.always = bool(always)
+        self.p = self.dmc.p
+        self.mode = NOMINAL
+        self.history: dict[str, list[Any]] = {k: [] for k in ("mode", "force", "statistic")}
+
+    def step(self, y: float, setpoint: Any) -> float:
+        """One sample: estimate the force, supervise, feed forward, then the DMC step."""
+        force = self.observer.update(y)
+        self.mode = self.supervisor.update(force)
+        if self.adapt and (self.always or self.mode == DISTURBANCE):
+            self.dmc.feed_forward(force)
+        else:
+            self.dmc.feed_forward(0.0)
+        u = self.dmc.step(y, setpoint)
+        h = self.history
+        h["mode"].append(self.mode)
+        h["force"].append(force)
+        h["statistic"].append(self.supervisor.statistic)
+        return u
+
+    def record_applied(self, u: float) -> None:
+        """As :meth:`admc.DMC.record_applied` (the manipulated variable)."""
+        self.dmc.record_applied(u)
+
+    def record_output(self, thrust: float) -> None:
+        """The applied thrust: to the observer and to the DMC's thrust prediction."""
+        self.observer.record_applied(thrust)
+        self.dmc.record_output(thrust)
+
+    @property
+    def last_status(self) -> Any:
+        """The DMC's last status."""
+        return self.dmc.last_status
+
+    @property
+    def last_fast_path(self) -> bool:
+        """Whether the DMC took the fast path."""
+        return self.dmc.last_fast_path
+
+    @property
+    def last_fallback(self) -> str | None:
+        """The DMC's last fallback."""
+        return self.dmc.last_fallback
+
+    @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """Sample indices and the mode entered at each switch."""
+        return list(self.supervisor.switches)
+
+    def trace_fields(self) -> dict[str, Any]:
+        """This sample's mode, force estimate and statistic, for :class:`admc.Trace`."""
+        h = self.history
+        return {
+            "mode": h["mode"][-1],
+            "force_estimate": h["force"][-1],
+            "statistic": h["statistic"][-1],
+        }

@@ -87,6 +87,14 @@ class DMC:
         each sample with :meth:`record_output`. The closed forms ignore it.
     z0
         The auxiliary output's value before the first step (e.g. the hover thrust).
+    disturbance_response
+        :math:`s^d(1) \dots s^d(N_d)`, the output's response to a unit step of a measured or
+        estimated disturbance :math:`d` (eq. 17's :math:`\mathbf s^d`); beyond its length it is
+        taken as settled. With it, :meth:`feed_forward` puts :math:`\mathbf s^d \Delta d(k)` into
+        the prediction. Default: none (eq. 19's correction alone).
+    disturbance_output_response
+        The same for the auxiliary output of ``output_constraint`` (e.g. the thrust the PID
+        spends on the disturbance); default zeros.
 
     Notes
     -----
@@ -113,6 +121,8 @@ class DMC:
         solver_settings: dict[str, Any] | None = None,
         output_constraint: OutputConstraint | None = None,
         z0: float = 0.0,
+        disturbance_response: np.ndarray | None = None,
+        disturbance_output_response: np.ndarray | None = None,
     ) -> None:
         constraints = Constraints() if constraints is None else constraints
         if output_constraint is not None and not isinstance(output_constraint, OutputConstraint):
@@ -171,6 +181,14 @@ class DMC:
         self._oc = output_constraint
         if output_constraint is not None:
             self._setup_output_constraint(output_constraint, z0)
+        self._sd = self._disturbance_vector(
+            "disturbance_response", disturbance_response, self._s_ext.size
+        )
+        self._sdz = None
+        if output_constraint is not None:
+            self._sdz = self._disturbance_vector(
+                "disturbance_output_response", disturbance_output_response, self._zg.size
+            )
         self._backend: solvers.Solver | None = None
         if solver not in CLOSED_FORMS:
             lower, upper = constraint_bounds(constraints, self._u0, self.c)
@@ -255,6 +273,63 @@ class DMC:
         if self._oc is not None and math.isfinite(z):
             self._z_meas = z
 
+    # -- disturbance and known inputs (eq. 17) ------------------------------------------------
+    @staticmethod
+    def _disturbance_vector(name: str, value: np.ndarray | None, m: int) -> np.ndarray | None:
+        if value is None:
+            return None
+        try:
+            v = np.array(value, dtype=np.float64).ravel()
+        except (TypeError, ValueError, OverflowError) as err:
+            raise ProblemError(f"{name}: not a sequence of numbers ({err})") from err
+        if v.size < 1 or not np.isfinite(v).all() or np.abs(v).max() >= MAX_MAGNITUDE:
+            raise ProblemError(f"{name}: need at least one finite value below {MAX_MAGNITUDE:g}")
+        # sd(1..) lands on y0[1..]: y0[i] += sd(i) Δd; y0[0] (now) is not changed
+        out = np.zeros(m)
+        n = min(v.size, m - 1)
+        out[1 : n + 1] = v[:n]
+        out[n + 1 :] = v[n - 1] if n < v.size else v[-1]
+        return out
+
+    @property
+    def disturbance(self) -> float:
+        """The disturbance level :math:`d` last given to :meth:`feed_forward` (0 at reset)."""
+        return self._d
+
+    def feed_forward(self, d: float) -> None:
+        r"""Tell the controller the disturbance level :math:`d(k)` before this sample's
+        :meth:`step` (eq. 17's present term).
+
+        The prediction gets :math:`\mathbf s^d\,\Delta d(k)` with
+        :math:`\Delta d(k) = d(k) - d(k-1)`: :math:`y^0(k+i) \mathrel{+}= s^d(i)\Delta d(k)`. Needs
+        ``disturbance_response``; non-finite or huge values are ignored (nothing raises in
+        the loop).
+        """
+        if self._sd is None:
+            return
+        d = float(d)
+        if not abs(d) < MAX_MAGNITUDE:
+            return
+        delta = d - self._d
+        if delta:
+            self._y0 += self._sd * delta
+            if self._sdz is not None:
+                self._z0 += self._sdz * delta
+            self._d = d
+
+    def add_known_input(self, delta: float) -> None:
+        r"""An input change the controller did not choose but the plant gets (e.g. a dither),
+        applied from this sample on: the prediction gets :math:`\mathbf s\,\delta` (and the
+        auxiliary output :math:`\mathbf g\,\delta`), as a move would, but :attr:`u_prev` (the
+        controller's own input) is unchanged. Call it after :meth:`step`."""
+        delta = float(delta)
+        if not (abs(delta) < MAX_MAGNITUDE) or not delta:
+            return
+        self._y0 += self._s_ext * delta
+        if self._oc is not None:
+            self._z0 += self._zg * delta
+        self._hist[-1] += delta
+
     # -- model -----------------------------------------------------------------------------
     def _set_model(self, s: np.ndarray) -> None:
         self.step_response_ = s
@@ -268,11 +343,20 @@ class DMC:
         P = self._Gt @ self._G + self.r * np.eye(self.c)
         self._P = 0.5 * (P + P.T)
 
-    def set_step_response(self, step_response: np.ndarray) -> None:
+    def set_step_response(self, step_response: np.ndarray, *, repredict: bool = True) -> None:
         """Swap in a new step-response model of the same length, keeping the solver.
 
-        The QP Hessian is updated in place (same sparsity), so no solver is rebuilt; the free
-        response and the applied-move history are kept.
+        The QP Hessian is updated in place (same sparsity), so no solver is rebuilt. With
+        ``repredict`` (default) the part of the free response due to the inputs already applied
+        is predicted again with the new model from the input history (the last :math:`N`
+        moves and the sum of older ones, which the truncated model treats as settled):
+
+        .. math:: y^0(k+i) \mathrel{+}= \sum_{j \ge 0}
+            \big(s_{new}(i+j+1) - s_{old}(i+j+1)\big)\,\Delta u(k-1-j)
+
+        so every past move is predicted by one model, not by the models in force when each
+        was made; the disturbance term and eq. (19)'s correction are kept. ``repredict=False``
+        keeps the free response as it is.
 
         Raises
         ------
@@ -287,6 +371,7 @@ class DMC:
             raise ProblemError("step_response: contains non-finite values")
         names = ("step_response_", "_s_ext", "_G", "_Gt", "_neg_Gt", "_H", "_P")
         old = {name: getattr(self, name) for name in names}
+        s_old = self._s_ext
         try:
             self._set_model(s)
             if self._backend is not None:
@@ -300,6 +385,17 @@ class DMC:
             self.__dict__.update(old)
             self._rebuild_backend()
             raise
+        if repredict:
+            self._y0 += self._input_part(self._s_ext) - self._input_part(s_old)
+
+    def _input_part(self, s_ext: np.ndarray) -> np.ndarray:
+        """The free response's part due to the applied inputs, predicted with ``s_ext``."""
+        m = s_ext.size
+        hist = self._hist  # oldest first; hist[-1] is the move applied at k-1
+        n = hist.size
+        # y0[i] (time k+i) holds s(i+j+1) Δu(k-1-j), i.e. s_ext[min(i + j, m - 1)]
+        idx = np.minimum(np.arange(m)[:, None] + np.arange(n)[None, :], m - 1)
+        return np.asarray(s_ext[idx] @ hist[::-1] + s_ext[-1] * self._hist_old, dtype=np.float64)
 
     def _rebuild_backend(self) -> None:
         """Set the backend up again on the current model and bounds (after a native failure)."""
@@ -362,6 +458,9 @@ class DMC:
         if y is not None:
             self._y0[:] = float(y)
         self._plan = np.zeros(self.c)
+        self._hist = np.zeros(self._s_ext.size)  # applied input changes, oldest first
+        self._hist_old = 0.0  # sum of the changes older than the history
+        self._d = 0.0
         if self._oc is not None:
             self._z0[:] = self._z_init
             self._z_meas = None
@@ -392,6 +491,7 @@ class DMC:
         correction = u - self.u_prev
         if correction:
             self._y0 += self._s_ext * correction
+            self._hist[-1] += correction
             if self._oc is not None:
                 self._z0 += self._zg * correction
             self.u_prev = u
@@ -553,6 +653,10 @@ class DMC:
         y0[:-1] = y0[1:]
         if move:
             y0 += self._s_ext * move
+        hist = self._hist
+        self._hist_old += hist[0]
+        hist[:-1] = hist[1:]
+        hist[-1] = move
         if self._oc is not None:
             z0 = self._z0
             if self._z_meas is not None:  # fold the correction in before shifting
