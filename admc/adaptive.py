@@ -23,6 +23,7 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -161,8 +162,11 @@ class Supervisor:
         """
         cfg = self.config
         self.k += 1
+        if self.k <= cfg.warmup:  # neither confirm nor dwell counts during the warm-up
+            self._streak = 0
+            return self.mode
         self._in_mode += 1
-        if poles is None or self.k <= cfg.warmup:
+        if poles is None:
             self._streak = 0
             return self.mode
         self.distance = d = pole_distance(poles, self.nominal_poles)
@@ -215,6 +219,22 @@ class AdaptiveDMC:
         (§3.1: the paper uses a PWM signal); 0 disables it.
     dither_hold
         Samples each PRBS bit is held.
+    gain_bound
+        An estimate whose DC gain :math:`\\hat B(1)/\\hat A(1)` differs from the reference's by
+        more than this fraction is rejected (the loop's structural gain is 1, from the PID's
+        integral action; default 0.5).
+    min_excitation
+        RLS is updated only when some entry of the regressor moved by more than this since
+        the last sample (m); :attr:`n_unexcited` counts the skipped samples.
+    disturbance_model
+        The paper's scheme (§3.1): one fixed ARX used in ``disturbance`` mode instead of the
+        running estimate (:func:`paper_disturbance_model`).
+
+    Notes
+    -----
+    The dither is a known input: it goes into the prediction (:meth:`admc.DMC.add_known_input`),
+    so the DMC does not fight it. A model swap re-predicts the free response from the input
+    history (:meth:`admc.DMC.set_step_response`).
     """
 
     def __init__(
@@ -237,6 +257,9 @@ class AdaptiveDMC:
         dither: float = 0.0,
         dither_hold: int = 8,
         dither_seed: int = 0,
+        gain_bound: float = 0.5,
+        min_excitation: float = 1e-4,
+        disturbance_model: ARXModel | None = None,
         **dmc_kwargs: Any,
     ) -> None:
         self.nominal = nominal or ARXModel.paper()
@@ -273,6 +296,23 @@ class AdaptiveDMC:
         if not (math.isfinite(dither) and dither >= 0):
             raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
         self.dither = dither
+        for name, value in (("gain_bound", gain_bound), ("min_excitation", min_excitation)):
+            try:
+                v = float(value)
+            except (TypeError, ValueError, OverflowError) as err:
+                raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
+            if not (v >= 0):
+                raise ProblemError(f"{name}: must be >= 0, got {value!r}")
+        self.gain_bound = float(gain_bound)
+        self.min_excitation = float(min_excitation)
+        self.n_unexcited = 0
+        self._phi_prev: np.ndarray | None = None
+        self._s_disturbance: np.ndarray | None = None
+        if disturbance_model is not None:
+            if not isinstance(disturbance_model, ARXModel) or not disturbance_model.is_stable:
+                raise ProblemError("disturbance_model: expected a stable admc.ARXModel")
+            self._s_disturbance = disturbance_model.step_response(n)
+        self.disturbance_model = disturbance_model
         self._last_dither = 0.0
         self._last_output: float | None = float(u0)  # the input before the first step
         self._gain = math.nan
@@ -308,14 +348,26 @@ class AdaptiveDMC:
             self._reg = ARXRegressor(self._na, self._nb, u_init=0.0)
         poles = None
         if self._reg is not None and math.isfinite(y):
-            theta = self.rls.update(self._reg.phi(), y - self._y0)
+            phi = self._reg.phi()
+            moved = self.min_excitation <= 0 or self._phi_prev is None or (
+                float(np.max(np.abs(phi - self._phi_prev))) > self.min_excitation
+            )
+            self._phi_prev = phi
+            if moved:  # gate: no update on data that carries no information (a still hover)
+                theta = self.rls.update(phi, y - self._y0)
+            else:
+                self.n_unexcited += 1
+                theta = self.rls.theta
             poles = self._valid_poles(theta)
         mode = self.supervisor.update(poles, self._gain if poles is not None else None)
         if self.adapt:
             self._apply_mode(mode)
         u = self.dmc.step(y, setpoint)
         if self._dither_seq is not None:
+            previous = self._last_dither
             u = self._dithered(u)
+            # the dither is a known input: its effect goes into the prediction (s Δdither)
+            self.dmc.add_known_input(self._last_dither - previous)
         if self._reg is not None and math.isfinite(y):
             self._reg.push(y - self._y0, u - self._u0)
         self._record()
@@ -358,8 +410,12 @@ class AdaptiveDMC:
         b_sum = math.fsum(values[self._na :])
         a_sum = 1.0 + math.fsum(a)
         self._gain = b_sum / a_sum if a_sum else math.inf
+        ref_gain = self.supervisor.nominal_gain
         self.last_estimate_ok = bool(
-            a_sum != 0 and b_sum / a_sum > 0 and all(abs(z) < 1.0 for z in poles.tolist())
+            a_sum != 0
+            and b_sum / a_sum > 0
+            and all(abs(z) < 1.0 for z in poles.tolist())
+            and (not ref_gain or abs(self._gain / ref_gain - 1.0) <= self.gain_bound)
         )
         return poles if self.last_estimate_ok else None
 
@@ -374,6 +430,15 @@ class AdaptiveDMC:
             self.mode = NOMINAL
             return
         entering = self.mode != DISTURBANCE
+        if self._s_disturbance is not None:  # the paper's scheme: one fixed disturbance model
+            if entering:
+                try:
+                    self.dmc.set_step_response(self._s_disturbance)
+                    self.n_model_updates += 1
+                except AdmcError:
+                    self.n_rejected += 1
+            self.mode = DISTURBANCE
+            return
         self._since_refresh += 1
         if (entering or self._since_refresh >= self.refresh) and self.last_estimate_ok:
             self._since_refresh = 0
@@ -451,11 +516,11 @@ class ForceSupervisorConfig:
     - no switch within ``dwell`` samples of the last one; the first ``warmup`` samples are
       ignored and count towards neither ``confirm`` nor ``dwell``.
 
-    The defaults make a false switch on 2 cm noise a > 5σ event held for 4 samples.
+    The defaults make a false switch on 2 cm noise a > 4.5σ excursion held for 4 samples.
     """
 
-    z_on: float = 5.0
-    z_off: float = 2.5
+    z_on: float = 4.5
+    z_off: float = 2.0
     min_force: float = 0.15
     confirm: int = 4
     dwell: int = 20
@@ -551,7 +616,11 @@ class ForceAdaptiveDMC:
     adapt
         ``False``: the observer and supervisor run for the record, nothing is fed forward.
     always
-        Feed :math:`\hat F` forward on every sample, with no supervisor (for comparison).
+        Feed :math:`\hat F` forward on every sample, whatever the mode (for comparison).
+    alpha_disturbance
+        Eq. (16)'s :math:`\alpha` while in ``disturbance`` mode (default 0: return to the
+        set-point as fast as the move weight allows); ``alpha`` is the nominal mode's, chosen
+        for noise. ``None`` keeps one :math:`\alpha`.
     """
 
     def __init__(
@@ -571,6 +640,7 @@ class ForceAdaptiveDMC:
         supervisor: ForceSupervisorConfig | None = None,
         adapt: bool = True,
         always: bool = False,
+        alpha_disturbance: float | None = 0.0,
         **dmc_kwargs: Any,
     ) -> None:
         from .observer import ForceObserver
@@ -593,6 +663,10 @@ class ForceAdaptiveDMC:
             **dmc_kwargs,
         )
         self.observer = observer
+        self.alpha_nominal = self.dmc.alpha
+        self.alpha_disturbance = self.dmc.alpha if alpha_disturbance is None else alpha_disturbance
+        self.dmc.set_alpha(self.alpha_disturbance)  # validates it
+        self.dmc.set_alpha(self.alpha_nominal)
         self.supervisor = ForceSupervisor(observer.force_std, supervisor)
         self.adapt = bool(adapt)
         self.always = bool(always)
@@ -603,11 +677,12 @@ class ForceAdaptiveDMC:
     def step(self, y: float, setpoint: Any) -> float:
         """One sample: estimate the force, supervise, feed forward, then the DMC step."""
         force = self.observer.update(y)
-        self.mode = self.supervisor.update(force)
-        if self.adapt and (self.always or self.mode == DISTURBANCE):
-            self.dmc.feed_forward(force)
-        else:
-            self.dmc.feed_forward(0.0)
+        mode = self.supervisor.update(force)
+        active = self.adapt and (self.always or mode == DISTURBANCE)
+        if self.adapt and mode != self.mode:
+            self.dmc.set_alpha(self.alpha_disturbance if mode == DISTURBANCE else self.alpha_nominal)
+        self.mode = mode
+        self.dmc.feed_forward(force if active else 0.0)
         u = self.dmc.step(y, setpoint)
         h = self.history
         h["mode"].append(self.mode)
@@ -652,3 +727,45 @@ class ForceAdaptiveDMC:
             "force_estimate": h["force"][-1],
             "statistic": h["statistic"][-1],
         }
+
+
+# --------------------------------------------------------------------------- the paper's scheme
+
+#: Forces (N) of the offline simulations behind :func:`paper_disturbance_model`.
+PAPER_DISTURBANCE_FORCES = (-1.0, -0.5, 0.5)
+
+
+def paper_disturbance_model(dt: float = 0.025) -> ARXModel:
+    r""""A single step response model for different disturbance influence" (§1, §3.1), fixed
+    offline from simulations of the RLS estimates under a set of disturbances.
+
+    For each force in :data:`PAPER_DISTURBANCE_FORCES` (a step from 2 s to 10 s at hover), the
+    ``rls`` ADMC with adaptation off (dither 2 cm, the identified reference) records
+    :math:`\hat\theta`; the model is the ARX(2,1) of the mean :math:`\hat\theta` over
+    4-10 s of all runs (the estimate after the transient, while the force lasts). Cached per
+    ``dt``; docs/adaptive.md gives the model it produced.
+    """
+    return _paper_disturbance_model(float(dt))
+
+
+@lru_cache(maxsize=4)
+def _paper_disturbance_model(dt: float) -> ARXModel:
+    from .loops import admc_loop
+    from .quadrotor import Quadrotor
+    from .scenarios import Scenario
+    from .simulate import simulate
+
+    thetas = []
+    for force in PAPER_DISTURBANCE_FORCES:
+        scenario = Scenario(
+            "paper-model", disturbance=force, t_dist=2.0, dist_duration=8.0, t_end=10.0
+        )
+        ctl = admc_loop(dt=dt, variant="rls", adapt=False, dither=0.02, supervisor=MEASURED_RULE)
+        trace = simulate(Quadrotor(), ctl, scenario, dt=dt)
+        theta = np.asarray(trace.extra["theta"])
+        thetas.append(theta[trace.t >= 4.0])
+    mean = np.concatenate(thetas).mean(axis=0)
+    model = ARXModel.from_theta(mean, 2, 1, dt)
+    if not (model.is_stable and model.dc_gain > 0):
+        raise ProblemError(f"paper_disturbance_model: the mean estimate {mean} is not usable")
+    return model

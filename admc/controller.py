@@ -88,9 +88,9 @@ class DMC:
     z0
         The auxiliary output's value before the first step (e.g. the hover thrust).
     disturbance_response
-        :math:`s^d(1) \dots s^d(N_d)`, the output's response to a unit step of a measured or
-        estimated disturbance :math:`d` (eq. 17's :math:`\mathbf s^d`); beyond its length it is
-        taken as settled. With it, :meth:`feed_forward` puts :math:`\mathbf s^d \Delta d(k)` into
+        :math:`s^d(1) \\dots s^d(N_d)`, the output's response to a unit step of a measured or
+        estimated disturbance :math:`d` (eq. 17's :math:`\\mathbf s^d`); beyond its length it is
+        taken as settled. With it, :meth:`feed_forward` puts :math:`\\mathbf s^d \\Delta d(k)` into
         the prediction. Default: none (eq. 19's correction alone).
     disturbance_output_response
         The same for the auxiliary output of ``output_constraint`` (e.g. the thrust the PID
@@ -291,6 +291,18 @@ class DMC:
         out[n + 1 :] = v[n - 1] if n < v.size else v[-1]
         return out
 
+    def set_alpha(self, alpha: float) -> None:
+        """Change eq. (16)'s reference-trajectory factor, ``0 <= alpha < 1`` (no QP data
+        depends on it)."""
+        try:
+            a = float(alpha)
+        except (TypeError, ValueError, OverflowError) as err:
+            raise ProblemError(f"alpha: must be a real number, got {alpha!r}") from err
+        if not 0.0 <= a < 1.0:
+            raise ProblemError(f"alpha: must lie in [0, 1), got {alpha!r}")
+        self.alpha = a
+        self._alpha_pow = a ** np.arange(1, self.p + 1)
+
     @property
     def disturbance(self) -> float:
         """The disturbance level :math:`d` last given to :meth:`feed_forward` (0 at reset)."""
@@ -351,8 +363,8 @@ class DMC:
         is predicted again with the new model from the input history (the last :math:`N`
         moves and the sum of older ones, which the truncated model treats as settled):
 
-        .. math:: y^0(k+i) \mathrel{+}= \sum_{j \ge 0}
-            \big(s_{new}(i+j+1) - s_{old}(i+j+1)\big)\,\Delta u(k-1-j)
+        .. math:: y^0(k+i) \\mathrel{+}= \\sum_{j \\ge 0}
+            \\big(s_{new}(i+j+1) - s_{old}(i+j+1)\\big)\\,\\Delta u(k-1-j)
 
         so every past move is predicted by one model, not by the models in force when each
         was made; the disturbance term and eq. (19)'s correction are kept. ``repredict=False``

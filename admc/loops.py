@@ -18,6 +18,7 @@ import numpy as np
 
 from .arx import ARXModel
 from .controller import DMC
+from .exceptions import ProblemError
 from .pid import PID, altitude_pid, command_to_thrust
 from .problem import Constraints, OutputConstraint
 from .quadrotor import QuadrotorParams
@@ -88,16 +89,37 @@ def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning:
 
 #: The paper's §4 tuning, p = c = 5 (r and α are not given).
 PAPER_DMC = {"p": 5, "c": 5}
+#: The default tuning of :func:`dmc_loop` and :func:`admc_loop` on the loop's own model:
+#: chosen for margins (docs/adaptive.md: ≥ 45° and ≥ 6 dB at the command) and for noise (α
+#: close to 1 keeps eq. (19)'s correction from turning 2 cm of noise into full moves).
+DEFAULT_TUNING = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.9}
 #: Altitude-command limits: a 0-20 m flight envelope and 2 m/s command rate.
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
 
+def _resolve_model(model: ARXModel | str | None, pid: PID, params: QuadrotorParams | None) -> ARXModel:
+    """``None`` / ``"loop"``: the exact linear model of this PID loop (:func:`admc.linear.loop_model`);
+    ``"paper"``: eqs (6)-(7); ``"identified"``: :func:`identified_model`; or an :class:`ARXModel`."""
+    from .linear import loop_model
+
+    if model is None or model == "loop":
+        return loop_model(pid.gains, params)
+    if isinstance(model, ARXModel):
+        return model
+    if model == "paper":
+        return ARXModel.paper()
+    if model == "identified":
+        return identified_model(pid.gains.dt)
+    raise ProblemError(
+        f"model: expected an ARXModel or one of 'loop', 'paper', 'identified', got {model!r}"
+    )
+
+
 def _model_and_limits(
-    model: ARXModel | None, constraints: Constraints | None, dt: float
+    model: ARXModel, constraints: Constraints | None, dt: float
 ) -> tuple[ARXModel, Constraints]:
-    """The internal model at ``dt`` (default the paper's, resampled) and the command limits
+    """The internal model at ``dt`` (resampled if needed) and the command limits
     (default :data:`DEFAULT_COMMAND_LIMITS`, the rate converted to a per-sample move)."""
-    model = model or ARXModel.paper()
     if abs(model.dt - dt) > 1e-12 * dt:
         model = model.resample(dt)
     if constraints is None:
@@ -148,13 +170,13 @@ def _add_thrust_limits(
 
 
 def dmc_loop(
-    model: ARXModel | None = None,
+    model: ARXModel | str | None = None,
     dt: float = 0.025,
     *,
     p: int = 20,
     c: int = 5,
     r: float = 0.01,
-    alpha: float = 0.0,
+    alpha: float = 0.9,
     constraints: Constraints | None = None,
     solver: str = "osqp",
     n_model: int | None = None,
@@ -168,8 +190,10 @@ def dmc_loop(
     Parameters
     ----------
     model
-        The internal ARX model; default the paper's (eqs 6-7), resampled if ``dt`` differs
-        from its 0.025 s.
+        The internal ARX model: ``"loop"`` (default) the exact linear model of this PID loop
+        (:func:`admc.linear.loop_model`, order 4, DC gain 1); ``"paper"`` the paper's eqs
+        (6)-(7), resampled if ``dt`` differs from its 0.025 s (margins 1.7 dB / 9°: it limit
+        cycles on small steps, docs/adaptive.md); ``"identified"``; or any :class:`ARXModel`.
     constraints
         Limits on the altitude command and its rate; default a 0-20 m envelope and 2 m/s.
     h0
@@ -178,9 +202,9 @@ def dmc_loop(
         Add the motors' thrust and thrust-rate limits to the QP (:func:`thrust_constraint`),
         predicted through the PID loop.
     """
-    model, constraints = _model_and_limits(model, constraints, dt)
-    n = n_model or max(p + 1, settling_samples(model))
     pid = altitude_pid(params, dt)
+    model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
+    n = n_model or max(p + 1, settling_samples(model))
     if thrust_limits:
         _add_thrust_limits(dmc_kwargs, pid, params, p)
     dmc = DMC(
@@ -213,13 +237,14 @@ def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int
 
 
 def admc_loop(
-    model: ARXModel | None = None,
+    model: ARXModel | str | None = None,
     dt: float = 0.025,
     *,
+    variant: str = "force",
     p: int = 20,
     c: int = 5,
     r: float = 0.01,
-    alpha: float = 0.0,
+    alpha: float = 0.9,
     constraints: Constraints | None = None,
     solver: str = "osqp",
     h0: float = 1.0,
@@ -227,21 +252,67 @@ def admc_loop(
     thrust_limits: bool = True,
     **adaptive_kwargs: Any,
 ) -> Cascade:
-    """Adaptive DMC (:class:`admc.adaptive.AdaptiveDMC`) commanding the altitude PID.
+    """Adaptive DMC commanding the altitude PID; ``variant`` picks the adaptation.
 
-    ``reference="identified"`` (default) gives the supervisor the ARX identified from this
-    plant's stabilised loop (:func:`admc.identify_plant`, cached per ``dt``) to compare the RLS
-    estimates with; pass an :class:`ARXModel` or ``None`` (the nominal model) instead.
+    ``"force"`` (default, :class:`admc.adaptive.ForceAdaptiveDMC`): the loop's model, a Kalman
+    observer of the vertical force and a supervisor that feeds the estimate forward through
+    eq. (17)'s :math:`\\mathbf s^d` while a disturbance is detected. Keyword arguments:
+    ``observer`` (a :class:`admc.observer.ForceObserver`), ``supervisor``
+    (:class:`admc.adaptive.ForceSupervisorConfig`), ``adapt``, ``always``.
+
+    ``"rls"`` (:class:`admc.adaptive.AdaptiveDMC`): RLS on an ARX, the step response of the
+    estimate swapped in by the pole/gain supervisor; ``"paper"``: the paper's scheme as written,
+    RLS and the pole supervisor switching to one fixed disturbance model
+    (:func:`admc.adaptive.paper_disturbance_model`). For both, ``model`` defaults to the paper's
+    ARX (the RLS order) and ``reference="identified"`` gives the supervisor the ARX(2,1)
+    identified from this loop.
     """
-    from .adaptive import AdaptiveDMC
+    from .adaptive import AdaptiveDMC, ForceAdaptiveDMC
 
+    pid = altitude_pid(params, dt)
+    if variant == "force":
+        from .linear import force_responses
+        from .observer import ForceObserver
+
+        model, constraints = _model_and_limits(
+            _resolve_model(model, pid, params), constraints, dt
+        )
+        n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
+        if thrust_limits:
+            _add_thrust_limits(adaptive_kwargs, pid, params, p)
+        sd, sdz = force_responses(pid.gains, params, n=max(n, 400))
+        adaptive_kwargs.setdefault("observer", ForceObserver(params, dt))
+        if thrust_limits:
+            adaptive_kwargs.setdefault("disturbance_output_response", sdz)
+        ctl: Any = ForceAdaptiveDMC(
+            model.step_response(n),
+            p,
+            c,
+            r,
+            alpha=alpha,
+            constraints=constraints,
+            solver=solver,
+            u0=h0,
+            disturbance_response=sd,
+            **adaptive_kwargs,
+        )
+        return Cascade(ctl, pid, name=f"ADMC({solver})")
+    if variant not in ("rls", "paper"):
+        raise ProblemError(f"variant: expected 'force', 'rls' or 'paper', got {variant!r}")
     reference = adaptive_kwargs.pop("reference", "identified")
     if reference == "identified":
         reference = identified_model(dt)
+    model, constraints = _model_and_limits(
+        _resolve_model(model if model is not None else "paper", pid, params), constraints, dt
+    )
+    if variant == "paper":
+        from .adaptive import MEASURED_RULE, paper_disturbance_model
 
-    model, constraints = _model_and_limits(model, constraints, dt)
+        adaptive_kwargs.setdefault("disturbance_model", paper_disturbance_model(dt))
+        adaptive_kwargs.setdefault("supervisor", MEASURED_RULE)
+        adaptive_kwargs.setdefault("dither", 0.02)
+        adaptive_kwargs.setdefault("gain_bound", math.inf)  # the paper bounds no estimate
     n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
-    pid = altitude_pid(params, dt)
     if thrust_limits:
         _add_thrust_limits(adaptive_kwargs, pid, params, p)
     ctl = AdaptiveDMC(
@@ -257,7 +328,7 @@ def admc_loop(
         reference=reference,
         **adaptive_kwargs,
     )
-    return Cascade(ctl, pid, name=f"ADMC({solver})")
+    return Cascade(ctl, pid, name=f"ADMC-{variant}({solver})")
 
 
 @lru_cache(maxsize=8)

@@ -102,7 +102,7 @@ def _key(point: dict[str, Any]) -> str:
 
 def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
     """One closed-loop run; returns plain data (picklable) for the row."""
-    from .loops import admc_loop, dmc_loop, identified_model, pid_loop
+    from .loops import admc_loop, dmc_loop, pid_loop
     from .problem import Constraints
     from .quadrotor import Quadrotor
     from .scenarios import SCENARIOS
@@ -117,10 +117,6 @@ def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
         rate = settings.pop("climb_rate", None)
         if rate is not None:
             settings["constraints"] = Constraints(0.0, 20.0, -rate * dt, rate * dt)
-        if settings.get("model") == "identified":
-            settings["model"] = identified_model(dt)
-        elif settings.get("model") == "paper":
-            settings["model"] = None
         ctl = (dmc_loop if study.controller == "dmc" else admc_loop)(dt=dt, **settings)
     scenario = SCENARIOS[point["scenario"]]
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=study.seed)

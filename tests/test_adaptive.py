@@ -93,7 +93,7 @@ def _loop(ctl: AdaptiveDMC, plant: ARXPlant, n: int, sp) -> None:
 def test_rls_inside_equals_standalone_rls_on_the_logged_data() -> None:
     """The estimator in the loop sees phi(k) = [-y(k-1), -y(k-2), u(k-1)] of the deviation data."""
     nominal = admc.ARXModel.paper()
-    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", adapt=False)
+    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", adapt=False, min_excitation=0.0)
     plant = ARXPlant([-1.8, 0.81], [0.005])
     ys, us = [], []
     for k in range(300):
@@ -117,13 +117,50 @@ def test_rls_inside_equals_standalone_rls_on_the_logged_data() -> None:
     np.testing.assert_allclose(ctl.rls.theta, [-1.8, 0.81, 0.005], rtol=0, atol=1e-6)
 
 
+def test_rls_gate_skips_exactly_the_samples_whose_regressor_did_not_move() -> None:
+    """With the excitation gate the in-loop estimate equals a standalone RLS updated only on
+    the samples where some entry of phi moved by more than the threshold (rule applied here)."""
+    nominal = admc.ARXModel.paper()
+    gate = 1e-3
+    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", adapt=False, min_excitation=gate)
+    plant = ARXPlant([-1.8, 0.81], [0.005])
+    ys, us = [], []
+    for k in range(400):
+        y = plant.output()
+        u = ctl.step(y, 1.0 if (k // 100) % 2 else 0.0)
+        ys.append(y)
+        us.append(u)
+        plant.apply(u)
+    ref = admc.RLS(3, theta0=[1.0, 1.0, 0.0])
+    y = np.array(ys) - ys[0]
+    u = np.array(us)
+    prev, skipped = None, 0
+    for k in range(len(y)):
+        phi = np.array(
+            [
+                -(y[k - 1] if k >= 1 else 0.0),
+                -(y[k - 2] if k >= 2 else 0.0),
+                u[k - 1] if k >= 1 else 0.0,
+            ]
+        )
+        if prev is None or np.max(np.abs(phi - prev)) > gate:
+            ref.update(phi, y[k])
+        else:
+            skipped += 1
+        prev = phi
+    assert skipped > 50 and ctl.n_unexcited == skipped  # the settled stretches are skipped
+    np.testing.assert_allclose(ctl.rls.theta, ref.theta, rtol=1e-12, atol=1e-12)
+
+
 def test_disturbance_mode_uses_the_estimated_step_response() -> None:
     """Plant far from the nominal model: the supervisor switches and the DMC's step response is
     the estimate's, checked against lfilter of the estimated coefficients."""
     nominal = admc.ARXModel.paper()
     cfg = SupervisorConfig(on_threshold=0.05, off_threshold=0.02, confirm=3, dwell=10, warmup=30)
-    ctl = AdaptiveDMC(nominal, p=10, c=3, r=0.1, solver="daqp", supervisor=cfg, refresh=1)
-    plant = ARXPlant([-1.6, 0.64], [0.02])  # poles 0.8, 0.8
+    ctl = AdaptiveDMC(
+        nominal, p=10, c=3, r=0.1, solver="daqp", supervisor=cfg, refresh=1, gain_bound=math.inf
+    )
+    plant = ARXPlant([-1.6, 0.64], [0.02])  # poles 0.8, 0.8; DC gain 0.5 (no gain bound here)
     _loop(ctl, plant, 400, lambda k: 1.0 if (k // 50) % 2 else 0.0)
     assert ctl.mode == DISTURBANCE
     theta = ctl.rls.theta
@@ -156,7 +193,7 @@ def test_noisy_closed_loop_has_no_nan() -> None:
     from admc.scenarios import SCENARIOS
     from admc.simulate import simulate
 
-    tr = simulate(Quadrotor(), admc_loop(solver="daqp"), SCENARIOS["noise"], seed=3)
+    tr = simulate(Quadrotor(), admc_loop(solver="daqp", variant="rls"), SCENARIOS["noise"], seed=3)
     for name in ("altitude", "command", "thrust", "compute_time"):
         assert np.isfinite(getattr(tr, name)).all(), name
     assert np.isfinite(tr.extra["theta"]).all()
@@ -166,27 +203,29 @@ def test_noisy_closed_loop_has_no_nan() -> None:
     assert not any(math.isnan(v) for v in tr.extra["pole_distance"])
 
 
-def test_supervisor_switches_under_the_step_disturbance_and_back() -> None:
-    """On the nonlinear quadrotor: the 1 N force from t = 2 s to t = 10 s drives the estimated
-    DC gain away from the identified loop's; with the PRBS dither the estimate comes back after
-    the force is gone, and the supervisor follows, with a bounded number of switches."""
-    from admc.adaptive import MEASURED_RULE
+def test_paper_scheme_switches_to_its_fixed_model_after_the_force_starts() -> None:
+    """The paper's scheme as written (variant "paper"): on every one of 4 dither seeds the
+    supervisor stays nominal before the 1 N force starts at 2 s, then switches to the one fixed
+    disturbance model, whose step response (checked against lfilter of its coefficients) the
+    DMC then uses. It does not come back after the force ends (docs/adaptive.md)."""
+    from admc.adaptive import paper_disturbance_model
     from admc.loops import admc_loop
     from admc.quadrotor import Quadrotor
     from admc.scenarios import SCENARIOS
     from admc.simulate import simulate
 
-    ctl = admc_loop(solver="daqp", supervisor=MEASURED_RULE, dither=0.02)
-    tr = simulate(Quadrotor(), ctl, SCENARIOS["disturbance"], seed=1)
-    switches = [(k * tr.dt, mode) for k, mode in ctl.outer.switch_times]
-    assert 1 <= len(switches) <= 4
-    assert switches[0][1] == DISTURBANCE and 2.0 <= switches[0][0] <= 4.0
-    assert switches[-1][1] == NOMINAL and switches[-1][0] >= 10.0
-    modes = tr.extra["mode"]
-    assert modes[int(5.0 / tr.dt)] == DISTURBANCE  # inside the disturbance
-    assert modes[-1] == NOMINAL
-    # before the force acts nothing switches
-    assert all(m == NOMINAL for m in modes[: int(2.0 / tr.dt)])
+    model = paper_disturbance_model(0.025)
+    for seed in range(4):
+        ctl = admc_loop(solver="daqp", variant="paper", dither_seed=seed)
+        tr = simulate(Quadrotor(), ctl, SCENARIOS["disturbance"], seed=1)
+        switches = [(k * tr.dt, mode) for k, mode in ctl.outer.switch_times]
+        assert switches and switches[0][1] == DISTURBANCE and switches[0][0] > 2.0
+        modes = tr.extra["mode"]
+        assert all(m == NOMINAL for m in modes[: int(2.0 / tr.dt)])
+        assert modes[int(8.0 / tr.dt)] == DISTURBANCE
+        n = ctl.outer.dmc.step_response_.size
+        expect = lfilter([0.0, *model.b], [1.0, *model.a], np.ones(n + 1))[1:]
+        np.testing.assert_allclose(ctl.outer.dmc.step_response_, expect, rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -219,8 +258,10 @@ def test_dither_stays_inside_the_limits_and_does_not_accumulate() -> None:
         out.append(u)
         assert -1.0 <= u <= 1.0 and abs(u - prev) <= 0.05 + 1e-12
         prev = u
-    assert max(abs(v) for v in out) <= 0.02 + 1e-12  # no stacking through record_applied
-    assert len({round(v, 12) for v in out}) == 2  # ±0.02
+    # no stacking through record_applied; the DMC now predicts the dither's effect (a known
+    # input) and, at r = 1e6, answers it with moves below 1e-6
+    assert max(abs(v) for v in out) <= 0.02 + 1e-6
+    assert len({round(v, 5) for v in out}) == 2  # ±0.02
 
 
 @settings(max_examples=30, deadline=None)

@@ -148,7 +148,9 @@ def test_every_section4_case_runs_for_every_controller(case: str, which: str) ->
     make = {
         "PID": pid_loop,
         "DMC": lambda: dmc_loop(solver="daqp"),
-        "ADMC": lambda: admc_loop(solver="daqp", dither=0.02),
+        "ADMC": lambda: admc_loop(solver="daqp"),
+        "ADMC-rls": lambda: admc_loop(solver="daqp", variant="rls", dither=0.02),
+        "ADMC-paper": lambda: admc_loop(solver="daqp", variant="paper"),
     }[which]
     tr = simulate(Quadrotor(), make(), SCENARIOS[case].with_(t_end=4.0), seed=0)
     assert np.isfinite(tr.altitude).all() and np.isfinite(tr.thrust).all()
