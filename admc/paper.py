@@ -27,7 +27,7 @@ Factory = Callable[[float], Any]
 CONTROLLERS: dict[str, Factory] = {
     "PID": lambda dt: pid_loop(dt),
     "DMC": lambda dt: dmc_loop(dt=dt, solver="daqp"),
-    "ADMC": lambda dt: admc_loop(dt=dt, solver="daqp", supervisor=MEASURED_RULE, dither=0.02),
+    "ADMC": lambda dt: admc_loop(dt=dt, solver="daqp"),
 }
 
 #: Which §4 case compares which controllers (the paper's figures).
@@ -37,6 +37,9 @@ CASES: dict[str, tuple[str, ...]] = {
     "disturbance": ("PID", "DMC", "ADMC"),  # Fig. 9
     "noise": ("PID", "DMC", "ADMC"),  # Fig. 10 (paper: PID vs ADMC)
     "payload": ("PID", "DMC", "ADMC"),  # not in the paper
+    "payload50": ("PID", "DMC", "ADMC"),  # not in the paper
+    "thrust_loss": ("PID", "DMC", "ADMC"),  # not in the paper
+    "gust": ("PID", "DMC", "ADMC"),  # not in the paper
 }
 
 
@@ -99,6 +102,9 @@ FIGURE_OF = {
     "disturbance": "Fig. 9",
     "noise": "Fig. 10",
     "payload": "not in the paper",
+    "payload50": "not in the paper",
+    "thrust_loss": "not in the paper",
+    "gust": "not in the paper",
 }
 
 
@@ -240,4 +246,255 @@ def dither_spread(
                 "switches": ",".join(str(int(v)) for v in arr[:, 2]),
             }
         )
+    return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------- seed statistics
+
+#: Every comparison case of :func:`seed_statistics`: §4's and the plant changes it leaves out.
+STAT_CASES = (
+    "step",
+    "ramp",
+    "sinusoid",
+    "disturbance",
+    "noise",
+    "payload",
+    "payload50",
+    "thrust_loss",
+    "gust",
+    "hover",
+)
+#: Controllers of the statistics: ours and the paper's exact configuration (p = c = 5, eqs 6-7).
+STAT_CONTROLLERS: dict[str, Factory] = {
+    "PID": lambda dt: pid_loop(dt),
+    "DMC": lambda dt: dmc_loop(dt=dt, solver="daqp"),
+    "ADMC": lambda dt: admc_loop(dt=dt, solver="daqp"),
+    "DMC-paper": lambda dt: dmc_loop("paper", dt=dt, solver="daqp", p=5, c=5, alpha=0.0),
+    "ADMC-paper": lambda dt: admc_loop(dt=dt, variant="paper", solver="daqp", p=5, c=5, alpha=0.0),
+}
+
+
+def _event_window(sc: Scenario) -> tuple[float, float] | None:
+    """When the plant is disturbed: the step force, the payload, the thrust loss or the gust."""
+    if sc.disturbance:
+        return sc.t_dist, sc.t_dist + sc.dist_duration
+    if sc.mass_change is not None:
+        return sc.t_mass, math.inf
+    if sc.thrust_efficiency is not None:
+        return sc.t_thrust, math.inf
+    if sc.gust_std:
+        return sc.t_gust, sc.t_gust + sc.gust_duration
+    return None
+
+
+def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
+    """One (case, controller, seed) run as plain data: metrics and the supervisor's record."""
+    case, name, seed, dt, noise = job
+    sc = SCENARIOS[case]
+    if noise:
+        sc = sc.with_(noise_std=max(sc.noise_std, noise))
+    ctl = STAT_CONTROLLERS[name](dt)
+    if name == "ADMC-paper":  # its dither is part of the draw
+        ctl.outer._dither_seq = _dither(seed, ctl.outer)
+    tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
+    window = _event_window(sc)
+    m = tr.metrics(t_dist=window[0] if window else None)
+    switches = [(k * dt, mode) for k, mode in getattr(ctl.outer, "switch_times", [])] if hasattr(
+        ctl, "outer"
+    ) else []
+    row: dict[str, Any] = {
+        "case": case,
+        "noise": noise,
+        "controller": name,
+        "seed": seed,
+        "iae": m["iae"],
+        "overshoot": m["overshoot"],
+        "peak_deviation": m.get("peak_deviation", math.nan),
+        "altitude_std": float(np.std(tr.altitude - tr.setpoint)),
+        "thrust_tv": m["thrust_tv"],
+        "switches": len(switches),
+    }
+    # the supervisor against the event: false switches, detection delay, return time
+    false, delay, ret = 0, math.nan, math.nan
+    for t, mode in switches:
+        if window is None or t < window[0]:
+            false += 1
+        elif mode == "disturbance" and math.isnan(delay):
+            delay = t - window[0]
+        elif mode == "nominal" and t >= window[1] and math.isnan(ret):
+            ret = t - window[1]
+        elif mode == "nominal" and t < window[1]:
+            false += 1  # left the disturbance mode while the disturbance lasted
+    row.update({"false_switches": false, "detection_delay": delay, "return_time": ret})
+    return row
+
+
+def _dither(seed: int, ctl: Any) -> Any:
+    return excitation("prbs", 1 << 14, ctl.dither, 8, seed)
+
+
+def seed_statistics(
+    seeds: int = 16,
+    noise_levels: tuple[float, ...] = (0.0, 0.01),
+    dt: float = 0.025,
+    cases: tuple[str, ...] = STAT_CASES,
+    controllers: tuple[str, ...] = tuple(STAT_CONTROLLERS),
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Any:
+    """Every controller on every case over ``seeds`` seeds (noise, gust and dither draws).
+
+    ``noise_levels``: the case as defined (0.0) and with at least this sensor noise added
+    (m), so that every comparison is a distribution. A run with nothing random in it (a
+    noise-free case without gust, a controller without dither) is run once: every seed gives
+    the same trace. The paper's configurations (``*-paper``) run on the cases as defined only.
+    Returns one row per run (pandas); see :func:`summarize_statistics`. Runs go to a process
+    pool of ``workers`` (default: the CPUs).
+    """
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    import pandas as pd
+
+    jobs = []
+    for noise in noise_levels:
+        for case in cases:
+            sc = SCENARIOS[case]
+            if noise and sc.noise_std >= noise:
+                continue  # already noisy: the clean family has it
+            for name in controllers:
+                if noise and name.endswith("-paper"):
+                    continue  # the paper's configuration: its own clean family only
+                random = sc.noise_std > 0 or sc.gust_std > 0 or noise > 0
+                if not random and name != "ADMC-paper":
+                    jobs.append((case, name, 0, dt, noise))  # deterministic: one run is all
+                else:
+                    jobs.extend((case, name, seed, dt, noise) for seed in range(seeds))
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        for i, row in enumerate(pool.map(_stat_run, jobs, chunksize=4), start=1):
+            rows.append(row)
+            if progress is not None:
+                progress(i, len(jobs))
+    return pd.DataFrame(rows)
+
+
+def summarize_statistics(runs: Any) -> Any:
+    """Per (noise, case, controller): median IAE and its 10-90 % range, the paired per-seed
+    IAE ratio to DMC (median and worst seed), altitude std, thrust TV, and the supervisor's
+    switches, false switches, detection delay and return time (medians; max where a count)."""
+    import pandas as pd
+
+    out = []
+    for (noise, case, name), g in runs.groupby(["noise", "case", "controller"], sort=False):
+        base = runs[(runs.noise == noise) & (runs.case == case) & (runs.controller == "DMC")]
+        b = base.set_index("seed")["iae"]
+        own = g.set_index("seed")["iae"]
+        paired = own / (b.reindex(own.index) if len(b) > 1 else float(b.iloc[0]))
+        out.append(
+            {
+                "noise": noise,
+                "case": case,
+                "controller": name,
+                "iae_median": float(g.iae.median()),
+                "iae_p10": float(g.iae.quantile(0.1)),
+                "iae_p90": float(g.iae.quantile(0.9)),
+                "iae_max_over_min": float(g.iae.max() / g.iae.min()) if g.iae.min() > 0 else math.nan,
+                "ratio_to_dmc_median": float(paired.median()),
+                "ratio_to_dmc_worst": float(paired.max()),
+                "worst_vs_dmc_worst": float(g.iae.max() / base.iae.max()),
+                "altitude_std_median": float(g.altitude_std.median()),
+                "thrust_tv_median": float(g.thrust_tv.median()),
+                "switches_max": int(g.switches.max()),
+                "false_switches_total": int(g.false_switches.sum()),
+                "detection_delay_max": float(g.detection_delay.max()),
+                "return_time_max": float(g.return_time.max()),
+                "runs": len(g),
+            }
+        )
+    return pd.DataFrame(out)
+
+
+# --------------------------------------------------------------------------- margins, small steps
+
+
+def margins_table(dt: float = 0.025, n_freq: int = 400) -> Any:
+    """Gain and phase margins (python-control) of each default controller on the linear loop."""
+    import pandas as pd
+
+    from .linear import cascade_margins
+    from .pid import altitude_loop_margins
+
+    rows = []
+    params = Quadrotor().params
+    pid = altitude_pid(params, dt)
+    pm = altitude_loop_margins(pid.gains, params)
+    rows.append(
+        {
+            "controller": "PID (loop at the plant input)",
+            "outer_gm_db": math.nan,
+            "outer_pm_deg": math.nan,
+            "sensor_gm_db": pm.gain_margin_db,
+            "sensor_lower_gm_db": pm.lower_gain_margin_db,
+            "sensor_pm_deg": pm.phase_margin,
+            "spectral_radius": math.nan,
+        }
+    )
+    cases = {
+        "DMC": (dmc_loop(dt=dt), None),
+        "ADMC, nominal mode": (admc_loop(dt=dt), False),
+        "ADMC, disturbance mode": (admc_loop(dt=dt), True),
+        "DMC-paper (eqs 6-7, p = c = 5)": (dmc_loop("paper", dt=dt, p=5, c=5, alpha=0.0), None),
+        "DMC on eqs 6-7, our tuning": (dmc_loop("paper", dt=dt), None),
+    }
+    for name, (ctl, ff) in cases.items():
+        if ff:  # analyse the disturbance mode's α
+            ctl.outer.dmc.set_alpha(ctl.outer.alpha_disturbance)
+        m = cascade_margins(ctl, params, feed_forward=ff, n_freq=n_freq)
+        rows.append(
+            {
+                "controller": name,
+                "outer_gm_db": m.outer.gain_margin_db,
+                "outer_pm_deg": m.outer.phase_margin,
+                "sensor_gm_db": m.sensor.gain_margin_db,
+                "sensor_lower_gm_db": m.sensor.lower_gain_margin_db,
+                "sensor_pm_deg": m.sensor.phase_margin,
+                "spectral_radius": m.spectral_radius,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def small_steps(
+    amplitudes: tuple[float, ...] = (0.01, 0.02, 0.1, 0.3, 1.0, 2.0), dt: float = 0.025
+) -> Any:
+    """Set-point steps of each size for DMC and ADMC, with the default and a wide move box:
+    overshoot (%) and the altitude's peak-to-peak over the last 3 s relative to the step."""
+    import pandas as pd
+
+    from .problem import Constraints
+
+    wide = Constraints(u_min=0.0, u_max=20.0, du_min=-1.0, du_max=1.0)
+    rows = []
+    makers = {
+        "DMC": lambda c: dmc_loop(dt=dt, solver="daqp", constraints=c),
+        "ADMC": lambda c: admc_loop(dt=dt, solver="daqp", constraints=c),
+        "DMC-paper": lambda c: dmc_loop("paper", dt=dt, solver="daqp", alpha=0.0, constraints=c),
+    }
+    for name, make in makers.items():
+        for box, cons in (("default", None), ("wide |du| <= 1 m", wide)):
+            for amp in amplitudes:
+                sc = SCENARIOS["step"].with_(amplitude=amp, t_end=15.0)
+                tr = simulate(Quadrotor(), make(cons), sc, dt=dt)
+                tail = tr.t >= tr.t[-1] - 3.0
+                dev = tr.altitude - sc.h0
+                rows.append(
+                    {
+                        "controller": name,
+                        "move_box": box,
+                        "step_m": amp,
+                        "overshoot_pct": float(max(0.0, (dev.max() - amp) / amp * 100)),
+                        "tail_ptp_rel": float(np.ptp(tr.altitude[tail]) / amp),
+                    }
+                )
     return pd.DataFrame(rows)

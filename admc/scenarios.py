@@ -259,6 +259,8 @@ SCENARIOS: dict[str, Scenario] = {
     "gust": Scenario(
         "gust", gust_std=0.4, gust_tau=1.0, t_gust=2.0, gust_duration=10.0, t_end=20.0
     ),
+    # not in the paper: 30 s of undisturbed hover with Fig. 10's sensor noise (false switches)
+    "hover": Scenario("hover", noise_std=0.02, t_end=30.0),
 }
 
 #: §4's sampling-time observation: the same case at these sampling times (s).
