@@ -618,9 +618,13 @@ class ForceAdaptiveDMC:
     always
         Feed :math:`\hat F` forward on every sample, whatever the mode (for comparison).
     alpha_disturbance
-        Eq. (16)'s :math:`\alpha` while in ``disturbance`` mode (default 0: return to the
-        set-point as fast as the move weight allows); ``alpha`` is the nominal mode's, chosen
-        for noise. ``None`` keeps one :math:`\alpha`.
+        Eq. (16)'s :math:`\alpha` while in ``disturbance`` mode (default 0.7: back to the
+        set-point faster than the nominal mode's 0.9, which is chosen for noise); ``None``
+        keeps one :math:`\alpha`.
+    deadband
+        The level fed forward follows :math:`\hat F` only when they differ by more than this
+        (N; default 0.2, about 2.6 σ of the estimate under 2 cm noise), so that the
+        estimate's noise stays out of the prediction (docs/adaptive.md).
     """
 
     def __init__(
@@ -640,7 +644,8 @@ class ForceAdaptiveDMC:
         supervisor: ForceSupervisorConfig | None = None,
         adapt: bool = True,
         always: bool = False,
-        alpha_disturbance: float | None = 0.0,
+        alpha_disturbance: float | None = 0.7,
+        deadband: float = 0.2,
         **dmc_kwargs: Any,
     ) -> None:
         from .observer import ForceObserver
@@ -668,6 +673,13 @@ class ForceAdaptiveDMC:
         self.dmc.set_alpha(self.alpha_disturbance)  # validates it
         self.dmc.set_alpha(self.alpha_nominal)
         self.supervisor = ForceSupervisor(observer.force_std, supervisor)
+        try:
+            band = float(deadband)
+        except (TypeError, ValueError, OverflowError) as err:
+            raise ProblemError(f"deadband: must be a real number, got {deadband!r}") from err
+        if not (math.isfinite(band) and band >= 0):
+            raise ProblemError(f"deadband: must be finite and >= 0, got {deadband!r}")
+        self.deadband = band
         self.adapt = bool(adapt)
         self.always = bool(always)
         self.p = self.dmc.p
@@ -682,7 +694,11 @@ class ForceAdaptiveDMC:
         if self.adapt and mode != self.mode:
             self.dmc.set_alpha(self.alpha_disturbance if mode == DISTURBANCE else self.alpha_nominal)
         self.mode = mode
-        self.dmc.feed_forward(force if active else 0.0)
+        target = force if active else 0.0
+        # the level fed forward moves only when the estimate left the band around it: the
+        # estimate's noise does not reach the prediction, a real change does
+        if not active or abs(target - self.dmc.disturbance) > self.deadband:
+            self.dmc.feed_forward(target)
         u = self.dmc.step(y, setpoint)
         h = self.history
         h["mode"].append(self.mode)

@@ -119,10 +119,34 @@ def _paper(args: argparse.Namespace) -> int:
         if c in st.columns
     ]
     print(st[keep].to_markdown(index=False, floatfmt=".3g"))
-    spread = paper.dither_spread()
-    spread.to_csv(out / "admc_dither_spread.csv", index=False)
-    print("\n## ADMC over 8 dither seeds\n")
-    print(spread.to_markdown(index=False, floatfmt=".3g"))
+    print("\n## Margins on the linear loop (python-control)\n", flush=True)
+    mt = paper.margins_table()
+    mt.to_csv(out / "margins.csv", index=False)
+    print(mt.to_markdown(index=False, floatfmt=".3g"))
+    print("\n## Set-point steps: overshoot and sustained oscillation\n", flush=True)
+    ss = paper.small_steps()
+    ss.to_csv(out / "small_steps.csv", index=False)
+    print(ss.pivot_table(index=["controller", "move_box"], columns="step_m",
+                         values=["overshoot_pct", "tail_ptp_rel"]).to_markdown(floatfmt=".3g"))
+    print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
+    tty = sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        if tty or done == total or done % 100 == 0:
+            end = "\r" if tty and done < total else "\n"
+            print(f"  runs {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+    runs = paper.seed_statistics(seeds=args.seeds, progress=progress)
+    runs.to_csv(out / "seed_runs.csv", index=False)
+    summary = paper.summarize_statistics(runs)
+    summary.to_csv(out / "seed_statistics.csv", index=False)
+    scols = [
+        "noise", "case", "controller", "iae_median", "iae_p10", "iae_p90",
+        "ratio_to_dmc_median", "ratio_to_dmc_worst", "worst_vs_dmc_worst", "iae_max_over_min",
+        "altitude_std_median", "thrust_tv_median", "switches_max", "false_switches_total",
+        "detection_delay_max", "return_time_max", "runs",
+    ]
+    print(summary[scols].to_markdown(index=False, floatfmt=".3g"))
     print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")
     import pandas as pd
 
@@ -169,6 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench.set_defaults(func=_bench)
     pap = sub.add_parser("paper", help="the paper's §4 comparison and Figs 4-5 (docs/adaptive.md)")
     pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
+    pap.add_argument("--seeds", type=int, default=16, help="seeds per comparison (default 16)")
     pap.add_argument("--seed", type=int, default=1, help="measurement-noise seed")
     pap.set_defaults(func=_paper)
     std = sub.add_parser("study", help="run a study declared in a TOML file (studies/)")

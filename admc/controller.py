@@ -551,8 +551,7 @@ class DMC:
             # scalar set-point: e = y_ref - y0[1:p+1] - (y - y0[0]) in as few numpy calls as
             # possible; y_ref(k+i) = sp + α^i (y - sp) is eq. (16) solved for a constant y_sp
             if not self._started:
-                y0[:] = y
-                self._started = True
+                self._start(y)
             shift = setpoint - (y - y0[0])
             if self.alpha == 0.0:
                 np.subtract(shift, y0[1 : self.p + 1], out=e)
@@ -569,8 +568,7 @@ class DMC:
                 self._apply(0.0)
                 return self.u_prev
             if not self._started:
-                y0[:] = y
-                self._started = True
+                self._start(y)
             with np.errstate(over="ignore", invalid="ignore"):  # checked just below
                 np.subtract(y_ref, y0[1 : self.p + 1], out=e)
                 e -= y - y0[0]
@@ -659,6 +657,13 @@ class DMC:
             return clip_moves(du_unc, cons, self.u_prev)
         self.last_fallback = FALLBACKS[2]
         return np.zeros(self.c)
+
+    def _start(self, y: float) -> None:
+        """First measurement: the plant at rest at ``y``, plus any disturbance already fed."""
+        self._y0[:] = y
+        if self._d and self._sd is not None:
+            self._y0 += self._sd * self._d
+        self._started = True
 
     def _apply(self, move: float) -> None:
         y0 = self._y0

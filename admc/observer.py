@@ -73,7 +73,8 @@ class ForceObserver:
         0.02 m, the paper's noise case (Fig. 10) as :data:`admc.SCENARIOS` models it.
     force_rate
         :math:`q_F`, the random-walk step of the force per sample (N). Larger tracks faster and
-        is noisier; the default 0.05 N converges to a step force within about 0.3 s.
+        is noisier; with the default 0.05 N the estimate of a step force is within 10 % after
+        about 0.6 s, overshoots by about 8 % and is within 5 % after about 1 s.
 
     Notes
     -----
@@ -132,14 +133,14 @@ class ForceObserver:
     def record_applied(self, u: float) -> None:
         """The thrust the motors applied this sample (used by the next :meth:`update`)."""
         u = float(u)
-        if math.isfinite(u):
+        if abs(u) < 1e100:
             self._u_prev = u
 
     def update(self, y: float) -> float:
         r"""Take :math:`y(k)`; return :math:`\hat F(k)`. The thrust of sample :math:`k-1` is the
         last one given to :meth:`record_applied` (the hover thrust before any)."""
         y = float(y)
-        if not math.isfinite(y):
+        if not abs(y) < 1e100:  # NaN, inf, or so large the update would overflow
             self.n_invalid += 1
             return self.force
         x = self.x
