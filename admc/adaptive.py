@@ -349,8 +349,10 @@ class AdaptiveDMC:
         poles = None
         if self._reg is not None and math.isfinite(y):
             phi = self._reg.phi()
-            moved = self.min_excitation <= 0 or self._phi_prev is None or (
-                float(np.max(np.abs(phi - self._phi_prev))) > self.min_excitation
+            moved = (
+                self.min_excitation <= 0
+                or self._phi_prev is None
+                or (float(np.max(np.abs(phi - self._phi_prev))) > self.min_excitation)
             )
             self._phi_prev = phi
             if moved:  # gate: no update on data that carries no information (a still hover)
@@ -692,7 +694,9 @@ class ForceAdaptiveDMC:
         mode = self.supervisor.update(force)
         active = self.adapt and (self.always or mode == DISTURBANCE)
         if self.adapt and mode != self.mode:
-            self.dmc.set_alpha(self.alpha_disturbance if mode == DISTURBANCE else self.alpha_nominal)
+            self.dmc.set_alpha(
+                self.alpha_disturbance if mode == DISTURBANCE else self.alpha_nominal
+            )
         self.mode = mode
         target = force if active else 0.0
         # the level fed forward moves only when the estimate left the band around it: the
@@ -752,7 +756,7 @@ PAPER_DISTURBANCE_FORCES = (-1.0, -0.5, 0.5)
 
 
 def paper_disturbance_model(dt: float = 0.025) -> ARXModel:
-    r""""A single step response model for different disturbance influence" (§1, §3.1), fixed
+    r""" "A single step response model for different disturbance influence" (§1, §3.1), fixed
     offline from simulations of the RLS estimates under a set of disturbances.
 
     For each force in :data:`PAPER_DISTURBANCE_FORCES` (a step from 2 s to 10 s at hover), the

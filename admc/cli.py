@@ -126,8 +126,13 @@ def _paper(args: argparse.Namespace) -> int:
     print("\n## Set-point steps: overshoot and sustained oscillation\n", flush=True)
     ss = paper.small_steps()
     ss.to_csv(out / "small_steps.csv", index=False)
-    print(ss.pivot_table(index=["controller", "move_box"], columns="step_m",
-                         values=["overshoot_pct", "tail_ptp_rel"]).to_markdown(floatfmt=".3g"))
+    print(
+        ss.pivot_table(
+            index=["controller", "move_box"],
+            columns="step_m",
+            values=["overshoot_pct", "tail_ptp_rel"],
+        ).to_markdown(floatfmt=".3g")
+    )
     print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
     tty = sys.stderr.isatty()
 
@@ -141,10 +146,23 @@ def _paper(args: argparse.Namespace) -> int:
     summary = paper.summarize_statistics(runs)
     summary.to_csv(out / "seed_statistics.csv", index=False)
     scols = [
-        "noise", "case", "controller", "iae_median", "iae_p10", "iae_p90",
-        "ratio_to_dmc_median", "ratio_to_dmc_worst", "worst_vs_dmc_worst", "iae_max_over_min",
-        "altitude_std_median", "thrust_tv_median", "switches_max", "false_switches_total",
-        "detection_delay_max", "return_time_max", "runs",
+        "noise",
+        "case",
+        "controller",
+        "iae_median",
+        "iae_p10",
+        "iae_p90",
+        "ratio_to_dmc_median",
+        "ratio_to_dmc_worst",
+        "worst_vs_dmc_worst",
+        "iae_max_over_min",
+        "altitude_std_median",
+        "thrust_tv_median",
+        "switches_max",
+        "false_switches_total",
+        "detection_delay_max",
+        "return_time_max",
+        "runs",
     ]
     print(summary[scols].to_markdown(index=False, floatfmt=".3g"))
     print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")

@@ -181,6 +181,7 @@ class DMC:
         self._oc = output_constraint
         if output_constraint is not None:
             self._setup_output_constraint(output_constraint, z0)
+        self._d = 0.0
         self._sd = self._disturbance_vector(
             "disturbance_response", disturbance_response, self._s_ext.size
         )

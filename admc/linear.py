@@ -177,9 +177,9 @@ class Margins:
     """Gain and phase margins of one loop break (python-control ``stability_margins`` on the
     loop's frequency response).
 
-    ``gain_margin_db`` is the upper margin (how much the loop gain may grow), ``lower_gain_margin_db``
-    the lower one (how much it may shrink; the altitude loop is conditionally stable), ``inf`` /
-    ``-inf`` when the phase never crosses -180° there.
+    ``gain_margin_db`` is the upper margin (how much the loop gain may grow),
+    ``lower_gain_margin_db`` the lower one (how much it may shrink; the altitude loop is
+    conditionally stable), ``inf`` / ``-inf`` when the phase never crosses -180° there.
     """
 
     gain_margin_db: float

@@ -97,9 +97,12 @@ DEFAULT_TUNING = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.9}
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
 
-def _resolve_model(model: ARXModel | str | None, pid: PID, params: QuadrotorParams | None) -> ARXModel:
-    """``None`` / ``"loop"``: the exact linear model of this PID loop (:func:`admc.linear.loop_model`);
-    ``"paper"``: eqs (6)-(7); ``"identified"``: :func:`identified_model`; or an :class:`ARXModel`."""
+def _resolve_model(
+    model: ARXModel | str | None, pid: PID, params: QuadrotorParams | None
+) -> ARXModel:
+    """``None`` / ``"loop"``: the exact linear model of this PID loop
+    (:func:`admc.linear.loop_model`); ``"paper"``: eqs (6)-(7); ``"identified"``:
+    :func:`identified_model`; or an :class:`ARXModel`."""
     from .linear import loop_model
 
     if model is None or model == "loop":
@@ -274,9 +277,7 @@ def admc_loop(
         from .linear import force_responses
         from .observer import ForceObserver
 
-        model, constraints = _model_and_limits(
-            _resolve_model(model, pid, params), constraints, dt
-        )
+        model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
         n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
         if thrust_limits:
             _add_thrust_limits(adaptive_kwargs, pid, params, p)

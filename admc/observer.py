@@ -1,6 +1,7 @@
-r"""A Kalman observer of the vertical force, for eq. (17)'s disturbance term :math:`\mathbf s^d\Delta d`.
+r"""A Kalman observer of the vertical force, for the disturbance term of eq. (17).
 
-The altitude channel at hover is exact in eqs (1)-(2) with zero attitude:
+The term is :math:`\mathbf s^d\Delta d`; here :math:`d` is the estimated force. The altitude
+channel at hover is exact in eqs (1)-(2) with zero attitude:
 :math:`\ddot h = (u_1 - m g + F)/m`, with :math:`F` every vertical force the thrust does not
 explain (a gust, a payload's extra weight :math:`-\Delta m\,g`, a thrust loss
 :math:`-(1-\eta)u_1`). With the state :math:`x = [h, \dot h, F]`, the force a random walk and the

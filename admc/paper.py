@@ -299,9 +299,11 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
     tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
     window = _event_window(sc)
     m = tr.metrics(t_dist=window[0] if window else None)
-    switches = [(k * dt, mode) for k, mode in getattr(ctl.outer, "switch_times", [])] if hasattr(
-        ctl, "outer"
-    ) else []
+    switches = (
+        [(k * dt, mode) for k, mode in getattr(ctl.outer, "switch_times", [])]
+        if hasattr(ctl, "outer")
+        else []
+    )
     row: dict[str, Any] = {
         "case": case,
         "noise": noise,
@@ -323,8 +325,8 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
             delay = t - window[0]
         elif mode == "nominal" and t >= window[1] and math.isnan(ret):
             ret = t - window[1]
-        elif mode == "nominal" and t < window[1]:
-            false += 1  # left the disturbance mode while the disturbance lasted
+        elif mode == "nominal" and t < window[1] and not sc.gust_std:
+            false += 1  # left the disturbance mode while a step disturbance lasted
     row.update({"false_switches": false, "detection_delay": delay, "return_time": ret})
     return row
 
@@ -399,7 +401,9 @@ def summarize_statistics(runs: Any) -> Any:
                 "iae_median": float(g.iae.median()),
                 "iae_p10": float(g.iae.quantile(0.1)),
                 "iae_p90": float(g.iae.quantile(0.9)),
-                "iae_max_over_min": float(g.iae.max() / g.iae.min()) if g.iae.min() > 0 else math.nan,
+                "iae_max_over_min": float(g.iae.max() / g.iae.min())
+                if g.iae.min() > 0
+                else math.nan,
                 "ratio_to_dmc_median": float(paired.median()),
                 "ratio_to_dmc_worst": float(paired.max()),
                 "worst_vs_dmc_worst": float(g.iae.max() / base.iae.max()),

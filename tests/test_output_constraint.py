@@ -131,9 +131,7 @@ def test_thrust_limits_are_honoured_by_the_plan_on_the_quadrotor() -> None:
     sat, iae = {}, {}
     for limits in (False, True):
         # the paper's model (eqs 6-7) and α = 0 drive the PID hard: the case the rows exist for
-        ctl = dmc_loop(
-            "paper", solver="daqp", alpha=0.0, constraints=fast, thrust_limits=limits
-        )
+        ctl = dmc_loop("paper", solver="daqp", alpha=0.0, constraints=fast, thrust_limits=limits)
         tr = simulate(Quadrotor(), ctl, sc)
         sat[limits] = int(
             np.count_nonzero((tr.thrust_cmd >= t_max - 1e-9) | (tr.thrust_cmd <= 1e-9))
