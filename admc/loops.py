@@ -195,8 +195,8 @@ def dmc_loop(
     model
         The internal ARX model: ``"loop"`` (default) the exact linear model of this PID loop
         (:func:`admc.linear.loop_model`, order 4, DC gain 1); ``"paper"`` the paper's eqs
-        (6)-(7), resampled if ``dt`` differs from its 0.025 s (margins 1.7 dB / 9°: it limit
-        cycles on small steps, docs/adaptive.md); ``"identified"``; or any :class:`ARXModel`.
+        (6)-(7), resampled if ``dt`` differs from its 0.025 s (with α = 0 it has margins of 1.7 dB
+        / 9° and limit-cycles on small steps; with p = c = 5 it is unstable, docs/adaptive.md); ``"identified"``; or any :class:`ARXModel`.
     constraints
         Limits on the altitude command and its rate; default a 0-20 m envelope and 2 m/s.
     h0

@@ -136,20 +136,26 @@ class ForceObserver:
         u = float(u)
         if abs(u) < 1e100:
             self._u_prev = u
+        else:  # the last thrust is kept
+            self.n_invalid += 1
 
     def update(self, y: float) -> float:
         r"""Take :math:`y(k)`; return :math:`\hat F(k)`. The thrust of sample :math:`k-1` is the
         last one given to :meth:`record_applied` (the hover thrust before any)."""
         y = float(y)
-        if not abs(y) < 1e100:  # NaN, inf, or so large the update would overflow
-            self.n_invalid += 1
-            return self.force
-        x = self.x
+        valid = abs(y) < 1e100  # not NaN, inf, or so large the update would overflow
         if not self._started:
-            x[:] = 0.0
-            x[0] = y
+            if not valid:
+                self.n_invalid += 1
+                return self.force
+            self.x[:] = 0.0
+            self.x[0] = y
             self._started = True
             return 0.0
-        prior = self.A @ x + self.B * (self._u_prev - self.hover_thrust)
-        self.x = prior + self.K * (y - prior[0])
+        prior = self.A @ self.x + self.B * (self._u_prev - self.hover_thrust)
+        if valid:
+            self.x = prior + self.K * (y - prior[0])
+        else:  # no correction: the prediction is kept
+            self.n_invalid += 1
+            self.x = prior
         return float(self.x[2])

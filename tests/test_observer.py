@@ -199,13 +199,6 @@ def test_non_finite_measurement_is_counted_and_does_not_raise(bad: float) -> Non
     assert math.isfinite(obs.update(bad)) and obs.n_invalid == 1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ForceObserver.update (admc/observer.py, the `if not math.isfinite(y)` branch) "
-    "returns without the time update, contrary to its docstring ('the prediction is kept'): "
-    "the next update then propagates x̂(k-2) by one sample only, so a converged, exact "
-    "estimate is thrown off (by ~0.1 N at 1 m/s) by one dropped measurement on a moving plant",
-)
 def test_dropped_measurement_keeps_the_prediction() -> None:
     """Noise-free exact linear plant, converged on F: with the prediction kept through a
     dropout the estimate stays exact (prior = truth); it must stay within 1e-6."""
@@ -225,11 +218,6 @@ def test_dropped_measurement_keeps_the_prediction() -> None:
     assert worst < 1e-6
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ForceObserver's docstring says a non-finite thrust is counted in n_invalid; "
-    "record_applied (admc/observer.py) silently ignores it (n_invalid stays 0)",
-)
 def test_non_finite_thrust_is_counted() -> None:
     obs = ForceObserver(P, DT)
     obs.update(1.0)
