@@ -186,6 +186,7 @@ def dmc_loop(
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
     thrust_limits: bool = True,
+    pid_tuning: dict[str, float] | None = None,
     **dmc_kwargs: Any,
 ) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
@@ -195,8 +196,13 @@ def dmc_loop(
     model
         The internal ARX model: ``"loop"`` (default) the exact linear model of this PID loop
         (:func:`admc.linear.loop_model`, order 4, DC gain 1); ``"paper"`` the paper's eqs
-        (6)-(7), resampled if ``dt`` differs from its 0.025 s (with α = 0 it has margins of 1.7 dB
-        / 9° and limit-cycles on small steps; with p = c = 5 it is unstable, docs/adaptive.md); ``"identified"``; or any :class:`ARXModel`.
+        (6)-(7), resampled if ``dt`` differs from its 0.025 s (with α = 0 it has margins of
+        1.7 dB / 9° and limit-cycles on small steps; with p = c = 5 it is unstable,
+        docs/adaptive.md); ``"identified"``; or any :class:`ARXModel`.
+    pid_tuning
+        Keyword arguments of :func:`admc.pid.tune_altitude_pid` (``omega``, ``zeta``,
+        ``real_pole``, ``n_filter`` — the derivative filter :math:`N`); the loop model, the
+        thrust rows and (for ADMC) the disturbance response are derived from that PID.
     constraints
         Limits on the altitude command and its rate; default a 0-20 m envelope and 2 m/s.
     h0
@@ -205,7 +211,7 @@ def dmc_loop(
         Add the motors' thrust and thrust-rate limits to the QP (:func:`thrust_constraint`),
         predicted through the PID loop.
     """
-    pid = altitude_pid(params, dt)
+    pid = altitude_pid(params, dt, **(pid_tuning or {}))
     model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
     n = n_model or max(p + 1, settling_samples(model))
     if thrust_limits:
@@ -253,6 +259,7 @@ def admc_loop(
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
     thrust_limits: bool = True,
+    pid_tuning: dict[str, float] | None = None,
     **adaptive_kwargs: Any,
 ) -> Cascade:
     """Adaptive DMC commanding the altitude PID; ``variant`` picks the adaptation.
@@ -268,11 +275,11 @@ def admc_loop(
     RLS and the pole supervisor switching to one fixed disturbance model
     (:func:`admc.adaptive.paper_disturbance_model`). For both, ``model`` defaults to the paper's
     ARX (the RLS order) and ``reference="identified"`` gives the supervisor the ARX(2,1)
-    identified from this loop.
+    identified from this loop. ``pid_tuning`` as :func:`dmc_loop`.
     """
     from .adaptive import AdaptiveDMC, ForceAdaptiveDMC
 
-    pid = altitude_pid(params, dt)
+    pid = altitude_pid(params, dt, **(pid_tuning or {}))
     if variant == "force":
         from .linear import force_responses
         from .observer import ForceObserver
