@@ -94,5 +94,7 @@ def test_pid_tuning_reaches_the_loop_model() -> None:
     _, y = control.step_response(
         altitude_closed_loop(gains, QuadrotorParams()), T=np.arange(n + 1) * 0.025
     )
-    np.testing.assert_allclose(ctl.outer.step_response_[:n], np.ravel(y)[1:], rtol=0, atol=1e-9)
+    s = ctl.outer.step_response_  # truncated where the model has settled
+    ref_s = np.asarray(y, dtype=np.float64).ravel()[1 : s.size + 1]
+    np.testing.assert_allclose(s, ref_s, rtol=0, atol=1e-9)
     assert ref.size == 4
