@@ -14,6 +14,11 @@ A study file (``studies/*.toml``) names the controller, the scenarios, fixed set
     p = [5, 20, 60]
     r = [0.01, 1.0]
     climb_rate = [2.0, 0.5]       # m/s, converted to the command's move limit
+    # margins = true              # add the cascade's gain/phase margins to every row
+
+With ``margins = true`` each DMC/ADMC row also gets the stability margins of its controller on
+the linear loop (:func:`admc.linear.cascade_margins`): ``outer_gm_db``, ``outer_pm_deg``,
+``sensor_pm_deg``, ``spectral_radius`` — so a tuning is judged on robustness, not only on IAE.
 
 Every grid point × scenario is one closed-loop run (:func:`admc.simulate`) whose metrics become
 one row. Rows are appended to the CSV as runs finish (``concurrent.futures`` processes, one per
@@ -50,6 +55,7 @@ class Study:
     fixed: dict[str, Any] = field(default_factory=dict)
     seed: int = 1
     dt: float = 0.025
+    margins: bool = False
 
     def __post_init__(self) -> None:
         from .scenarios import SCENARIOS
@@ -91,6 +97,7 @@ def load_study(path: str | Path) -> Study:
             fixed=dict(data.get("fixed", {})),
             seed=int(data.get("seed", 1)),
             dt=float(data.get("dt", 0.025)),
+            margins=bool(data.get("margins", False)),
         )
     except KeyError as err:
         raise ProblemError(f"{err.args[0]}: missing in {path}") from err
@@ -120,11 +127,33 @@ def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
         ctl = (dmc_loop if study.controller == "dmc" else admc_loop)(dt=dt, **settings)
     scenario = SCENARIOS[point["scenario"]]
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=study.seed)
+    margins: dict[str, float] = {}
+    if study.margins and study.controller != "pid":
+        margins = _margins_of(ctl, repr(sorted((k, repr(v)) for k, v in settings.items())))
     t_dist = scenario.t_dist if scenario.disturbance else None
     metrics = tr.metrics(t_dist=t_dist)
     metrics.setdefault("recovery_time", math.nan)  # one schema for every scenario's rows
     metrics.setdefault("peak_deviation", math.nan)
-    return {"key": _key(point), **point, **metrics}
+    return {"key": _key(point), **point, **metrics, **margins}
+
+
+_MARGINS_CACHE: dict[str, dict[str, float]] = {}
+
+
+def _margins_of(ctl: Any, settings_key: str) -> dict[str, float]:
+    """The cascade's margins (cached per settings in this process: every scenario of a grid
+    point has the same controller)."""
+    if settings_key not in _MARGINS_CACHE:
+        from .linear import cascade_margins
+
+        m = cascade_margins(ctl, n_freq=200)
+        _MARGINS_CACHE[settings_key] = {
+            "outer_gm_db": m.outer.gain_margin_db,
+            "outer_pm_deg": m.outer.phase_margin,
+            "sensor_pm_deg": m.sensor.phase_margin,
+            "spectral_radius": m.spectral_radius,
+        }
+    return _MARGINS_CACHE[settings_key]
 
 
 def run_study(

@@ -82,3 +82,22 @@ def test_study_on_a_dask_cluster_matches_the_local_run(tmp_path: Path) -> None:
     a = local.sort_values(key).reset_index(drop=True)
     b = remote.sort_values(key).reset_index(drop=True)
     pd.testing.assert_series_equal(a["iae"], b["iae"], check_exact=False, rtol=1e-12)
+
+
+def test_margins_column_matches_cascade_margins(tmp_path) -> None:
+    """margins = true adds the controller's margins to each row: the same numbers as
+    admc.linear.cascade_margins on a controller built independently with those settings."""
+    from admc.linear import cascade_margins
+    from admc.loops import dmc_loop
+    from admc.study import load_study, run_study
+
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'name = "m"\ncontroller = "dmc"\nscenarios = ["step"]\nmargins = true\n'
+        '[fixed]\nsolver = "daqp"\n[grid]\nr = [0.01]\n'
+    )
+    rows = run_study(load_study(path), tmp_path / "m.csv", workers=1)
+    ref = cascade_margins(dmc_loop(solver="daqp", r=0.01), n_freq=200)
+    assert rows.loc[0, "outer_pm_deg"] == pytest.approx(ref.outer.phase_margin, abs=1e-6)
+    assert rows.loc[0, "outer_gm_db"] == pytest.approx(ref.outer.gain_margin_db, abs=1e-6)
+    assert rows.loc[0, "outer_pm_deg"] >= 45.0 and rows.loc[0, "spectral_radius"] < 1.0
