@@ -294,3 +294,42 @@ def test_adaptive_step_never_raises(ys: list[float], dither: float) -> None:
         assert math.isfinite(u) and -2.0 <= u <= 2.0 and abs(u - prev) <= 0.1 + 1e-9
         prev = u
     assert np.isfinite(ctl.rls.theta).all()
+
+
+def test_dither_is_in_the_prediction() -> None:
+    """The plant gets the DMC's command plus the dither; the DMC's free response must be the
+    model's response to exactly that input, rebuilt here by an explicit sum over the input
+    changes (moves and dither changes alike) through the nominal step response."""
+    nominal = admc.ARXModel.paper()
+    ctl = AdaptiveDMC(
+        nominal, p=10, c=3, r=0.1, solver="daqp", adapt=False, dither=0.02, dither_hold=3
+    )
+    s = ctl.dmc.step_response_
+    m = ctl.dmc.free_response.size
+    s_ext = np.r_[s, np.full(m - s.size, s[-1])]
+    y0 = 0.3
+    applied = []
+    for k in range(40):
+        applied.append(ctl.step(y0, 1.0 if k >= 5 else 0.0))  # the plant output held at y0
+    du = np.diff(np.r_[0.0, applied])  # every input change the plant saw, dither included
+    n = len(du)
+    expect = np.full(m, y0)
+    for i in range(m):
+        for age in range(n):  # du[n-1-age] was applied `age` samples before the last one
+            expect[i] += s_ext[min(i + age, m - 1)] * du[n - 1 - age]
+    np.testing.assert_allclose(ctl.dmc.free_response, expect, rtol=0, atol=1e-12)
+    assert np.count_nonzero(np.abs(np.diff(applied)) > 1e-3) > 5  # the dither did act
+
+
+def test_rls_supervisor_warmup_counts_towards_neither_confirm_nor_dwell() -> None:
+    """Poles far from the reference from the first sample: with warm-up 10, confirm 3 and
+    dwell 5, the first switch happens at sample 10 + max(3, 5) = 15 (1-based), not earlier."""
+    from admc.adaptive import Supervisor
+
+    cfg = SupervisorConfig(on_threshold=0.05, off_threshold=0.02, confirm=3, dwell=5, warmup=10)
+    sup = Supervisor(np.array([0.9, 0.8]), cfg)
+    far = np.array([0.5, 0.4])
+    modes = [sup.update(far) for _ in range(20)]
+    assert modes[:14] == [NOMINAL] * 14
+    assert modes[14] == DISTURBANCE
+    assert sup.switches == [(14, DISTURBANCE)]
