@@ -187,7 +187,34 @@ class Supervisor:
         return self.mode
 
 
-class AdaptiveDMC:
+class _SupervisedDMC:
+    """What an adaptive controller wrapping a :class:`admc.DMC` and a supervisor exposes."""
+
+    dmc: DMC
+    supervisor: Any
+
+    @property
+    def last_status(self) -> Any:
+        """The DMC's last status."""
+        return self.dmc.last_status
+
+    @property
+    def last_fast_path(self) -> bool:
+        """Whether the DMC took the fast path."""
+        return self.dmc.last_fast_path
+
+    @property
+    def last_fallback(self) -> str | None:
+        """The DMC's last fallback."""
+        return self.dmc.last_fallback
+
+    @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """Sample indices and the mode entered at each switch."""
+        return list(self.supervisor.switches)
+
+
+class AdaptiveDMC(_SupervisedDMC):
     """ADMC: :class:`admc.DMC` whose step-response model follows RLS estimates via a supervisor.
 
     Parameters
@@ -464,26 +491,6 @@ class AdaptiveDMC:
         h["gain_deviation"].append(self.supervisor.gain_deviation)
 
     # inspection ------------------------------------------------------------------------------
-    @property
-    def last_status(self) -> Any:
-        """The DMC's last status."""
-        return self.dmc.last_status
-
-    @property
-    def last_fast_path(self) -> bool:
-        """Whether the DMC took the fast path."""
-        return self.dmc.last_fast_path
-
-    @property
-    def last_fallback(self) -> str | None:
-        """The DMC's last fallback."""
-        return self.dmc.last_fallback
-
-    @property
-    def switch_times(self) -> list[tuple[int, str]]:
-        """Sample indices and the mode entered at each switch."""
-        return list(self.supervisor.switches)
-
     def trace_fields(self) -> dict[str, Any]:
         """This sample's mode, θ, poles, tr P and pole distance, for :class:`admc.Trace`."""
         h = self.history
@@ -591,7 +598,7 @@ class ForceSupervisor:
         return self.mode
 
 
-class ForceAdaptiveDMC:
+class ForceAdaptiveDMC(_SupervisedDMC):
     r"""ADMC that adapts the prediction to the disturbance (the default of :func:`admc.admc_loop`).
 
     A :class:`admc.DMC` on the nominal step-response model of the loop, a
@@ -718,26 +725,6 @@ class ForceAdaptiveDMC:
         """The applied thrust: to the observer and to the DMC's thrust prediction."""
         self.observer.record_applied(thrust)
         self.dmc.record_output(thrust)
-
-    @property
-    def last_status(self) -> Any:
-        """The DMC's last status."""
-        return self.dmc.last_status
-
-    @property
-    def last_fast_path(self) -> bool:
-        """Whether the DMC took the fast path."""
-        return self.dmc.last_fast_path
-
-    @property
-    def last_fallback(self) -> str | None:
-        """The DMC's last fallback."""
-        return self.dmc.last_fallback
-
-    @property
-    def switch_times(self) -> list[tuple[int, str]]:
-        """Sample indices and the mode entered at each switch."""
-        return list(self.supervisor.switches)
 
     def trace_fields(self) -> dict[str, Any]:
         """This sample's mode, force estimate and statistic, for :class:`admc.Trace`."""
