@@ -133,6 +133,10 @@ def _paper(args: argparse.Namespace) -> int:
             values=["overshoot_pct", "tail_ptp_rel"],
         ).to_markdown(floatfmt=".3g")
     )
+    print("\n## The PID's derivative filter N (hover 2 cm, 8 seeds; disturbance)\n", flush=True)
+    pf = paper.pid_filter_table()
+    pf.to_csv(out / "pid_filter.csv", index=False)
+    print(pf.to_markdown(index=False, floatfmt=".4g"))
     print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
     tty = sys.stderr.isatty()
 

@@ -502,3 +502,47 @@ def small_steps(
                     }
                 )
     return pd.DataFrame(rows)
+
+
+def pid_filter_table(
+    filters: tuple[float, ...] = (20.0, 10.0), seeds: int = 8, dt: float = 0.025
+) -> Any:
+    """The PID's derivative filter N against noise: for each N, the PID's own margins, and the
+    30 s 2 cm-noise hover (altitude std, thrust total variation; medians over ``seeds``) and
+    the noise-free disturbance IAE for PID, DMC and ADMC built on that PID."""
+    import pandas as pd
+
+    from .linear import cascade_margins
+    from .pid import altitude_loop_margins, tune_altitude_pid
+
+    params = Quadrotor().params
+    rows = []
+    for nf in filters:
+        tuning = {"n_filter": nf}
+        pm = altitude_loop_margins(tune_altitude_pid(params, dt, n_filter=nf), params)
+        makers: dict[str, Callable[[], Any]] = {
+            "PID": lambda: pid_loop(dt, n_filter=nf),  # noqa: B023 - used inside the loop
+            "DMC": lambda: dmc_loop(dt=dt, solver="daqp", pid_tuning=tuning),  # noqa: B023
+            "ADMC": lambda: admc_loop(dt=dt, solver="daqp", pid_tuning=tuning),  # noqa: B023
+        }
+        dmc_m = cascade_margins(dmc_loop(dt=dt, pid_tuning=tuning), params, n_freq=300)
+        for name, make in makers.items():
+            std, tv = [], []
+            for seed in range(seeds):
+                tr = simulate(Quadrotor(), make(), SCENARIOS["hover"], dt=dt, seed=seed)
+                std.append(float(np.std(tr.altitude - tr.setpoint)))
+                tv.append(tr.metrics()["thrust_tv"])
+            dist = simulate(Quadrotor(), make(), SCENARIOS["disturbance"], dt=dt)
+            rows.append(
+                {
+                    "n_filter": nf,
+                    "controller": name,
+                    "pid_pm_deg": pm.phase_margin,
+                    "pid_gm_db": pm.gain_margin_db,
+                    "hover_std_median": float(np.median(std)),
+                    "hover_thrust_tv_median": float(np.median(tv)),
+                    "disturbance_iae": dist.metrics()["iae"],
+                    "dmc_sensor_pm_deg": dmc_m.sensor.phase_margin,
+                }
+            )
+    return pd.DataFrame(rows)
