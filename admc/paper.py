@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from .adaptive import MEASURED_RULE
 from .identification import excitation, identify_arx
 from .loops import admc_loop, dmc_loop, pid_loop
 from .pid import altitude_pid
@@ -209,46 +208,6 @@ def rls_convergence(
     }
 
 
-def dither_spread(
-    cases: tuple[str, ...] = ("disturbance", "payload", "noise"),
-    seeds: int = 8,
-    dt: float = 0.025,
-    seed: int = 1,
-) -> Any:
-    """ADMC's sensitivity to its PRBS dither: the same case with ``seeds`` dither seeds.
-
-    One row per case: median, min and max IAE and peak deviation, and the switch counts. The
-    single-seed §4 rows are one draw from this spread.
-    """
-    import pandas as pd
-
-    rows = []
-    for case in cases:
-        runs = []
-        for ds in range(seeds):
-            ctl = admc_loop(
-                dt=dt, solver="daqp", supervisor=MEASURED_RULE, dither=0.02, dither_seed=ds
-            )
-            sc = SCENARIOS[case]
-            tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
-            t_dist = sc.t_dist if sc.disturbance else (sc.t_mass if sc.mass_change else None)
-            m = tr.metrics(t_dist=t_dist)
-            runs.append((m["iae"], m.get("peak_deviation", math.nan), len(ctl.outer.switch_times)))
-        arr = np.array(runs)
-        rows.append(
-            {
-                "case": case,
-                "seeds": seeds,
-                "iae_median": float(np.median(arr[:, 0])),
-                "iae_min": float(arr[:, 0].min()),
-                "iae_max": float(arr[:, 0].max()),
-                "peak_median": float(np.median(arr[:, 1])),  # nan where no disturbance
-                "switches": ",".join(str(int(v)) for v in arr[:, 2]),
-            }
-        )
-    return pd.DataFrame(rows)
-
-
 # --------------------------------------------------------------------------- seed statistics
 
 #: Every comparison case of :func:`seed_statistics`: §4's and the plant changes it leaves out.
@@ -265,12 +224,15 @@ STAT_CASES = (
     "hover",
 )
 #: Controllers of the statistics: ours and the paper's exact configuration (p = c = 5, eqs 6-7).
-STAT_CONTROLLERS: dict[str, Factory] = {
-    "PID": lambda dt: pid_loop(dt),
-    "DMC": lambda dt: dmc_loop(dt=dt, solver="daqp"),
-    "ADMC": lambda dt: admc_loop(dt=dt, solver="daqp"),
-    "DMC-paper": lambda dt: dmc_loop("paper", dt=dt, solver="daqp", p=5, c=5, alpha=0.0),
-    "ADMC-paper": lambda dt: admc_loop(dt=dt, variant="paper", solver="daqp", p=5, c=5, alpha=0.0),
+#: Factories of ``(dt, seed)``; the seed draws the paper variant's dither.
+STAT_CONTROLLERS: dict[str, Callable[[float, int], Any]] = {
+    "PID": lambda dt, seed: pid_loop(dt),
+    "DMC": lambda dt, seed: dmc_loop(dt=dt, solver="daqp"),
+    "ADMC": lambda dt, seed: admc_loop(dt=dt, solver="daqp"),
+    "DMC-paper": lambda dt, seed: dmc_loop("paper", dt=dt, solver="daqp", p=5, c=5, alpha=0.0),
+    "ADMC-paper": lambda dt, seed: admc_loop(
+        dt=dt, variant="paper", solver="daqp", p=5, c=5, alpha=0.0, dither_seed=seed
+    ),
 }
 
 
@@ -293,9 +255,7 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
     sc = SCENARIOS[case]
     if noise:
         sc = sc.with_(noise_std=max(sc.noise_std, noise))
-    ctl = STAT_CONTROLLERS[name](dt)
-    if name == "ADMC-paper":  # its dither is part of the draw
-        ctl.outer._dither_seq = _dither(seed, ctl.outer)
+    ctl = STAT_CONTROLLERS[name](dt, seed)
     tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
     window = _event_window(sc)
     m = tr.metrics(t_dist=window[0] if window else None)
@@ -329,10 +289,6 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
             false += 1  # left the disturbance mode while a step disturbance lasted
     row.update({"false_switches": false, "detection_delay": delay, "return_time": ret})
     return row
-
-
-def _dither(seed: int, ctl: Any) -> Any:
-    return excitation("prbs", 1 << 14, ctl.dither, 8, seed)
 
 
 def seed_statistics(
