@@ -6,6 +6,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,34 @@ from .qp import active_set, build_qp, clip_moves, violation
 CLOSED_FORMS = ("closed-form", "closed-form-clipped")
 #: Tolerance on bound activity reported in :attr:`DMCSolution.constraints_active`.
 ACTIVE_TOL = 1e-7
+#: A closed form whose :math:`H\\mathbf e` violates a bound by more than this is not reported
+#: ``optimal`` (:class:`ClosedFormStatus`).
+CLOSED_FORM_TOL = 1e-9
+
+
+class ClosedFormStatus(str, Enum):  # noqa: UP042 - str mix-in, as solvers.Status
+    """Statuses of the closed forms when :math:`H\\mathbf e` breaks a bound.
+
+    Kept in admc, not in :class:`solvers.Status`: they describe DMC's closed form, which the
+    QP layer does not know. Like :class:`solvers.Status` they are ``str`` enums compared by
+    ``.value``; neither is ever optimal. When :math:`H\\mathbf e` satisfies every bound (within
+    :data:`CLOSED_FORM_TOL`) it is the QP optimum and both closed forms report
+    ``solvers.Status.OPTIMAL``.
+    """
+
+    #: ``"closed-form"``: eq. (20) evaluated, but the moves break a bound (see ``violation``).
+    UNCONSTRAINED_VIOLATES = "unconstrained_violates"
+    #: ``"closed-form-clipped"``: clipping changed the moves; feasible, but in general not the
+    #: QP optimum (its cost is at or above the QP's).
+    INFEASIBLE_CLIPPED = "infeasible_clipped"
+
+    @property
+    def is_optimal(self) -> bool:
+        """Always False."""
+        return False
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @contextmanager
@@ -58,8 +87,11 @@ class DMCSolution:
     cost
         Eq. (15) at ``du``.
     status
-        :class:`solvers.Status`. For the closed forms it is ``optimal`` (the formula was
-        evaluated); compare ``violation`` to see whether the bounds hold.
+        :class:`solvers.Status` for QP backends. For the closed forms: ``optimal`` when
+        :math:`H\\mathbf e` satisfies every bound (it is then the QP optimum), otherwise
+        :attr:`ClosedFormStatus.UNCONSTRAINED_VIOLATES` (``"closed-form"``) or
+        :attr:`ClosedFormStatus.INFEASIBLE_CLIPPED` (``"closed-form-clipped"``). Compare
+        statuses by ``.value``.
     solver
         The name asked for.
     build_time, solve_time
@@ -82,7 +114,7 @@ class DMCSolution:
     y_pred: np.ndarray
     y_ref: np.ndarray
     cost: float
-    status: Status
+    status: Status | ClosedFormStatus
     solver: str
     build_time: float
     solve_time: float
@@ -113,7 +145,7 @@ class DMCSolution:
 def _solution(
     problem: DMCProblem,
     du: np.ndarray,
-    status: Status,
+    status: Status | ClosedFormStatus,
     solver: str,
     build: float,
     solve_s: float,
@@ -176,19 +208,19 @@ def solve(
     H = problem.H
     du_unc = H @ e
     t_cf = time.perf_counter() - t0
-    if solver == "closed-form":
-        return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0)
-    if solver == "closed-form-clipped":
-        return _solution(
-            problem,
-            clip_moves(du_unc, problem.constraints, problem.u_prev),
-            Status.OPTIMAL,
-            solver,
-            t_cf,
-            0.0,
-        )
+    if solver in CLOSED_FORMS:
+        feasible = violation(du_unc, problem.constraints, problem.u_prev) <= CLOSED_FORM_TOL
+        if solver == "closed-form":
+            status = Status.OPTIMAL if feasible else ClosedFormStatus.UNCONSTRAINED_VIOLATES
+            return _solution(problem, du_unc, status, solver, t_cf, 0.0)
+        clipped = clip_moves(du_unc, problem.constraints, problem.u_prev)
+        status = Status.OPTIMAL if feasible else ClosedFormStatus.INFEASIBLE_CLIPPED
+        return _solution(problem, clipped, status, solver, t_cf, 0.0)
     with translate_errors():
-        backend = solvers.get_solver(solver, **settings)
+        try:
+            backend = solvers.get_solver(solver, **settings)
+        except solvers.SolverNotFound as err:  # the closed forms are valid names too
+            raise SolverNotFound(_unknown_solver(solver)) from err
         if fast_path and violation(du_unc, problem.constraints, problem.u_prev) == 0.0:
             return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0, fast=True)
         t1 = time.perf_counter()
@@ -215,7 +247,11 @@ def check_solver_name(solver: str) -> None:
         return
     names = solvers.available()
     if solver not in names:
-        raise SolverNotFound(
-            f"solver: unknown or unavailable {solver!r}; available here: "
-            f"{', '.join(available_solvers())}"
-        )
+        raise SolverNotFound(_unknown_solver(solver))
+
+
+def _unknown_solver(solver: object) -> str:
+    return (
+        f"solver: unknown or unavailable {solver!r}; available here: "
+        f"{', '.join(available_solvers())}"
+    )

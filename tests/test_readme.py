@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import re
 from pathlib import Path
 
@@ -47,3 +48,33 @@ def test_readme_solve_example_runs() -> None:
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     example = next(b for b in blocks if "admc.solve(" in b)
     exec(compile(example, "README-solve", "exec"), {})
+
+
+#: Backends that the main-job install (``pip install .``, no extras) provides.
+MAIN_JOB_SOLVERS = {
+    "closed-form",
+    "closed-form-clipped",
+    "osqp",
+    "daqp",
+    "unconstrained",
+    "qpsolvers:osqp",
+    "qpsolvers:daqp",
+    "casadi:qpoases",
+    "casadi:osqp",
+    "casadi:daqp",
+}
+
+
+def test_readme_solve_api_example_runs_after_the_main_job_install(capsys) -> None:
+    """The solve-API block names only backends of the main dependencies, and runs as written."""
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    example = next(b for b in blocks if "admc.solve(" in b)
+    loop = re.search(r"for solver in (\[.*?\]):", example)
+    assert loop is not None
+    names = set(ast.literal_eval(loop.group(1)))
+    assert names and names <= MAIN_JOB_SOLVERS, names - MAIN_JOB_SOLVERS
+    exec(compile(example, "README-solve-example", "exec"), {})
+    out = capsys.readouterr().out
+    assert "closed-form unconstrained_violates" in out
+    assert "osqp optimal" in out

@@ -174,9 +174,58 @@ def test_cost_is_eq_15_and_matches_reference() -> None:
 
 
 def test_unknown_solver_lists_available() -> None:
-    with pytest.raises(admc.SolverNotFound, match="osqp"):
+    with pytest.raises(admc.SolverNotFound, match="osqp") as info:
         admc.solve(_paper_step_problem(), solver="no-such-solver")
+    assert "closed-form, closed-form-clipped" in str(info.value)
     assert "closed-form" in admc.available_solvers()
+
+
+def _hand_problem(du_max: float) -> admc.DMCProblem:
+    # p = 2, c = 1, s = (1, 2), r = 0, alpha = 0, e = (1, 1): G = [1 2]', G'G = 5, G'e = 3,
+    # so H e = 3/5 = 0.6 by hand.
+    return admc.DMCProblem(
+        np.array([1.0, 2.0]),
+        p=2,
+        c=1,
+        r=0.0,
+        y=0.0,
+        free_response=np.zeros(2),
+        setpoint=1.0,
+        u_prev=0.0,
+        constraints=admc.Constraints(du_min=-du_max, du_max=du_max),
+    )
+
+
+def test_closed_forms_say_when_they_break_a_bound() -> None:
+    prob = _hand_problem(du_max=0.25)
+    cf = admc.solve(prob, solver="closed-form")
+    assert cf.status.value == "unconstrained_violates" and not cf.status.is_optimal
+    np.testing.assert_allclose(cf.du, [0.6], rtol=0, atol=1e-12)
+    assert cf.violation == pytest.approx(0.6 - 0.25, abs=1e-12)  # by hand: 0.35 over du_max
+    clipped = admc.solve(prob, solver="closed-form-clipped")
+    assert clipped.status.value == "infeasible_clipped" and not clipped.status.is_optimal
+    np.testing.assert_allclose(clipped.du, [0.25], rtol=0, atol=0)
+    assert clipped.violation == 0.0
+    # by hand: (1 - 0.25)^2 + (1 - 2 * 0.25)^2 = 0.8125
+    assert clipped.cost == pytest.approx(0.8125, abs=1e-12)
+
+
+def test_closed_forms_are_optimal_when_the_bounds_hold() -> None:
+    prob = _hand_problem(du_max=1.0)
+    for name in ("closed-form", "closed-form-clipped"):
+        sol = admc.solve(prob, solver=name)
+        assert sol.status.value == "optimal", name
+        np.testing.assert_allclose(sol.du, [0.6], rtol=0, atol=1e-12)
+
+
+def test_clipped_cost_is_above_the_qp_optimum_on_the_paper_step() -> None:
+    prob = _paper_step_problem()
+    clipped = admc.solve(prob, solver="closed-form-clipped")
+    qp = admc.solve(prob, solver="daqp")
+    assert clipped.status.value == "infeasible_clipped"
+    assert qp.status.value == "optimal"
+    assert clipped.cost > qp.cost + 1e-6
+    assert admc.solve(prob, solver="closed-form").status.value == "unconstrained_violates"
 
 
 def test_bad_setting_is_a_problem_error() -> None:
