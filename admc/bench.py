@@ -13,6 +13,7 @@ from __future__ import annotations
 import gc
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,10 +120,15 @@ def run(
     horizons: tuple[tuple[int, int], ...] = HORIZONS,
     steps: int = 2000,
     check: bool = True,
+    on_row: Callable[[BenchRow, int, int], None] | None = None,
 ) -> list[BenchRow]:
-    """Benchmark every backend (default: :func:`admc.available_solvers`) at every horizon pair."""
+    """Benchmark every backend (default: :func:`admc.available_solvers`) at every horizon pair.
+
+    ``on_row(row, done, total)`` is called as each row finishes (the CLI prints it).
+    """
     names = solvers or available_solvers()
-    rows = []
+    rows: list[BenchRow] = []
+    total = len(horizons) * len(names)
     for p, c in horizons:
         for name in names:
             # DAQP (dual active set) is exact to rounding; DAQP's own row is checked by qpOASES
@@ -135,6 +141,8 @@ def run(
                 rows.append(replay(name, p, c, steps=steps, reference=reference))
             finally:
                 gc.enable()
+            if on_row is not None:
+                on_row(rows[-1], len(rows), total)
     return rows
 
 
@@ -154,18 +162,23 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
 
 
+#: The Markdown table's header (two lines).
+MARKDOWN_HEAD = (
+    "| solver | p | c | median µs | p99 µs | max µs | QP-step median µs | QP-step p99 µs "
+    "| QP share | fallbacks | max abs Δu(k) error |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def markdown_row(r: BenchRow) -> str:
+    """One row of the Markdown table."""
+    return (
+        f"| {r.solver} | {r.p} | {r.c} | {r.median_us:.1f} | {r.p99_us:.1f} | {r.max_us:.0f} | "
+        f"{r.qp_median_us:.1f} | {r.qp_p99_us:.1f} | "
+        f"{r.active_share:.0%} | {r.fallbacks} | {r.max_first_move_error:.1e} |"
+    )
+
+
 def to_markdown(rows: list[BenchRow]) -> str:
     """The table as Markdown."""
-    head = (
-        "| solver | p | c | median µs | p99 µs | max µs | QP-step median µs | QP-step p99 µs "
-        "| QP share | fallbacks | max abs Δu(k) error |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|"
-    )
-    lines = [head]
-    for r in rows:
-        lines.append(
-            f"| {r.solver} | {r.p} | {r.c} | {r.median_us:.1f} | {r.p99_us:.1f} | {r.max_us:.0f} | "
-            f"{r.qp_median_us:.1f} | {r.qp_p99_us:.1f} | "
-            f"{r.active_share:.0%} | {r.fallbacks} | {r.max_first_move_error:.1e} |"
-        )
-    return "\n".join(lines)
+    return "\n".join([MARKDOWN_HEAD, *(markdown_row(r) for r in rows)])

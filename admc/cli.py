@@ -1,10 +1,131 @@
-"""The ``admc`` command line: ``demo``, ``bench solve``, ``paper``, ``study run``, ``solvers``."""
+"""The ``admc`` command line (docs/cli.md).
+
+Subcommands: ``demo``, ``solve``, ``simulate``, ``bench solve``, ``paper``, ``report``,
+``study run``, ``solvers``. The command line never shows a traceback: a bad file, an unknown
+name or an out-of-range option is one line on stderr naming what is wrong and exit code 2;
+Ctrl-C is one line and exit code 130; an unexpected internal error is one line (type and
+message, exit code 1) unless ``--debug`` asks for the traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import json
+import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from .exceptions import AdmcError
+
+#: Exit codes.
+EXIT_USAGE = 2
+EXIT_INTERNAL = 1
+EXIT_INTERRUPTED = 130
+
+
+class CliError(AdmcError):
+    """A command-line input is at fault; the message names it (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``admc bench: error: argument --steps: ...``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {_one_line(message)}\n")
+
+
+def _one_line(text: object) -> str:
+    return "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+# --- argument types: each raises ArgumentTypeError with the allowed range --------------------
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def _horizon_pair(text: str) -> tuple[int, int]:
+    parts = text.split(",")
+    try:
+        p, c = (int(x) for x in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected p,c (two integers, e.g. 20,10), got {text!r}"
+        ) from None
+    if not 1 <= c <= p:
+        raise argparse.ArgumentTypeError(f"need 1 <= c <= p, got p={p}, c={c} in {text!r}")
+    return p, c
+
+
+# --- progress -------------------------------------------------------------------------------
+
+
+class _Progress:
+    """``label done/total`` on stderr: rewritten in place on a terminal, plain lines otherwise
+    (every ``every``-th and the last)."""
+
+    def __init__(self, label: str, every: int = 1) -> None:
+        self.label = label
+        self.every = max(1, every)
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int, what: str = "") -> None:
+        if not (self.tty or done == total or done % self.every == 0):
+            return
+        text = f"  {self.label} {done}/{total}" + (f" {what}" if what else "")
+        if self.tty:
+            end = "\n" if done >= total else ""
+            print(f"\r\033[K{text}", end=end, file=sys.stderr, flush=True)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
+
+def _check_solver(name: str | None) -> None:
+    if name is not None:
+        from .solve import check_solver_name
+
+        check_solver_name(name)
+
+
+def _check_output_file(option: str, path: str | None) -> None:
+    """Fail before the work, not after it, when a result file cannot be written."""
+    if path is None:
+        return
+    target = Path(path)
+    if target.is_dir():
+        raise CliError(f"{option}: {path} is a folder, expected a file name")
+    if not target.parent.is_dir():
+        raise CliError(f"{option}: folder {target.parent} does not exist")
+
+
+# --- subcommands ----------------------------------------------------------------------------
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -41,43 +162,240 @@ def _demo(args: argparse.Namespace) -> int:
     ]
     names = [n for n in wanted if n in available_solvers()]
     print(
-        f"{'solver':22s} {'status':12s} {'du(k)':>10s} {'cost':>10s} {'violation':>10s} {'µs':>8s}"
+        f"{'solver':22s} {'status':22s} {'du(k)':>10s} {'cost':>10s} {'violation':>10s} {'µs':>8s}"
     )
     for name in names:
         sol = solve(problem, solver=name)
         t_us = (sol.build_time + sol.solve_time) * 1e6
         print(
-            f"{name:22s} {sol.status.value:12s} {sol.du[0]:10.5f} {sol.cost:10.5f} "
+            f"{name:22s} {sol.status.value:22s} {sol.du[0]:10.5f} {sol.cost:10.5f} "
             f"{sol.violation:10.2e} {t_us:8.1f}"
         )
-    print("\nThe closed form (eq. 20) ignores the bounds; the QP backends agree and respect them.")
+    print(
+        "\nThe closed form (eq. 20) ignores the bounds and says so (unconstrained_violates);"
+        "\nclipped, it is feasible but costs more than the QP (infeasible_clipped)."
+        "\nThe QP backends agree and respect the bounds."
+    )
+    return 0
+
+
+def _read_text(option: str, path: str) -> str:
+    try:
+        if path == "-":
+            return sys.stdin.read()
+        return Path(path).read_text()
+    except UnicodeDecodeError as err:
+        raise CliError(f"{option}: {path} is not a text file ({err.reason})") from err
+    except OSError as err:
+        raise CliError(f"{option}: cannot read {path}: {err.strerror or err}") from err
+
+
+#: The JSON schema of ``admc solve``'s input (docs/cli.md): field -> required.
+PROBLEM_FIELDS = {
+    "step_response": True,
+    "p": True,
+    "c": True,
+    "r": True,
+    "y": True,
+    "free_response": True,
+    "setpoint": True,
+    "u_prev": True,
+    "alpha": False,
+    "constraints": False,
+}
+CONSTRAINT_FIELDS = ("u_min", "u_max", "du_min", "du_max")
+
+
+def problem_from_json(data: object, source: str = "problem") -> Any:
+    """A :class:`admc.DMCProblem` from the parsed JSON of ``admc solve`` (docs/cli.md).
+
+    Bounds may be a number, ``null`` or absent (no bound). Raises :class:`admc.ProblemError`
+    naming the field at fault.
+    """
+    from .exceptions import ProblemError
+    from .problem import Constraints, DMCProblem
+
+    if not isinstance(data, dict):
+        raise ProblemError(f"{source}: expected a JSON object, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(PROBLEM_FIELDS))
+    if unknown:
+        raise ProblemError(
+            f"{source}: unknown field(s) {', '.join(unknown)} (known: {', '.join(PROBLEM_FIELDS)})"
+        )
+    missing = [k for k, req in PROBLEM_FIELDS.items() if req and k not in data]
+    if missing:
+        raise ProblemError(f"{source}: missing field(s) {', '.join(missing)}")
+    raw = data.get("constraints") or {}
+    if not isinstance(raw, dict):
+        raise ProblemError(f"constraints: expected an object with {', '.join(CONSTRAINT_FIELDS)}")
+    bad = sorted(set(raw) - set(CONSTRAINT_FIELDS))
+    if bad:
+        raise ProblemError(
+            f"constraints: unknown field(s) {', '.join(bad)} "
+            f"(known: {', '.join(CONSTRAINT_FIELDS)})"
+        )
+    defaults = {"u_min": -math.inf, "u_max": math.inf, "du_min": -math.inf, "du_max": math.inf}
+    bounds = {k: defaults[k] if raw.get(k) is None else raw[k] for k in CONSTRAINT_FIELDS}
+    for key, value in bounds.items():
+        if isinstance(value, bool | str | list | dict):
+            raise ProblemError(f"constraints.{key}: expected a number or null, got {value!r}")
+    kwargs = {k: v for k, v in data.items() if k != "constraints"}
+    for key in ("step_response", "free_response"):
+        if not isinstance(kwargs[key], list):
+            raise ProblemError(f"{key}: expected a list of numbers, got {kwargs[key]!r}")
+    return DMCProblem(**kwargs, constraints=Constraints(**bounds))
+
+
+def _finite_or_none(values: Any) -> Any:
+    """JSON has no NaN: non-finite numbers become null."""
+    import numpy as np
+
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim == 0:
+        x = float(arr)
+        return x if math.isfinite(x) else None
+    return [float(x) if math.isfinite(x) else None for x in arr.tolist()]
+
+
+def solution_to_json(sol: Any) -> dict[str, Any]:
+    """The JSON object ``admc solve`` prints for a :class:`admc.DMCSolution` (docs/cli.md)."""
+    return {
+        "solver": sol.solver,
+        "status": sol.status.value,
+        "du": _finite_or_none(sol.du),
+        "u": _finite_or_none(sol.u),
+        "y_pred": _finite_or_none(sol.y_pred),
+        "y_ref": _finite_or_none(sol.y_ref),
+        "cost": _finite_or_none(sol.cost),
+        "violation": _finite_or_none(sol.violation),
+        "constraints_active": [bool(a) for a in sol.constraints_active],
+        "fast_path": bool(sol.fast_path),
+        "iterations": int(sol.iterations),
+        "build_time": float(sol.build_time),
+        "solve_time": float(sol.solve_time),
+    }
+
+
+def _solve(args: argparse.Namespace) -> int:
+    from .solve import solve
+
+    text = _read_text("PROBLEM", args.problem)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise CliError(
+            f"PROBLEM: {args.problem} is not valid JSON: {err.msg} "
+            f"(line {err.lineno}, column {err.colno})"
+        ) from err
+    problem = problem_from_json(data, source="stdin" if args.problem == "-" else args.problem)
+    sol = solve(problem, solver=args.solver, fast_path=not args.no_fast_path)
+    print(json.dumps(solution_to_json(sol), indent=2))
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .scenarios import SCENARIOS
+
+    if args.scenario not in SCENARIOS:
+        raise CliError(
+            f"--scenario: unknown {args.scenario!r} (known: {', '.join(sorted(SCENARIOS))})"
+        )
+    if args.controller == "pid" and args.solver is not None:
+        raise CliError("--solver: only for --controller dmc or admc (the PID solves no QP)")
+    _check_solver(args.solver)
+    _check_output_file("--csv", args.csv)
+    _check_output_file("--plot", args.plot)
+    if args.plot is not None:
+        import matplotlib
+
+        if "matplotlib.pyplot" not in sys.modules:
+            matplotlib.use("Agg")
+        from matplotlib.figure import Figure
+
+        kinds = Figure().canvas.get_supported_filetypes()
+        ext = Path(args.plot).suffix.lstrip(".").lower()
+        if ext not in kinds:
+            raise CliError(
+                f"--plot: unknown figure format {ext or '(none)'!r} of {args.plot} "
+                f"(known: {', '.join(sorted(kinds))})"
+            )
+
+    from .loops import admc_loop, dmc_loop, pid_loop
+    from .quadrotor import Quadrotor
+    from .simulate import simulate
+
+    dt = args.dt
+    ctl: Any
+    if args.controller == "pid":
+        ctl = pid_loop(dt)
+    else:
+        factory = dmc_loop if args.controller == "dmc" else admc_loop
+        ctl = factory(dt=dt, **({"solver": args.solver} if args.solver else {}))
+    scenario = SCENARIOS[args.scenario]
+    if args.t_end is not None:
+        scenario = scenario.with_(t_end=args.t_end)
+    print(
+        f"simulating {args.controller} on {args.scenario} ({scenario.t_end:g} s, dt = {dt:g} s)",
+        file=sys.stderr,
+        flush=True,
+    )
+    tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=args.seed)
+    t_dist = scenario.t_dist if scenario.disturbance else None
+    metrics = tr.metrics(t_dist=t_dist)
+    width = max(len(k) for k in metrics)
+    print(f"## {args.controller} on {args.scenario} (seed {args.seed})\n")
+    print(f"{'metric':{width}s}  value")
+    for key, value in metrics.items():
+        print(f"{key:{width}s}  {value:.6g}")
+    if args.csv is not None:
+        tr.to_pandas().to_csv(args.csv)
+        print(f"\ntrace written to {args.csv}")
+    if args.plot is not None:
+        fig = tr.plot()["fig"]
+        fig.savefig(args.plot)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+        print(f"figure written to {args.plot}")
     return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
 
-    if args.what != "solve":
-        print(f"admc bench: unknown benchmark {args.what!r} (known: solve)", file=sys.stderr)
-        return 2
-    horizons: tuple[tuple[int, int], ...] = bench.HORIZONS
-    if args.horizons:
-        pairs = [hc.split(",") for hc in args.horizons]
-        horizons = tuple((int(p), int(c)) for p, c in pairs)
-    rows = bench.run(
-        solvers=args.solver or None, horizons=horizons, steps=args.steps, check=not args.no_check
+    for name in args.solver or []:
+        _check_solver(name)
+    horizons: tuple[tuple[int, int], ...] = (
+        tuple(args.horizons) if args.horizons else bench.HORIZONS
     )
     print(f"admc bench solve — {bench.machine()}")
     print(f"{args.steps} closed-loop steps per row; times of DMC.step after 50 warm-up steps\n")
-    print(bench.to_markdown(rows))
+    print(bench.MARKDOWN_HEAD, flush=True)
+    tty = sys.stderr.isatty()
+
+    def on_row(row: bench.BenchRow, done: int, total: int) -> None:
+        print(bench.markdown_row(row), flush=True)
+        if tty:
+            print(f"\r\033[K  rows {done}/{total}", end="", file=sys.stderr, flush=True)
+
+    bench.run(
+        solvers=args.solver or None,
+        horizons=horizons,
+        steps=args.steps,
+        check=not args.no_check,
+        on_row=on_row,
+    )
+    if tty:
+        print(file=sys.stderr)
     return 0
 
 
 def _paper(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from . import paper
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {out} exists and is not a folder")
     cols = [
         "case",
         "controller",
@@ -94,12 +412,17 @@ def _paper(args: argparse.Namespace) -> int:
         "deadline_misses",
         "switches",
     ]
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+
+    def stage(i: int, name: str) -> None:
+        print(f"[{i}/7] {name}", file=sys.stderr, flush=True)
+
+    stage(1, "section 4 cases")
     s4 = paper.section4(seed=args.seed, figures=str(out))
     s4.to_csv(out / "section4.csv", index=False)
     print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
-    print(s4[cols].to_markdown(index=False, floatfmt=".3g"))
+    print(s4[cols].to_markdown(index=False, floatfmt=".3g"), flush=True)
+    stage(2, "sampling times")
     st = paper.sampling_times(seed=args.seed)
     st.to_csv(out / "sampling_times.csv", index=False)
     print("\n## §4: sampling time (step case)\n")
@@ -119,10 +442,12 @@ def _paper(args: argparse.Namespace) -> int:
         if c in st.columns
     ]
     print(st[keep].to_markdown(index=False, floatfmt=".3g"))
+    stage(3, "margins")
     print("\n## Margins on the linear loop (python-control)\n", flush=True)
     mt = paper.margins_table()
     mt.to_csv(out / "margins.csv", index=False)
     print(mt.to_markdown(index=False, floatfmt=".3g"))
+    stage(4, "set-point steps")
     print("\n## Set-point steps: overshoot and sustained oscillation\n", flush=True)
     ss = paper.small_steps()
     ss.to_csv(out / "small_steps.csv", index=False)
@@ -133,18 +458,14 @@ def _paper(args: argparse.Namespace) -> int:
             values=["overshoot_pct", "tail_ptp_rel"],
         ).to_markdown(floatfmt=".3g")
     )
+    stage(5, "PID derivative filter")
     print("\n## The PID's derivative filter N (hover 2 cm, 8 seeds; disturbance)\n", flush=True)
     pf = paper.pid_filter_table()
     pf.to_csv(out / "pid_filter.csv", index=False)
     print(pf.to_markdown(index=False, floatfmt=".4g"))
+    stage(6, f"seed statistics ({args.seeds} seeds)")
     print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
-    tty = sys.stderr.isatty()
-
-    def progress(done: int, total: int) -> None:
-        if tty or done == total or done % 100 == 0:
-            end = "\r" if tty and done < total else "\n"
-            print(f"  runs {done}/{total}", end=end, file=sys.stderr, flush=True)
-
+    progress = _Progress("runs", every=100)
     runs = paper.seed_statistics(seeds=args.seeds, progress=progress)
     runs.to_csv(out / "seed_runs.csv", index=False)
     summary = paper.summarize_statistics(runs)
@@ -169,6 +490,7 @@ def _paper(args: argparse.Namespace) -> int:
         "runs",
     ]
     print(summary[scols].to_markdown(index=False, floatfmt=".3g"))
+    stage(7, "RLS convergence")
     print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")
     import pandas as pd
 
@@ -179,16 +501,47 @@ def _paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _study(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _report(args: argparse.Namespace) -> int:
+    try:
+        report = importlib.import_module("admc.report")
+    except ImportError as err:
+        if err.name not in ("admc.report", None):
+            raise  # the module exists but something it needs is missing: a real error
+        print("admc report: not available in this build", file=sys.stderr)
+        return EXIT_USAGE
+    tty = sys.stderr.isatty()
+    shown: dict[str, int] = {}
 
-    from .study import load_study, run_study
+    def progress(stage: str, done: int, total: int) -> None:
+        if tty:
+            end = "\n" if done >= total else ""
+            print(f"\r\033[K  {stage} {done}/{total}", end=end, file=sys.stderr, flush=True)
+        elif done >= total or shown.get(stage) is None:  # first and last line of each stage
+            shown[stage] = done
+            print(f"  {stage} {done}/{total}", file=sys.stderr, flush=True)
+
+    index = report.write_report(args.out, seeds=args.seeds, progress=progress)
+    print(f"report written to {index}")
+    return 0
+
+
+def _study(args: argparse.Namespace) -> int:
+    from .study import check_settings, load_study, run_study
 
     study = load_study(args.file)
+    check_settings(study)
     out = Path(args.out) if args.out else Path("results") / f"{study.name}.csv"
+    if out.is_dir():
+        raise CliError(f"--out: {out} is a folder, expected a CSV file name")
     n = sum(1 for _ in study.points())
-    print(f"study {study.name}: {n} runs -> {out}")
-    df = run_study(study, out, workers=args.workers, scheduler=args.scheduler)
+    print(f"study {study.name}: {n} runs -> {out}", flush=True)
+    df = run_study(
+        study,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=_Progress("rows", every=10),
+    )
     print(f"{len(df)} rows in {out}")
     return 0
 
@@ -200,35 +553,168 @@ def _solvers(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``admc`` console script."""
-    parser = argparse.ArgumentParser(prog="admc", description="Adaptive Dynamic Matrix Control")
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="solve one DMC instant with every backend")
-    demo.set_defaults(func=_demo)
-    bench = sub.add_parser("bench", help="benchmarks (see docs/performance.md)")
+# --- the parser -----------------------------------------------------------------------------
+
+
+def _sub(
+    sub: Any, name: str, help_text: str, example: str, func: Callable[[argparse.Namespace], int]
+) -> argparse.ArgumentParser:
+    parser: argparse.ArgumentParser = sub.add_parser(
+        name,
+        help=help_text,
+        description=help_text,
+        epilog="example:\n" + "\n".join(f"  {line}" for line in example.strip().splitlines()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.set_defaults(func=func)
+    return parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``admc`` argument parser (one-line errors, an example in every ``--help``)."""
+    from . import __version__
+
+    parser = _Parser(
+        prog="admc",
+        description="Adaptive Dynamic Matrix Control of a quadrotor's altitude (docs/cli.md)",
+        epilog="example:\n  admc demo\n  admc simulate --controller admc --scenario disturbance",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"admc {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an unexpected error"
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    _sub(sub, "demo", "solve one DMC instant with every backend", "admc demo", _demo)
+
+    slv = _sub(
+        sub,
+        "solve",
+        "solve one DMC instant given as JSON; the solution as JSON on stdout",
+        "admc solve problem.json --solver daqp\ncat problem.json | admc solve - --solver osqp",
+        _solve,
+    )
+    slv.add_argument(
+        "problem", metavar="PROBLEM", help="JSON file (schema: docs/cli.md), - for stdin"
+    )
+    slv.add_argument("--solver", default="osqp", help="backend or closed form (admc solvers)")
+    slv.add_argument(
+        "--no-fast-path",
+        action="store_true",
+        help="always call the QP backend, even when H e satisfies the bounds",
+    )
+
+    sim = _sub(
+        sub,
+        "simulate",
+        "one closed-loop run on the nonlinear quadrotor; prints its metrics",
+        "admc simulate --controller dmc --scenario ramp --plot ramp.png --csv ramp.csv",
+        _simulate,
+    )
+    sim.add_argument("--controller", required=True, choices=["pid", "dmc", "admc"])
+    sim.add_argument("--scenario", required=True, help="a name of admc.SCENARIOS (e.g. ramp)")
+    sim.add_argument("--solver", help="QP backend of dmc/admc (default osqp)")
+    sim.add_argument("--seed", type=_int, default=1, help="seed of noise and gusts (default 1)")
+    sim.add_argument("--dt", type=_positive_float, default=0.025, help="sampling time in s")
+    sim.add_argument("--t-end", type=_positive_float, help="duration in s (default: scenario's)")
+    sim.add_argument("--plot", metavar="FILE", help="figure file (.png, .svg, .pdf…)")
+    sim.add_argument("--csv", metavar="FILE", help="the trace as CSV")
+
+    bench = _sub(
+        sub,
+        "bench",
+        "benchmarks: DMC.step per backend and horizon (docs/performance.md)",
+        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500",
+        _bench,
+    )
     bench.add_argument("what", choices=["solve"], help="which benchmark")
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
-    bench.add_argument("--horizons", nargs="*", help="p,c pairs, e.g. 5,5 200,50")
-    bench.add_argument("--steps", type=int, default=2000, help="closed-loop steps per row")
+    bench.add_argument(
+        "--horizons", nargs="+", type=_horizon_pair, metavar="P,C", help="e.g. 5,5 200,50"
+    )
+    bench.add_argument(
+        "--steps", type=_positive_int, default=2000, help="closed-loop steps per row"
+    )
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
-    bench.set_defaults(func=_bench)
-    pap = sub.add_parser("paper", help="the paper's §4 comparison and Figs 4-5 (docs/adaptive.md)")
+
+    pap = _sub(
+        sub,
+        "paper",
+        "the paper's §4 comparison, margins, seed statistics and Figs 4-5 (docs/adaptive.md)",
+        "admc paper --out results/paper --seeds 4",
+        _paper,
+    )
     pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
-    pap.add_argument("--seeds", type=int, default=16, help="seeds per comparison (default 16)")
-    pap.add_argument("--seed", type=int, default=1, help="measurement-noise seed")
-    pap.set_defaults(func=_paper)
-    std = sub.add_parser("study", help="run a study declared in a TOML file (studies/)")
+    pap.add_argument(
+        "--seeds", type=_positive_int, default=16, help="seeds per comparison (default 16)"
+    )
+    pap.add_argument("--seed", type=_int, default=1, help="measurement-noise seed")
+
+    rep = _sub(
+        sub,
+        "report",
+        "the comparison report as a self-contained HTML folder (DIR/index.html)",
+        "admc report --out results/report --seeds 16",
+        _report,
+    )
+    rep.add_argument("--out", required=True, metavar="DIR", help="folder for index.html")
+    rep.add_argument("--seeds", type=_positive_int, default=16, help="seeds (default 16)")
+
+    std = _sub(
+        sub,
+        "study",
+        "run a study declared in a TOML file (studies/), resumable",
+        "admc study run studies/dmc_tuning.toml --workers 2",
+        _study,
+    )
     std.add_argument("action", choices=["run"])
     std.add_argument("file", help="the study's TOML file")
     std.add_argument("--out", help="CSV file (default results/<name>.csv)")
-    std.add_argument("--workers", type=int, help="processes (default: one per core)")
+    std.add_argument("--workers", type=_positive_int, help="processes (default: one per core)")
     std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786)")
-    std.set_defaults(func=_study)
-    lst = sub.add_parser("solvers", help="list the solver names that work here")
-    lst.set_defaults(func=_solvers)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
+
+    _sub(sub, "solvers", "list the solver names that work here", "admc solvers", _solvers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``admc`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as stop:  # --help, --version and usage errors
+        return stop.code if isinstance(stop.code, int) else EXIT_USAGE
+    except KeyboardInterrupt:
+        print("admc: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    prog = f"admc {args.command}"
+    debug = bool(args.debug)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (AdmcError, OSError) as err:
+        if debug:
+            raise
+        print(f"{prog}: {_describe(err)}", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as err:
+        if debug:
+            raise
+        print(
+            f"{prog}: internal error: {type(err).__name__}: {_one_line(err)} "
+            "(rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+def _describe(err: BaseException) -> str:
+    if isinstance(err, OSError) and err.strerror and err.filename is not None:
+        return f"{err.filename}: {err.strerror}"
+    return _one_line(err) or type(err).__name__
 
 
 if __name__ == "__main__":

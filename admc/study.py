@@ -33,7 +33,7 @@ import itertools
 import math
 import os
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,7 +84,7 @@ def load_study(path: str | Path) -> Study:
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as err:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
         raise ProblemError(f"study: cannot read {path}: {err}") from err
     try:
         return Study(
@@ -101,6 +101,10 @@ def load_study(path: str | Path) -> Study:
         )
     except KeyError as err:
         raise ProblemError(f"{err.args[0]}: missing in {path}") from err
+    except ProblemError:
+        raise
+    except (TypeError, ValueError, AttributeError) as err:  # e.g. seed = "x", grid = 3
+        raise ProblemError(f"study: malformed {path}: {err}") from err
 
 
 def _key(point: dict[str, Any]) -> str:
@@ -109,22 +113,12 @@ def _key(point: dict[str, Any]) -> str:
 
 def run_point(study: Study, point: dict[str, Any]) -> dict[str, Any]:
     """One closed-loop run; returns plain data (picklable) for the row."""
-    from .loops import admc_loop, dmc_loop, pid_loop
-    from .problem import Constraints
     from .quadrotor import Quadrotor
     from .scenarios import SCENARIOS
     from .simulate import simulate
 
-    settings = {**study.fixed, **{k: v for k, v in point.items() if k != "scenario"}}
+    ctl, settings = _controller(study, point)
     dt = study.dt
-    ctl: Any
-    if study.controller == "pid":
-        ctl = pid_loop(dt, **settings)
-    else:
-        rate = settings.pop("climb_rate", None)
-        if rate is not None:
-            settings["constraints"] = Constraints(0.0, 20.0, -rate * dt, rate * dt)
-        ctl = (dmc_loop if study.controller == "dmc" else admc_loop)(dt=dt, **settings)
     scenario = SCENARIOS[point["scenario"]]
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=study.seed)
     margins: dict[str, float] = {}
@@ -156,8 +150,43 @@ def _margins_of(ctl: Any, settings_key: str) -> dict[str, float]:
     return _MARGINS_CACHE[settings_key]
 
 
+def check_settings(study: Study) -> None:
+    """Build the controller of the first grid point: an unknown setting name in ``grid`` or
+    ``fixed`` raises :class:`ProblemError` naming it, before any run starts."""
+    import re
+
+    point = next(study.points())
+    try:
+        _controller(study, point)
+    except TypeError as err:
+        found = re.search(r"unexpected keyword argument '(\w+)'", str(err))
+        if found is None:
+            raise ProblemError(f"study {study.name}: bad settings ({err})") from err
+        key = found.group(1)
+        where = f"grid.{key}" if key in study.grid else f"fixed.{key}"
+        raise ProblemError(f"{where}: not a setting of the {study.controller} controller") from err
+
+
+def _controller(study: Study, point: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    from .loops import admc_loop, dmc_loop, pid_loop
+    from .problem import Constraints
+
+    settings = {**study.fixed, **{k: v for k, v in point.items() if k != "scenario"}}
+    dt = study.dt
+    if study.controller == "pid":
+        return pid_loop(dt, **settings), settings
+    rate = settings.pop("climb_rate", None)
+    if rate is not None:
+        settings["constraints"] = Constraints(0.0, 20.0, -rate * dt, rate * dt)
+    return (dmc_loop if study.controller == "dmc" else admc_loop)(dt=dt, **settings), settings
+
+
 def run_study(
-    study: Study, out: str | Path, workers: int | None = None, scheduler: str | None = None
+    study: Study,
+    out: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Any:
     """Run every point not yet in ``out`` (CSV), appending rows as they finish.
 
@@ -170,6 +199,8 @@ def run_study(
         (``pip install "admc[cluster]"``; the workers need admc installed too). Every run is
         submitted with ``pure=False`` so that identical-looking calls are never merged
         (PITFALLS: Dask's default ``pure=True`` would run one and return it for all).
+    progress
+        ``progress(done, total)`` after each row is written (runs of this call only).
     """
     import pandas as pd
 
@@ -183,14 +214,19 @@ def run_study(
     if out.exists() and out.stat().st_size:
         columns = list(pd.read_csv(out, nrows=0).columns)
 
+    n_done = 0
+
     def write(row: dict[str, Any]) -> None:
-        nonlocal columns
+        nonlocal columns, n_done
         frame = pd.DataFrame([row])
         if columns is None:  # the first row fixes the schema; later rows follow it
             columns = list(frame.columns)
             frame.to_csv(out, mode="a", header=True, index=False)
         else:
             frame.reindex(columns=columns).to_csv(out, mode="a", header=False, index=False)
+        n_done += 1
+        if progress is not None:
+            progress(n_done, len(todo))
 
     n = workers or os.cpu_count() or 1
     if scheduler is not None:
