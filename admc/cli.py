@@ -340,7 +340,8 @@ def _simulate(args: argparse.Namespace) -> int:
         flush=True,
     )
     tr = simulate(Quadrotor(), ctl, scenario, dt=dt, seed=args.seed)
-    t_dist = scenario.t_dist if scenario.disturbance else None
+    # recovery metrics when the disturbance starts within the run (--t-end may cut it off)
+    t_dist = scenario.t_dist if scenario.disturbance and scenario.t_dist < tr.t[-1] else None
     metrics = tr.metrics(t_dist=t_dist)
     width = max(len(k) for k in metrics)
     print(f"## {args.controller} on {args.scenario} (seed {args.seed})\n")

@@ -329,7 +329,10 @@ def seed_statistics(
                 else:
                     jobs.extend((case, name, seed, dt, noise) for seed in range(seeds))
     rows: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    from .interrupt import ignore_sigint
+
+    n = workers or os.cpu_count() or 1
+    with ProcessPoolExecutor(max_workers=n, initializer=ignore_sigint) as pool:
         for i, row in enumerate(pool.map(_stat_run, jobs, chunksize=4), start=1):
             rows.append(row)
             if progress is not None:

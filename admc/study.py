@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import ProblemError
+from .interrupt import deferred_sigint, ignore_sigint
 
 CONTROLLERS = ("pid", "dmc", "admc")
 
@@ -219,11 +220,12 @@ def run_study(
     def write(row: dict[str, Any]) -> None:
         nonlocal columns, n_done
         frame = pd.DataFrame([row])
-        if columns is None:  # the first row fixes the schema; later rows follow it
-            columns = list(frame.columns)
-            frame.to_csv(out, mode="a", header=True, index=False)
-        else:
-            frame.reindex(columns=columns).to_csv(out, mode="a", header=False, index=False)
+        with deferred_sigint():  # a Ctrl-C waits for the whole line
+            if columns is None:  # the first row fixes the schema; later rows follow it
+                columns = list(frame.columns)
+                frame.to_csv(out, mode="a", header=True, index=False)
+            else:
+                frame.reindex(columns=columns).to_csv(out, mode="a", header=False, index=False)
         n_done += 1
         if progress is not None:
             progress(n_done, len(todo))
@@ -245,8 +247,13 @@ def run_study(
         for pt in todo:
             write(run_point(study, pt))
     else:
-        with ProcessPoolExecutor(max_workers=n) as pool:
+        pool = ProcessPoolExecutor(max_workers=n, initializer=ignore_sigint)
+        try:
             futures = [pool.submit(run_point, study, pt) for pt in todo]
             for fut in as_completed(futures):
                 write(fut.result())
+        except BaseException:  # Ctrl-C or a failed run: drop the queue, keep the rows written
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
     return pd.read_csv(out)

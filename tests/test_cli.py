@@ -2,8 +2,23 @@
 
 from __future__ import annotations
 
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
 import pytest
 
+import admc
+from admc import cli
 from admc.cli import main
 
 
@@ -22,9 +37,17 @@ def test_solvers_lists_names(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_bench_small_run(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "solve", "--solver", "daqp", "--horizons", "5,5", "--steps", "200"]) == 0
-    out = capsys.readouterr().out
-    assert "| daqp | 5 | 5 |" in out
+    argv = ["bench", "solve", "--solver", "daqp", "--solver", "osqp", "--horizons", "5,5", "10,5"]
+    assert main([*argv, "--steps", "200"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = lines.index(next(ln for ln in lines if ln.startswith("| solver |")))
+    rows = [ln.split("|")[1:4] for ln in lines[head + 2 :] if ln.startswith("|")]
+    assert [[c.strip() for c in r] for r in rows] == [
+        ["daqp", "5", "5"],
+        ["osqp", "5", "5"],
+        ["daqp", "10", "5"],
+        ["osqp", "10", "5"],
+    ]
 
 
 def test_paper_figures_are_written(tmp_path) -> None:
@@ -42,3 +65,371 @@ def test_paper_figures_are_written(tmp_path) -> None:
     paths = write_figures(traces, str(tmp_path))
     assert [p.endswith("section4_ramp.png") for p in paths] == [True]
     assert (tmp_path / "section4_ramp.png").stat().st_size > 5000
+
+
+# --- helpers ---------------------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+HAND_PROBLEM = {
+    # p = 2, c = 1, s = (1, 2), r = 0, e = (1, 1): H e = G'e / G'G = 3/5 = 0.6 by hand
+    "step_response": [1.0, 2.0],
+    "p": 2,
+    "c": 1,
+    "r": 0.0,
+    "y": 0.0,
+    "free_response": [0.0, 0.0],
+    "setpoint": 1.0,
+    "u_prev": 0.0,
+    "constraints": {"du_min": -0.25, "du_max": 0.25},
+}
+
+
+def _one_error_line(err: str) -> str:
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def _paper_problem_json() -> dict:
+    model = admc.ARXModel.paper()
+    s = np.asarray(model.step_response(60), dtype=float).ravel()
+    return {
+        "step_response": s.tolist(),
+        "p": 5,
+        "c": 5,
+        "r": 0.01,
+        "y": 0.0,
+        "free_response": [0.0] * 5,
+        "setpoint": 1.0,
+        "u_prev": 0.0,
+        "alpha": 0.0,
+        "constraints": {"u_min": -1.0, "u_max": 1.5, "du_min": -0.25, "du_max": 0.25},
+    }
+
+
+def _write(path: Path, text: str) -> str:
+    path.write_text(text)
+    return str(path)
+
+
+# --- --version, --help ------------------------------------------------------------------------
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"admc {admc.__version__}\n"
+
+
+@pytest.mark.parametrize(
+    "command", ["demo", "solve", "simulate", "bench", "paper", "report", "study", "solvers"]
+)
+def test_every_help_has_an_example(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "example:" in out and f"admc {command}" in out.split("example:")[1]
+
+
+# --- every bad input: exit code 2 and exactly one line naming it -----------------------------
+
+
+def _cases(tmp: Path) -> list[tuple[list[str], str]]:
+    existing = _write(tmp / "a_file", "x")
+    no_toml = str(tmp / "missing.toml")
+    bad_toml = _write(tmp / "bad.toml", "name = [")
+    grid_key = _write(
+        tmp / "grid.toml",
+        'name = "g"\ncontroller = "dmc"\nscenarios = ["step"]\n[grid]\nno_such_key = [1, 2]\n',
+    )
+    fixed_key = _write(
+        tmp / "fixed.toml",
+        'name = "f"\ncontroller = "pid"\nscenarios = ["step"]\n[fixed]\nbogus = 1\n[grid]\n',
+    )
+    bad_json = _write(tmp / "bad.json", '{"p": ')
+    unknown_field = _write(tmp / "u.json", json.dumps({**HAND_PROBLEM, "horizon": 3}))
+    bad_value = _write(tmp / "v.json", json.dumps({**HAND_PROBLEM, "c": 3}))
+    good = _write(tmp / "good.json", json.dumps(HAND_PROBLEM))
+    return [
+        (["bench", "solve", "--horizons", "5"], "--horizons"),
+        (["bench", "solve", "--horizons", "5,10"], "--horizons"),
+        (["bench", "solve", "--steps", "0"], "--steps"),
+        (["bench", "solve", "--solver", "no-such", "--steps", "10"], "no-such"),
+        (["bench", "tune"], "what"),
+        (["paper", "--out", existing], "--out"),
+        (["paper", "--seeds", "0"], "--seeds"),
+        (["study", "run", no_toml], "missing.toml"),
+        (["study", "run", bad_toml], "bad.toml"),
+        (["study", "run", grid_key], "grid.no_such_key"),
+        (["study", "run", fixed_key], "fixed.bogus"),
+        (["study", "run", grid_key, "--workers", "0"], "--workers"),
+        (["solve", str(tmp / "none.json")], "none.json"),
+        (["solve", bad_json], "not valid JSON"),
+        (["solve", unknown_field], "horizon"),
+        (["solve", bad_value], "p, c"),
+        (["solve", good, "--solver", "no-such"], "closed-form-clipped"),
+        (["simulate", "--controller", "dmc", "--scenario", "hurricane"], "hurricane"),
+        (["simulate", "--controller", "lqr", "--scenario", "ramp"], "--controller"),
+        (["simulate", "--controller", "pid", "--scenario", "ramp", "--solver", "osqp"], "--solver"),
+        (["simulate", "--controller", "dmc", "--scenario", "ramp", "--solver", "x"], "'x'"),
+        (["simulate", "--controller", "pid", "--scenario", "ramp", "--t-end", "0"], "--t-end"),
+        (
+            ["simulate", "--controller", "pid", "--scenario", "ramp", "--plot", "/no/dir/a.png"],
+            "--plot",
+        ),
+        (
+            ["simulate", "--controller", "pid", "--scenario", "ramp", "--plot", str(tmp / "a.xyz")],
+            "xyz",
+        ),
+        (["report"], "--out"),
+        (["report", "--out", str(tmp), "--seeds", "-1"], "--seeds"),
+        (["no-such-command"], "no-such-command"),
+        ([], "COMMAND"),
+    ]
+
+
+def test_every_bad_input_is_one_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for argv, named in _cases(tmp_path):
+        code = main(argv)
+        captured = capsys.readouterr()
+        assert code == 2, (argv, captured.err)
+        line = _one_error_line(captured.err)
+        assert line.startswith("admc"), line
+        assert named in line, (argv, line)
+
+
+def test_ctrl_c_exits_130_with_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_solvers", interrupted)
+    assert main(["solvers"]) == 130
+    assert _one_error_line(capsys.readouterr().err) == "admc solvers: interrupted"
+
+
+def test_internal_error_is_one_line_unless_debug(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def broken(args: object) -> int:
+        raise RuntimeError("the flux capacitor\nbroke")
+
+    monkeypatch.setattr(cli, "_solvers", broken)
+    assert main(["solvers"]) == 1
+    line = _one_error_line(capsys.readouterr().err)
+    assert "RuntimeError: the flux capacitor; broke" in line and "--debug" in line
+    with pytest.raises(RuntimeError, match="flux"):
+        main(["--debug", "solvers"])
+
+
+# --- admc solve ------------------------------------------------------------------------------
+
+
+def _solve_json(argv: list[str], capsys: pytest.CaptureFixture[str]) -> dict:
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp", "closed-form", "closed-form-clipped"])
+def test_solve_equals_the_api(
+    solver: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _paper_problem_json()
+    path = _write(tmp_path / "p.json", json.dumps(data))
+    got = _solve_json(["solve", path, "--solver", solver], capsys)
+    cons = admc.Constraints(**data["constraints"])
+    kw = {k: v for k, v in data.items() if k != "constraints"}
+    ref = admc.solve(admc.DMCProblem(**kw, constraints=cons), solver=solver)
+    assert got["solver"] == solver and got["status"] == ref.status.value
+    for key in ("du", "u", "y_pred", "y_ref"):
+        np.testing.assert_allclose(got[key], getattr(ref, key), rtol=0, atol=1e-12, err_msg=key)
+    assert got["cost"] == pytest.approx(ref.cost, rel=1e-12, abs=1e-15)
+    assert got["violation"] == pytest.approx(ref.violation, rel=1e-12, abs=1e-15)
+    assert got["constraints_active"] == ref.constraints_active.tolist()
+    assert got["build_time"] >= 0 and got["solve_time"] >= 0
+
+
+def test_solve_osqp_against_daqp(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Two backends through the CLI: OSQP (ADMM) within its tolerance of DAQP (exact)."""
+    path = _write(tmp_path / "p.json", json.dumps(_paper_problem_json()))
+    a = _solve_json(["solve", path, "--solver", "osqp", "--no-fast-path"], capsys)
+    b = _solve_json(["solve", path, "--solver", "daqp", "--no-fast-path"], capsys)
+    assert a["status"] == b["status"] == "optimal"
+    np.testing.assert_allclose(a["du"], b["du"], rtol=0, atol=1e-5)
+    assert a["violation"] <= 1e-5 and b["violation"] <= 1e-9
+    assert any(b["constraints_active"])  # the bounds are active: not the closed form
+
+
+def test_solve_closed_form_statuses_by_hand(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path / "hand.json", json.dumps(HAND_PROBLEM))
+    cf = _solve_json(["solve", path, "--solver", "closed-form"], capsys)
+    assert cf["status"] == "unconstrained_violates"
+    assert cf["du"] == pytest.approx([0.6], abs=1e-12)
+    assert cf["violation"] == pytest.approx(0.35, abs=1e-12)  # 0.6 - 0.25 over du_max
+    clipped = _solve_json(["solve", path, "--solver", "closed-form-clipped"], capsys)
+    assert clipped["status"] == "infeasible_clipped"
+    assert clipped["du"] == [0.25] and clipped["violation"] == 0.0
+    assert clipped["cost"] == pytest.approx(0.8125, abs=1e-12)  # (1-0.25)² + (1-0.5)²
+    loose = _write(
+        tmp_path / "loose.json", json.dumps({**HAND_PROBLEM, "constraints": {"du_max": None}})
+    )
+    assert _solve_json(["solve", loose, "--solver", "closed-form"], capsys)["status"] == "optimal"
+
+
+def test_solve_reads_stdin(monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    monkeypatch.setattr("sys.stdin", io.StringIO(json.dumps(HAND_PROBLEM)))
+    out = _solve_json(["solve", "-", "--solver", "daqp"], capsys)
+    assert out["du"] == pytest.approx([0.25], abs=1e-9)
+
+
+def test_solve_infeasible_prints_null_not_nan(tmp_path: Path, capsys) -> None:
+    data = {**_paper_problem_json(), "u_prev": 10.0}  # far above u_max with a slew limit
+    path = _write(tmp_path / "inf.json", json.dumps(data))
+    assert main(["solve", path, "--solver", "daqp"]) == 0
+    text = capsys.readouterr().out
+    assert "NaN" not in text
+    got = json.loads(text)
+    assert got["status"] == "primal_infeasible" and got["du"] == [None] * 5 and got["cost"] is None
+
+
+# --- admc simulate ---------------------------------------------------------------------------
+
+
+def test_simulate_prints_metrics_and_writes_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from admc.loops import pid_loop
+    from admc.quadrotor import Quadrotor
+
+    csv, png = tmp_path / "t.csv", tmp_path / "t.png"
+    argv = ["simulate", "--controller", "pid", "--scenario", "ramp", "--t-end", "2"]
+    assert main([*argv, "--seed", "3", "--csv", str(csv), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    ref = admc.simulate(Quadrotor(), pid_loop(), admc.SCENARIOS["ramp"].with_(t_end=2.0), seed=3)
+    iae = next(ln for ln in out.splitlines() if ln.startswith("iae "))
+    assert float(iae.split()[1]) == pytest.approx(ref.metrics()["iae"], rel=1e-5)
+    df = pd.read_csv(csv)
+    np.testing.assert_allclose(df["altitude"], ref.altitude, rtol=0, atol=1e-12)
+    assert png.stat().st_size > 5000
+
+
+@pytest.mark.parametrize("controller", ["dmc", "admc"])
+def test_simulate_dmc_and_admc(controller: str, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["simulate", "--controller", controller, "--scenario", "disturbance"]
+    assert main([*argv, "--solver", "daqp", "--t-end", "3"]) == 0  # disturbance at 2 s
+    out = capsys.readouterr().out
+    assert "recovery_time" in out and "compute_median_us" in out
+
+
+# --- admc report (the real report is someone else's module: a stand-in here) ---------------
+
+
+def _fake_report(monkeypatch: pytest.MonkeyPatch, write_report: object) -> None:
+    fake = types.ModuleType("admc.report")
+    fake.write_report = write_report  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "admc.report", fake)
+
+
+def test_report_calls_write_report(tmp_path: Path, monkeypatch, capsys) -> None:
+    calls = []
+
+    def write_report(out, *, seeds=16, progress=None):
+        calls.append((out, seeds))
+        progress("figures", 1, 2)
+        progress("figures", 2, 2)
+        return Path(out) / "index.html"
+
+    _fake_report(monkeypatch, write_report)
+    assert main(["report", "--out", str(tmp_path), "--seeds", "3"]) == 0
+    captured = capsys.readouterr()
+    assert calls == [(str(tmp_path), 3)]
+    assert str(tmp_path / "index.html") in captured.out
+    assert "figures 2/2" in captured.err and "Traceback" not in captured.err
+
+
+def test_report_bad_folder_is_one_line(tmp_path: Path, monkeypatch, capsys) -> None:
+    def write_report(out, *, seeds=16, progress=None):
+        raise admc.ProblemError(f"out: {out} is a file, not a folder")
+
+    _fake_report(monkeypatch, write_report)
+    assert main(["report", "--out", str(tmp_path)]) == 2
+    assert "is a file" in _one_error_line(capsys.readouterr().err)
+
+
+def test_report_missing_from_the_build(monkeypatch, capsys) -> None:
+    monkeypatch.delattr(admc, "report", raising=False)
+    monkeypatch.setitem(sys.modules, "admc.report", None)  # import fails: ModuleNotFoundError
+    assert main(["report", "--out", "x"]) == 2
+    assert _one_error_line(capsys.readouterr().err) == "admc report: not available in this build"
+
+
+# --- admc study run --------------------------------------------------------------------------
+
+
+def test_study_run_writes_rows(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    toml = _write(
+        tmp_path / "s.toml",
+        'name = "s"\ncontroller = "dmc"\nscenarios = ["step"]\n'
+        '[fixed]\nsolver = "daqp"\n[grid]\nr = [0.01, 1.0]\n',
+    )
+    out = tmp_path / "s.csv"
+    assert main(["study", "run", toml, "--out", str(out), "--workers", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "2 rows" in captured.out and "rows 2/2" in captured.err
+    assert len(pd.read_csv(out)) == 2
+
+
+# --- real processes: the entry point and python -m admc never show a traceback ---------------
+
+
+def _run(args: list[str], **kw) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(args, capture_output=True, text=True, timeout=120, **kw)
+
+
+def test_real_process_errors_have_no_traceback(tmp_path: Path) -> None:
+    res = _run([sys.executable, "-m", "admc", "bench", "solve", "--horizons", "5"])
+    assert res.returncode == 2 and "--horizons" in _one_error_line(res.stderr)
+    exe = shutil.which("admc") or str(Path(sys.executable).with_name("admc"))
+    res = _run([exe, "solve", str(tmp_path / "missing.json")])
+    assert res.returncode == 2 and "missing.json" in _one_error_line(res.stderr)
+    res = _run([exe, "--version"])
+    assert res.returncode == 0 and res.stdout == f"admc {admc.__version__}\n"
+
+
+def test_real_ctrl_c_leaves_the_study_csv_whole(tmp_path: Path) -> None:
+    """SIGINT to the whole process group mid-study: exit 130, one line, every row complete."""
+    toml = _write(
+        tmp_path / "long.toml",
+        'name = "long"\ncontroller = "dmc"\nscenarios = ["step", "ramp"]\n'
+        '[fixed]\nsolver = "daqp"\n[grid]\nr = [0.01, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0]\n',
+    )
+    out = tmp_path / "long.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "admc", "study", "run", toml, "--out", str(out), "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.exists() and out.read_text().count("\n") >= 2:  # header and one row
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert [ln for ln in err.splitlines() if not ln.startswith("  rows ")] == [
+        "admc study: interrupted"
+    ]
+    text = out.read_text()
+    assert text.endswith("\n")
+    rows = pd.read_csv(out)
+    assert 1 <= len(rows) < 14 and rows["iae"].notna().all()
