@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .exceptions import AdmcError
+from .interrupt import deferred_sigint
 
 #: Exit codes.
 EXIT_USAGE = 2
@@ -105,6 +106,12 @@ class _Progress:
             print(f"\r\033[K{text}", end=end, file=sys.stderr, flush=True)
         else:
             print(text, file=sys.stderr, flush=True)
+
+
+def _save_csv(frame: Any, path: str | Path, index: bool = False) -> None:
+    """Write a whole CSV file: a Ctrl-C waits until it is complete."""
+    with deferred_sigint():
+        frame.to_csv(path, index=index)
 
 
 def _check_solver(name: str | None) -> None:
@@ -349,11 +356,12 @@ def _simulate(args: argparse.Namespace) -> int:
     for key, value in metrics.items():
         print(f"{key:{width}s}  {value:.6g}")
     if args.csv is not None:
-        tr.to_pandas().to_csv(args.csv)
+        _save_csv(tr.to_pandas(), args.csv, index=True)
         print(f"\ntrace written to {args.csv}")
     if args.plot is not None:
         fig = tr.plot()["fig"]
-        fig.savefig(args.plot)
+        with deferred_sigint():
+            fig.savefig(args.plot)
         import matplotlib.pyplot as plt
 
         plt.close(fig)
@@ -420,12 +428,12 @@ def _paper(args: argparse.Namespace) -> int:
 
     stage(1, "section 4 cases")
     s4 = paper.section4(seed=args.seed, figures=str(out))
-    s4.to_csv(out / "section4.csv", index=False)
+    _save_csv(s4, out / "section4.csv")
     print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
     print(s4[cols].to_markdown(index=False, floatfmt=".3g"), flush=True)
     stage(2, "sampling times")
     st = paper.sampling_times(seed=args.seed)
-    st.to_csv(out / "sampling_times.csv", index=False)
+    _save_csv(st, out / "sampling_times.csv")
     print("\n## §4: sampling time (step case)\n")
     keep = [
         c
@@ -446,12 +454,12 @@ def _paper(args: argparse.Namespace) -> int:
     stage(3, "margins")
     print("\n## Margins on the linear loop (python-control)\n", flush=True)
     mt = paper.margins_table()
-    mt.to_csv(out / "margins.csv", index=False)
+    _save_csv(mt, out / "margins.csv")
     print(mt.to_markdown(index=False, floatfmt=".3g"))
     stage(4, "set-point steps")
     print("\n## Set-point steps: overshoot and sustained oscillation\n", flush=True)
     ss = paper.small_steps()
-    ss.to_csv(out / "small_steps.csv", index=False)
+    _save_csv(ss, out / "small_steps.csv")
     print(
         ss.pivot_table(
             index=["controller", "move_box"],
@@ -462,15 +470,15 @@ def _paper(args: argparse.Namespace) -> int:
     stage(5, "PID derivative filter")
     print("\n## The PID's derivative filter N (hover 2 cm, 8 seeds; disturbance)\n", flush=True)
     pf = paper.pid_filter_table()
-    pf.to_csv(out / "pid_filter.csv", index=False)
+    _save_csv(pf, out / "pid_filter.csv")
     print(pf.to_markdown(index=False, floatfmt=".4g"))
     stage(6, f"seed statistics ({args.seeds} seeds)")
     print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
     progress = _Progress("runs", every=100)
     runs = paper.seed_statistics(seeds=args.seeds, progress=progress)
-    runs.to_csv(out / "seed_runs.csv", index=False)
+    _save_csv(runs, out / "seed_runs.csv")
     summary = paper.summarize_statistics(runs)
-    summary.to_csv(out / "seed_statistics.csv", index=False)
+    _save_csv(summary, out / "seed_statistics.csv")
     scols = [
         "noise",
         "case",
@@ -496,7 +504,7 @@ def _paper(args: argparse.Namespace) -> int:
     import pandas as pd
 
     rls = pd.DataFrame([paper.rls_convergence(rho) for rho in (1e6, 1e4)])
-    rls.to_csv(out / "rls_convergence.csv", index=False)
+    _save_csv(rls, out / "rls_convergence.csv")
     print(rls.to_markdown(index=False, floatfmt=".4g"))
     print(f"\nCSV files and figures (section4_<case>.png) in {out}/")
     return 0

@@ -433,3 +433,16 @@ def test_real_ctrl_c_leaves_the_study_csv_whole(tmp_path: Path) -> None:
     assert text.endswith("\n")
     rows = pd.read_csv(out)
     assert 1 <= len(rows) < 14 and rows["iae"].notna().all()
+
+
+def test_deferred_sigint_finishes_the_block_first() -> None:
+    from admc.interrupt import deferred_sigint
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_sigint():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.01)
+            done.append("written")
+    assert done == ["written"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
