@@ -591,7 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"admc {__version__}")
     parser.add_argument(
-        "--debug", action="store_true", help="show the traceback of an unexpected error"
+        "--debug", action="store_true", help="show the traceback of any error instead of one line"
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
