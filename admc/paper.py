@@ -75,20 +75,29 @@ def _row(
     return row
 
 
-def section4(seed: int = 1, dt: float = 0.025, figures: str | None = None) -> Any:
+def section4(
+    seed: int = 1,
+    dt: float = 0.025,
+    figures: str | None = None,
+    traces: dict[tuple[str, str], Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Any:
     """PID vs DMC vs ADMC on every §4 case; one row per (case, controller).
 
     With ``figures`` (a folder), also writes one PNG per case overlaying the controllers'
-    altitude and thrust, the counterparts of the paper's Figs 7-10.
+    altitude and thrust, the counterparts of the paper's Figs 7-10. ``traces``: a dict that
+    receives each run's :class:`admc.Trace` under ``(case, controller)``. ``progress(done,
+    total)`` is called after each run.
     """
     import pandas as pd
 
-    traces: dict[tuple[str, str], Any] = {}
-    rows = [
-        _row(case, name, SCENARIOS[case], dt, seed, traces=traces)
-        for case, names in CASES.items()
-        for name in names
-    ]
+    traces = {} if traces is None else traces
+    jobs = [(case, name) for case, names in CASES.items() for name in names]
+    rows = []
+    for i, (case, name) in enumerate(jobs, start=1):
+        rows.append(_row(case, name, SCENARIOS[case], dt, seed, traces=traces))
+        if progress is not None:
+            progress(i, len(jobs))
     if figures is not None:
         write_figures(traces, figures)
     return pd.DataFrame(rows)
@@ -134,40 +143,50 @@ def write_figures(traces: dict[tuple[str, str], Any], folder: str) -> list[str]:
     return paths
 
 
-def sampling_times(seed: int = 1, t_end_fine: float = 6.0) -> Any:
+def sampling_times(
+    seed: int = 1,
+    t_end_fine: float = 6.0,
+    traces: dict[tuple[str, str], Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Any:
     """§4's observation: the step case at dt = 0.1, 0.025 and 1e-4 s, every controller.
 
-    At 1e-4 s the run is shortened to ``t_end_fine`` seconds (60,000 samples).
+    At 1e-4 s the run is shortened to ``t_end_fine`` seconds (60,000 samples). ``traces``
+    receives each run's :class:`admc.Trace` under ``(f"step dt={dt:g}", controller)``;
+    ``progress(done, total)`` is called after each run.
     """
     import pandas as pd
 
     rows = []
-    for dt in SAMPLING_TIMES:
+    jobs = [(dt, name) for dt in SAMPLING_TIMES for name in ("PID", "DMC", "ADMC")]
+    for i, (dt, name) in enumerate(jobs, start=1):
         t_end = t_end_fine if dt < 1e-3 else None
-        for name in ("PID", "DMC", "ADMC"):
-            try:
-                rows.append(_row("step", name, SCENARIOS["step"], dt, seed, t_end=t_end))
-            except Exception as err:  # a controller that cannot be built at this dt is a result
-                rows.append({"case": "step", "controller": name, "dt": dt, "error": str(err)})
+        one: dict[tuple[str, str], Any] = {}
+        try:
+            rows.append(_row("step", name, SCENARIOS["step"], dt, seed, t_end=t_end, traces=one))
+        except Exception as err:  # a controller that cannot be built at this dt is a result
+            rows.append({"case": "step", "controller": name, "dt": dt, "error": str(err)})
+        if traces is not None and one:
+            traces[(f"step dt={dt:g}", name)] = one[("step", name)]
+        if progress is not None:
+            progress(i, len(jobs))
     return pd.DataFrame(rows)
 
 
-def rls_convergence(
+def rls_history(
     rho: float,
     lam: float = 0.97,
     dt: float = 0.025,
     t_end: float = 30.0,
     pwm: float = 0.1,
     seed: int = 0,
-    band: float = 0.05,
-) -> dict[str, float]:
-    """Figs 4-5: a 1 m altitude step at hover with PWM excitation; RLS from θ(0) = [1, 1, 0].
+) -> dict[str, Any]:
+    """Figs 4-5 as time series: the RLS estimates θ̂(k) of the run of :func:`rls_convergence`.
 
-    The PID-stabilised quadrotor gets a 1 m step in its altitude command at t = 1 s plus a PRBS
-    of amplitude ``pwm``; RLS (λ, P(0) = ρI) estimates θ = [a1, a2, b1] online. The reference
-    is batch least squares on the same record (:func:`admc.identify_arx`). Returns, per
-    parameter, the time it first comes within ``band`` (relative) of the reference and the time
-    after which it stays there (``inf``: never for the rest of the record), and the final error.
+    Returns ``t`` (s, shape n), ``theta`` (n × 3, the estimate of [a1, a2, b1] after the update
+    at ``t``), ``reference`` (3, batch least squares on the same record,
+    :func:`admc.identify_arx`), ``command`` (the altitude-command deviation: step plus PRBS) and
+    ``altitude`` (the deviation from hover the RLS sees).
     """
     plant = Quadrotor()
     pid = altitude_pid(plant.params, dt)
@@ -187,6 +206,39 @@ def rls_convergence(
         plant.step(pid.step(y + h0, h0 + cmd[k]), dt)
         pid.record_applied(float(plant.last_applied[0]))
     ref = identify_arx(cmd, ys, 2, 1, dt).theta
+    return {
+        "t": np.arange(n) * dt,
+        "theta": thetas,
+        "reference": np.asarray(ref, dtype=float),
+        "command": cmd,
+        "altitude": ys,
+        "rho": rho,
+        "lambda": lam,
+    }
+
+
+def rls_convergence(
+    rho: float,
+    lam: float = 0.97,
+    dt: float = 0.025,
+    t_end: float = 30.0,
+    pwm: float = 0.1,
+    seed: int = 0,
+    band: float = 0.05,
+    history: dict[str, Any] | None = None,
+) -> dict[str, float]:
+    """Figs 4-5: a 1 m altitude step at hover with PWM excitation; RLS from θ(0) = [1, 1, 0].
+
+    The PID-stabilised quadrotor gets a 1 m step in its altitude command at t = 1 s plus a PRBS
+    of amplitude ``pwm``; RLS (λ, P(0) = ρI) estimates θ = [a1, a2, b1] online. The reference
+    is batch least squares on the same record (:func:`admc.identify_arx`). Returns, per
+    parameter, the time it first comes within ``band`` (relative) of the reference and the time
+    after which it stays there (``inf``: never for the rest of the record), and the final error.
+    ``history``: the output of :func:`rls_history` for the same settings, if already computed.
+    """
+    h = history if history is not None else rls_history(rho, lam, dt, t_end, pwm, seed)
+    thetas, ref = h["theta"], h["reference"]
+    n = thetas.shape[0]
     rel_all = np.abs(thetas - ref) / np.abs(ref)
     out: dict[str, float] = {"rho": rho, "lambda": lam}
     for j, name in enumerate(("a1", "a2", "b1")):
