@@ -19,7 +19,9 @@ from __future__ import annotations
 import html
 import json
 import math
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -189,6 +191,35 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+@contextmanager
+def _single_threaded_process() -> Iterator[Any]:
+    """One fresh (spawned) worker process whose BLAS runs one thread.
+
+    The margins (large state-space frequency responses) slow down several-fold when a
+    multithreaded OpenBLAS shares two cores with the statistics' pool; a thread count can only
+    be set before numpy loads, hence a spawned process with the variables in its environment.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update(dict.fromkeys(keys, "1"))
+    try:
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        pool.submit(int).result()  # start it while the variables are set
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    try:
+        yield pool
+    finally:
+        pool.shutdown(cancel_futures=True)
 
 
 def write_report(
@@ -368,20 +399,21 @@ def write_report(
     }
 
     # 7. margins
-    mt = None
-    if margins:
-        tick("margins", 0, 1)
-        mt = paper.margins_table(n_freq=margins_n_freq)
-        metrics["margins"] = _records(mt)
-        tick("margins", 1, 1)
-
-    # 8. seed statistics (a process pool)
-    runs = paper.seed_statistics(
-        seeds=seeds,
-        cases=cases,
-        workers=workers,
-        progress=lambda d, t: tick("seed statistics", d, t),
-    )
+    # 7-8. margins in a process of their own beside the seed statistics (a process pool)
+    with _single_threaded_process() as side:
+        pending = side.submit(paper.margins_table, n_freq=margins_n_freq) if margins else None
+        runs = paper.seed_statistics(
+            seeds=seeds,
+            cases=cases,
+            workers=workers,
+            progress=lambda d, t: tick("seed statistics", d, t),
+        )
+        mt = None
+        if pending is not None:
+            tick("margins", 0, 1)
+            mt = pending.result()
+            metrics["margins"] = _records(mt)
+            tick("margins", 1, 1)
     summary = paper.summarize_statistics(runs)
     metrics["statistics"] = _records(summary)
 
