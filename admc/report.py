@@ -20,15 +20,14 @@ import html
 import json
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .exceptions import ProblemError
+from .exceptions import AdmcError, ProblemError
 
 Progress = Callable[[str, int, int], None]
 
@@ -193,33 +192,48 @@ def _versions() -> dict[str, str]:
     return out
 
 
-@contextmanager
-def _single_threaded_process() -> Iterator[Any]:
-    """One fresh (spawned) worker process whose BLAS runs one thread.
+class _SideMargins:
+    """:func:`admc.paper.margins_table` in a child interpreter whose BLAS runs one thread.
 
     The margins (large state-space frequency responses) slow down several-fold when a
-    multithreaded OpenBLAS shares two cores with the statistics' pool; a thread count can only
-    be set before numpy loads, hence a spawned process with the variables in its environment.
+    multithreaded OpenBLAS shares two busy cores with the statistics' pool, and a thread count
+    can only be set before numpy loads: hence a fresh ``python -c`` (not a spawned pool, which
+    would re-run an unguarded ``__main__``), started before the statistics and read after.
     """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
 
-    keys = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update(dict.fromkeys(keys, "1"))
-    try:
-        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        pool.submit(int).result()  # start it while the variables are set
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    try:
-        yield pool
-    finally:
-        pool.shutdown(cancel_futures=True)
+    def __init__(self, n_freq: int) -> None:
+        import subprocess
+        import sys
+
+        env = dict(os.environ)
+        env.update(
+            dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), "1")
+        )
+        code = (
+            "import pickle, sys; from admc import paper; "
+            f"sys.stdout.buffer.write(pickle.dumps(paper.margins_table(n_freq={int(n_freq)})))"
+        )
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", code],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=env,
+            cwd=str(Path(__file__).resolve().parents[1]),
+        )
+
+    def result(self) -> Any:
+        import pickle
+
+        out, err = self.proc.communicate()
+        if self.proc.returncode != 0:
+            tail = err.decode(errors="replace").strip().splitlines()[-1:]
+            raise AdmcError(f"margins: the child process failed: {' '.join(tail)}")
+        return pickle.loads(out)
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
 
 
 def write_report(
@@ -400,8 +414,8 @@ def write_report(
 
     # 7. margins
     # 7-8. margins in a process of their own beside the seed statistics (a process pool)
-    with _single_threaded_process() as side:
-        pending = side.submit(paper.margins_table, n_freq=margins_n_freq) if margins else None
+    pending = _SideMargins(margins_n_freq) if margins else None
+    try:
         runs = paper.seed_statistics(
             seeds=seeds,
             cases=cases,
@@ -414,6 +428,9 @@ def write_report(
             mt = pending.result()
             metrics["margins"] = _records(mt)
             tick("margins", 1, 1)
+    finally:
+        if pending is not None:
+            pending.kill()
     summary = paper.summarize_statistics(runs)
     metrics["statistics"] = _records(summary)
 

@@ -186,3 +186,13 @@ def test_report_in_a_browser(builds: tuple[Path, Path, list[tuple]], tmp_path: P
     assert res.returncode == 0, res.stderr[-2000:]
     assert shot.stat().st_size > 10_000
     shutil.copy(index.parent / "metrics.json", artefacts / "report-metrics.json")
+
+
+def test_margins_in_a_child_process() -> None:
+    # the real command's path (the small reports above skip the margins): same table as here
+    from admc import paper
+    from admc.report import _SideMargins
+
+    side = _SideMargins(n_freq=30).result()
+    assert list(side["controller"]) == list(paper.margins_table(n_freq=30)["controller"])
+    assert side["outer_pm_deg"].iloc[1] > 45  # DMC at the command (docs/adaptive.md: 79.6°)
