@@ -25,7 +25,7 @@ def test_readme_has_exactly_two_fresh_machine_commands() -> None:
     blocks = _bash_blocks((ROOT / "README.md").read_text())
     fresh = [b for b in blocks if b.startswith("python3 -m venv")]
     assert len(fresh) == 2
-    assert any(b.endswith("admc demo") for b in fresh)
+    assert any(b.endswith("admc report --out report") for b in fresh)
 
 
 def test_readme_closed_loop_example_runs(tmp_path, monkeypatch) -> None:
