@@ -33,7 +33,13 @@ from .problem import (
     reference_trajectory,
 )
 from .qp import clip_moves, constraint_bounds, constraint_matrix
-from .solve import CLOSED_FORMS, check_solver_name, translate_errors
+from .solve import (
+    CLOSED_FORM_TOL,
+    CLOSED_FORMS,
+    ClosedFormStatus,
+    check_solver_name,
+    translate_errors,
+)
 
 #: Measurements and set-points at or beyond this magnitude (or NaN) are not acted on: the input
 #: is held and :attr:`DMC.n_invalid` counts them. Below it no step can overflow float64.
@@ -477,7 +483,7 @@ class DMC:
         if self._oc is not None:
             self._z0[:] = self._z_init
             self._z_meas = None
-        self.last_status: Status | str = "reset"
+        self.last_status: Status | ClosedFormStatus | str = "reset"
         self.last_fallback: str | None = None
         self.last_fast_path = False
         self.last_iterations = 0
@@ -591,11 +597,17 @@ class DMC:
             return self.u_prev
         cons = self.constraints
         if self.solver == "closed-form" or not self._bounded:
-            self.last_status = Status.OPTIMAL
+            # eq. (20) as it is: honest about a bound it breaks (admc.solve.ClosedFormStatus)
+            self.last_status = (
+                ClosedFormStatus.UNCONSTRAINED_VIOLATES
+                if self._bounded and self._violation(du) > CLOSED_FORM_TOL
+                else Status.OPTIMAL
+            )
             self.last_fast_path = True
         elif self.solver == "closed-form-clipped":
+            clipped = self._violation(du) > CLOSED_FORM_TOL
             du = clip_moves(du, cons, self.u_prev)
-            self.last_status = Status.OPTIMAL
+            self.last_status = ClosedFormStatus.INFEASIBLE_CLIPPED if clipped else Status.OPTIMAL
             self.last_fast_path = True
         elif self.fast_path and self._violation(du) == 0.0:
             self.last_status = Status.OPTIMAL

@@ -141,6 +141,21 @@ class Scenario:
                 raise ProblemError(f"thrust_efficiency: must lie in (0, 1], got {eta!r}")
             object.__setattr__(self, "thrust_efficiency", eta)
 
+    @property
+    def onset(self) -> float | None:
+        """When the plant is first disturbed: the step force, the payload, the thrust loss or
+        the gust (the earliest of those present); ``None`` for an undisturbed case."""
+        times = []
+        if self.disturbance:
+            times.append(self.t_dist)
+        if self.mass_change is not None:
+            times.append(self.t_mass)
+        if self.thrust_efficiency is not None:
+            times.append(self.t_thrust)
+        if self.gust_std:
+            times.append(self.t_gust)
+        return min(times) if times else None
+
     def setpoint(self, t: float) -> float:
         """Altitude set-point :math:`h^{sp}(t)` (m)."""
         if self.reference == "hold" or t < self.t_ref:

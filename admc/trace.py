@@ -103,10 +103,14 @@ class Trace:
         ----------
         t_dist
             Disturbance onset; when given, ``recovery_time`` and ``peak_deviation`` are added
-            (recovery band: ``band`` m).
+            (recovery band: ``band`` m). Default: the scenario's :attr:`admc.Scenario.onset`
+            when the trace came from :func:`admc.simulate` on a disturbed case.
         band
             Relative settling band (and absolute recovery band in metres).
         """
+        if t_dist is None:
+            scenario = self.info.get("scenario") if isinstance(self.info, dict) else None
+            t_dist = getattr(scenario, "onset", None)
         out = _metrics.summarize(
             self.t,
             self.altitude,

@@ -296,3 +296,26 @@ def test_reset_validates() -> None:
         dmc.reset(y=math.nan)
     with pytest.raises(admc.ProblemError, match=r"^u:"):
         dmc.reset(u=math.inf)
+
+
+def test_closed_form_statuses_in_the_loop_say_when_a_bound_is_broken() -> None:
+    """A 1 m set-point with a 0.05 move box: H e's first move is far above 0.05 (checked here
+    from H and e by hand), so the closed form reports it breaks a bound, the clipped one that
+    it clipped; with no bounds active both are the QP optimum."""
+    from admc.solve import ClosedFormStatus
+    from solvers import Status
+
+    s = admc.ARXModel.paper().step_response(60)
+    cons = admc.Constraints(u_min=-10.0, u_max=10.0, du_min=-0.05, du_max=0.05)
+    for solver, status in (
+        ("closed-form", ClosedFormStatus.UNCONSTRAINED_VIOLATES),
+        ("closed-form-clipped", ClosedFormStatus.INFEASIBLE_CLIPPED),
+    ):
+        dmc = admc.DMC(s, 5, 5, 0.01, constraints=cons, solver=solver)
+        first = float(dmc.H[0] @ np.full(5, 1.0))  # e = 1 on every step of the horizon
+        assert first > 0.05
+        dmc.step(0.0, 1.0)
+        assert dmc.last_status == status and not dmc.last_status.is_optimal
+        calm = admc.DMC(s, 5, 5, 0.01, constraints=cons, solver=solver)
+        calm.step(0.0, 0.0)  # nothing to do: e = 0, H e = 0 inside every bound
+        assert calm.last_status == Status.OPTIMAL

@@ -169,3 +169,18 @@ def test_sampling_time_variants_run(dt: float, which: str) -> None:
     assert np.isfinite(tr.altitude).all()
     assert tr.deadline_miss.dtype == bool
     assert np.all((tr.compute_time > dt) == tr.deadline_miss)
+
+
+def test_metrics_take_the_disturbance_onset_from_the_scenario() -> None:
+    """The `disturbance` case's force starts at 2 s (its definition): metrics() without t_dist
+    gives the same recovery time and peak deviation as metrics(t_dist=2.0); an undisturbed case
+    has neither."""
+    from admc.loops import pid_loop
+
+    sc = SCENARIOS["disturbance"]
+    assert sc.onset == 2.0 and SCENARIOS["payload"].onset == 2.0 and SCENARIOS["ramp"].onset is None
+    tr = simulate(Quadrotor(), pid_loop(), sc)
+    auto, given = tr.metrics(), tr.metrics(t_dist=2.0)
+    assert auto["recovery_time"] == given["recovery_time"]
+    assert auto["peak_deviation"] == given["peak_deviation"] > 0.05
+    assert "recovery_time" not in simulate(Quadrotor(), pid_loop(), SCENARIOS["ramp"]).metrics()
