@@ -446,3 +446,22 @@ def test_deferred_sigint_finishes_the_block_first() -> None:
             done.append("written")
     assert done == ["written"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_closed_pipe_ends_quietly(monkeypatch, capsys) -> None:
+    """`admc ... | head`: when the reader goes away, the command stops with 141 (128 + SIGPIPE)
+    and writes nothing to stderr."""
+    import io
+
+    from admc import cli
+
+    class ClosedPipe(io.StringIO):
+        def write(self, s: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self) -> int:
+            raise ValueError("no file descriptor")
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert cli.main(["solvers"]) == 141
+    assert capsys.readouterr().err == ""
