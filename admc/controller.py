@@ -347,7 +347,7 @@ class DMC:
         self._y0 += self._s_ext * delta
         if self._oc is not None:
             self._z0 += self._zg * delta
-        self._hist[-1] += delta
+        self._hist[self._hpos] += delta
 
     # -- model -----------------------------------------------------------------------------
     def _set_model(self, s: np.ndarray) -> None:
@@ -410,11 +410,12 @@ class DMC:
     def _input_part(self, s_ext: np.ndarray) -> np.ndarray:
         """The free response's part due to the applied inputs, predicted with ``s_ext``."""
         m = s_ext.size
-        hist = self._hist  # oldest first; hist[-1] is the move applied at k-1
+        hist = self._hist  # a ring: hist[self._hpos] is the change applied at k-1
         n = hist.size
+        newest_first = hist[(self._hpos - np.arange(n)) % n]
         # y0[i] (time k+i) holds s(i+j+1) Δu(k-1-j), i.e. s_ext[min(i + j, m - 1)]
         idx = np.minimum(np.arange(m)[:, None] + np.arange(n)[None, :], m - 1)
-        return np.asarray(s_ext[idx] @ hist[::-1] + s_ext[-1] * self._hist_old, dtype=np.float64)
+        return np.asarray(s_ext[idx] @ newest_first + s_ext[-1] * self._hist_old, dtype=np.float64)
 
     def _rebuild_backend(self) -> None:
         """Set the backend up again on the current model and bounds (after a native failure)."""
@@ -477,7 +478,8 @@ class DMC:
         if y is not None:
             self._y0[:] = float(y)
         self._plan = np.zeros(self.c)
-        self._hist = np.zeros(self._s_ext.size)  # applied input changes, oldest first
+        self._hist = np.zeros(self._s_ext.size)  # applied input changes, a ring buffer
+        self._hpos = self._hist.size - 1  # where the latest change is (the next goes to 0)
         self._hist_old = 0.0  # sum of the changes older than the history
         self._d = 0.0
         if self._oc is not None:
@@ -510,7 +512,7 @@ class DMC:
         correction = u - self.u_prev
         if correction:
             self._y0 += self._s_ext * correction
-            self._hist[-1] += correction
+            self._hist[self._hpos] += correction
             if self._oc is not None:
                 self._z0 += self._zg * correction
             self.u_prev = u
@@ -683,10 +685,11 @@ class DMC:
         y0[:-1] = y0[1:]
         if move:
             y0 += self._s_ext * move
-        hist = self._hist
-        self._hist_old += hist[0]
-        hist[:-1] = hist[1:]
-        hist[-1] = move
+        # O(1) in the loop: the oldest change leaves the ring into the settled sum
+        pos = self._hpos + 1 if self._hpos + 1 < self._hist.size else 0
+        self._hist_old += self._hist[pos]
+        self._hist[pos] = move
+        self._hpos = pos
         if self._oc is not None:
             z0 = self._z0
             if self._z_meas is not None:  # fold the correction in before shifting
