@@ -112,8 +112,6 @@ class ForceObserver:
         S = solve_discrete_lyapunov(F, np.outer(self.K, self.K) * self.noise_std**2)
         self.noise_covariance = 0.5 * (S + S.T)
         self.force_std = math.sqrt(float(self.noise_covariance[2, 2]))
-        self._F = F
-        self._AK = (np.eye(3) - np.outer(self.K, C)) @ B
         self.reset()
 
     def reset(self, y: float | None = None) -> None:
