@@ -31,17 +31,8 @@ import numpy as np
 
 from .arx import ARXModel
 from .exceptions import ProblemError
-from .pid import PIDGains, _pid_polynomials, _plant_polynomials
+from .pid import PIDGains, _closed_loop_polynomials, _plant_polynomials
 from .quadrotor import QuadrotorParams
-
-
-def _closed_loop_polynomials(
-    gains: PIDGains, params: QuadrotorParams
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    num_r, num_y, den_c = _pid_polynomials(gains)
-    num_g, den_g = _plant_polynomials(params, gains.dt)
-    den = np.polyadd(np.polymul(den_c, den_g), np.polymul(num_y, num_g))
-    return num_r, num_y, den_c, num_g, den
 
 
 def _arx_from_polynomials(num: np.ndarray, den: np.ndarray, dt: float) -> ARXModel:
@@ -65,7 +56,7 @@ def loop_model(gains: PIDGains, params: QuadrotorParams | None = None) -> ARXMod
     docs/loops.md); its step response is the DMC's :math:`\mathbf s^u`.
     """
     params = params or QuadrotorParams()
-    num_r, _, _, num_g, den = _closed_loop_polynomials(gains, params)
+    num_r, _, _, num_g, _, den = _closed_loop_polynomials(gains, params)
     return _arx_from_polynomials(np.polymul(num_r, num_g), den, gains.dt)
 
 
@@ -75,7 +66,7 @@ def force_transfer_functions(
     r"""A vertical force :math:`F` (N, up) into the PID loop with the command held: to altitude
     :math:`G/(1 + C_y G)` and to thrust :math:`-C_y G/(1 + C_y G)` (deviation from hover)."""
     params = params or QuadrotorParams()
-    _, num_y, den_c, num_g, den = _closed_loop_polynomials(gains, params)
+    _, num_y, den_c, num_g, _, den = _closed_loop_polynomials(gains, params)
     to_h = control.tf(np.polymul(den_c, num_g), den, gains.dt)
     to_u = control.tf(-np.polymul(num_y, num_g), den, gains.dt)
     return to_h, to_u

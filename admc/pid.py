@@ -306,9 +306,7 @@ def altitude_closed_loop(gains: PIDGains, params: QuadrotorParams) -> control.Tr
 
     Built from the polynomials directly, so no pole-zero pair needs cancelling.
     """
-    num_r, num_y, den_c = _pid_polynomials(gains)
-    num_g, den_g = _plant_polynomials(params, gains.dt)
-    den = np.polyadd(np.polymul(den_c, den_g), np.polymul(num_y, num_g))
+    num_r, _, _, num_g, _, den = _closed_loop_polynomials(gains, params)
     return control.tf(np.polymul(num_r, num_g), den, gains.dt)
 
 
@@ -316,9 +314,7 @@ def command_to_thrust(gains: PIDGains, params: QuadrotorParams) -> control.Trans
     r""":math:`h_{ref} \to u_1`: :math:`C_r / (1 + C_y G)`, unsaturated, at hover (thrust
     deviation from the hover thrust). Its step response is what a DMC on the altitude command
     needs to predict the thrust the PID will ask for."""
-    num_r, num_y, den_c = _pid_polynomials(gains)
-    num_g, den_g = _plant_polynomials(params, gains.dt)
-    den = np.polyadd(np.polymul(den_c, den_g), np.polymul(num_y, num_g))
+    num_r, _, _, _, den_g, den = _closed_loop_polynomials(gains, params)
     return control.tf(np.polymul(num_r, den_g), den, gains.dt)
 
 
@@ -414,6 +410,17 @@ def _pid_polynomials(g: PIDGains) -> tuple[FloatArray, FloatArray, FloatArray]:
         np.asarray(num_y, dtype=np.float64),
         np.asarray(den, dtype=np.float64),
     )
+
+
+def _closed_loop_polynomials(
+    gains: PIDGains, params: QuadrotorParams
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(num_r, num_y, den_c, num_g, den_g, den)``: the PID's and the plant's polynomials and
+    the closed loop's characteristic polynomial :math:`den_c den_g + num_y num_g`."""
+    num_r, num_y, den_c = _pid_polynomials(gains)
+    num_g, den_g = _plant_polynomials(params, gains.dt)
+    den = np.asarray(np.polyadd(np.polymul(den_c, den_g), np.polymul(num_y, num_g)), dtype=float)
+    return num_r, num_y, den_c, num_g, den_g, den
 
 
 def _plant_polynomials(params: QuadrotorParams, dt: float) -> tuple[FloatArray, FloatArray]:
