@@ -91,7 +91,9 @@ def force_responses(
 # --------------------------------------------------------------------------- linear controllers
 
 
-def dmc_state_space(dmc: Any, dt: float | bool = True) -> control.StateSpace:
+def dmc_state_space(
+    dmc: Any, dt: float | bool = True, alpha: float | None = None
+) -> control.StateSpace:
     r"""The unconstrained :class:`admc.DMC` as a discrete state-space system.
 
     Inputs ``[y, d]`` (the measurement and the level given to ``feed_forward``; the set-point
@@ -107,12 +109,14 @@ def dmc_state_space(dmc: Any, dt: float | bool = True) -> control.StateSpace:
         y^{0+} = \mathrm{shift}(y^{0\prime}) + \mathbf s\,\Delta u, \quad u = u^- + \Delta u
 
     with :math:`\mathbf h_1` the first row of :math:`H` (eq. 20) and
-    :math:`\boldsymbol\alpha_i = \alpha^i` (eq. 16 with a constant set-point).
+    :math:`\boldsymbol\alpha_i = \alpha^i` (eq. 16 with a constant set-point); ``alpha``
+    overrides the DMC's own :math:`\alpha` (e.g. the one of an ADMC mode it is not in).
     """
     s = dmc._s_ext
     m, p = s.size, dmc.p
     h1 = dmc.H[0]
-    ky = float(h1 @ (dmc._alpha_pow - 1.0))
+    alpha_pow = dmc._alpha_pow if alpha is None else float(alpha) ** np.arange(1, p + 1)
+    ky = float(h1 @ (alpha_pow - 1.0))
     kx = np.zeros(m)
     kx[1 : p + 1] -= h1
     kx[0] += h1.sum()
@@ -241,8 +245,8 @@ def cascade_margins(
         active, its PID taken as the unsaturated :func:`admc.pid.pid_transfer_functions`.
     feed_forward
         For an ADMC with a force observer: analyse the disturbance mode (the estimate fed
-        forward on every sample, ``True``) or the nominal mode (``False``); default: the mode
-        it is in. Ignored for a plain DMC.
+        forward on every sample, with that mode's α, ``True``) or the nominal mode (``False``);
+        default: the state it is in. Ignored for a plain DMC.
     """
     from .pid import pid_transfer_functions
 
@@ -251,12 +255,16 @@ def cascade_margins(
     dmc = getattr(outer, "dmc", outer)
     gains = cascade.inner.gains
     dt = gains.dt
-    dmc_ss = dmc_state_space(dmc, dt)
     observer = getattr(outer, "observer", None)
+    mode_alpha = None  # default: the DMC's α as it stands (the mode it is in)
     if feed_forward is None:
         feed_forward = observer is not None and (
             getattr(outer, "always", False) or getattr(outer, "mode", "nominal") != "nominal"
         )
+    elif observer is not None:  # a mode asked for: that mode's α
+        attr = "alpha_disturbance" if feed_forward else "alpha_nominal"
+        mode_alpha = getattr(outer, attr, None)
+    dmc_ss = dmc_state_space(dmc, dt, alpha=mode_alpha)
     cr, cy = pid_transfer_functions(gains)
     num_g, den_g = _plant_polynomials(params, dt)
     syss = [

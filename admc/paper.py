@@ -463,8 +463,6 @@ def margins_table(dt: float = 0.025, n_freq: int = 400) -> Any:
         "DMC on eqs 6-7, our tuning": (dmc_loop("paper", dt=dt), None),
     }
     for name, (ctl, ff) in cases.items():
-        if ff:  # analyse the disturbance mode's α
-            ctl.outer.dmc.set_alpha(ctl.outer.alpha_disturbance)
         m = cascade_margins(ctl, params, feed_forward=ff, n_freq=n_freq)
         rows.append(
             {
