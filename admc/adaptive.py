@@ -130,7 +130,34 @@ MEASURED_RULE = SupervisorConfig(
 )
 
 
-class Supervisor:
+class _ModeSwitch:
+    """The counting both supervisors share: a switch needs ``confirm`` consecutive samples that
+    ask for it and ``dwell`` samples in the current mode; each switch is recorded."""
+
+    mode: str
+    k: int
+    _in_mode: int
+    _streak: int
+    switches: list[tuple[int, str]]
+
+    def _reset_counters(self) -> None:
+        self.mode = NOMINAL
+        self.k = 0
+        self._in_mode = 0
+        self._streak = 0
+        self.switches = []
+
+    def _confirm(self, leaving: bool, confirm: int, dwell: int) -> str:
+        self._streak = self._streak + 1 if leaving else 0
+        if self._streak >= confirm and self._in_mode >= dwell:
+            self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
+            self.switches.append((self.k - 1, self.mode))
+            self._in_mode = 0
+            self._streak = 0
+        return self.mode
+
+
+class Supervisor(_ModeSwitch):
     """Hysteresis-and-dwell mode switch on the pole distance (:func:`pole_distance`) and,
     optionally, the relative DC-gain deviation."""
 
@@ -147,13 +174,9 @@ class Supervisor:
 
     def reset(self) -> None:
         """Back to nominal, counters cleared."""
-        self.mode = NOMINAL
-        self.k = 0
-        self._in_mode = 0
-        self._streak = 0
+        self._reset_counters()
         self.distance = 0.0
         self.gain_deviation = 0.0
-        self.switches: list[tuple[int, str]] = []
 
     def update(self, poles: np.ndarray | None, gain: float | None = None) -> str:
         """Feed this sample's estimated poles and DC gain (``None``: no valid estimate).
@@ -178,13 +201,7 @@ class Supervisor:
             leaving = d > cfg.on_threshold or g > cfg.gain_on
         else:
             leaving = d < cfg.off_threshold and g < cfg.gain_off
-        self._streak = self._streak + 1 if leaving else 0
-        if self._streak >= cfg.confirm and self._in_mode >= cfg.dwell:
-            self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
-            self.switches.append((self.k - 1, self.mode))
-            self._in_mode = 0
-            self._streak = 0
-        return self.mode
+        return self._confirm(leaving, cfg.confirm, cfg.dwell)
 
 
 class _SupervisedDMC:
@@ -553,7 +570,7 @@ class ForceSupervisorConfig:
                 raise ProblemError(f"{name}: must be an integer >= {low}, got {v!r}")
 
 
-class ForceSupervisor:
+class ForceSupervisor(_ModeSwitch):
     """Hysteresis-confirm-dwell switch on the observer's force statistic
     (:class:`ForceSupervisorConfig`)."""
 
@@ -569,12 +586,8 @@ class ForceSupervisor:
 
     def reset(self) -> None:
         """Back to nominal, counters cleared."""
-        self.mode = NOMINAL
-        self.k = 0
-        self._in_mode = 0
-        self._streak = 0
+        self._reset_counters()
         self.statistic = 0.0
-        self.switches: list[tuple[int, str]] = []
 
     def update(self, force: float) -> str:
         """Feed this sample's force estimate (N); returns the mode."""
@@ -589,13 +602,7 @@ class ForceSupervisor:
             leaving = z > cfg.z_on and abs(force) > cfg.min_force
         else:
             leaving = z < cfg.z_off or abs(force) < 0.5 * cfg.min_force
-        self._streak = self._streak + 1 if leaving else 0
-        if self._streak >= cfg.confirm and self._in_mode >= cfg.dwell:
-            self.mode = DISTURBANCE if self.mode == NOMINAL else NOMINAL
-            self.switches.append((self.k - 1, self.mode))
-            self._in_mode = 0
-            self._streak = 0
-        return self.mode
+        return self._confirm(leaving, cfg.confirm, cfg.dwell)
 
 
 class ForceAdaptiveDMC(_SupervisedDMC):
