@@ -13,6 +13,9 @@ from .quadrotor import Quadrotor
 from .scenarios import Scenario
 from .trace import Trace
 
+#: The longest run :func:`simulate` accepts (samples): about a day at 1 kHz.
+MAX_SAMPLES = 10**8
+
 
 def simulate(
     plant: Quadrotor,
@@ -74,6 +77,14 @@ def simulate(
     if not callable(getattr(controller, "step", None)):
         raise ProblemError("controller: needs a step(y, setpoint) method")
     n = round(duration / dt)
+    if not 1 <= n <= MAX_SAMPLES:
+        raise ProblemError(
+            f"dt: t_end / dt = {duration / dt:.3g} samples; need 1 to {MAX_SAMPLES:.0e}"
+        )
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+    ):
+        raise ProblemError(f"seed: must be None or an integer >= 0, got {seed!r}")
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
     gust_rng = np.random.default_rng(seeds.spawn(1)[0])

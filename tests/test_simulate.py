@@ -184,3 +184,17 @@ def test_metrics_take_the_disturbance_onset_from_the_scenario() -> None:
     assert auto["recovery_time"] == given["recovery_time"]
     assert auto["peak_deviation"] == given["peak_deviation"] > 0.05
     assert "recovery_time" not in simulate(Quadrotor(), pid_loop(), SCENARIOS["ramp"]).metrics()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
+        ({"dt": 1e-300}, "dt"),
+        ({"t_end": 1e-9}, "dt"),
+    ],
+)
+def test_simulate_rejects_bad_seed_and_sample_count_before_running(kwargs, field) -> None:
+    with pytest.raises(admc.ProblemError, match=field):
+        simulate(Quadrotor(), pid_loop(), SCENARIOS["ramp"], **kwargs)
