@@ -29,11 +29,12 @@ from typing import Any
 import numpy as np
 
 from .arx import ARXModel, step_response_function
-from .controller import DMC
+from .controller import DMC, PreparedModel
 from .exceptions import AdmcError, ProblemError
+from .history import DEFAULT_HISTORY_LENGTH, History
 from .identification import excitation
 from .problem import Constraints
-from .rls import RLS, ARXRegressor
+from .rls import RLS
 
 NOMINAL = "nominal"
 DISTURBANCE = "disturbance"
@@ -54,6 +55,34 @@ def polynomial_roots(a: list[float]) -> np.ndarray:
         root = cmath.sqrt(half * half - a[1])
         return np.array([half + root, half - root], dtype=complex)
     return np.roots(np.r_[1.0, a]).astype(complex)
+
+
+def _roots_list(a: list[float]) -> list[complex]:
+    """:func:`polynomial_roots` as a list (closed form for orders 1 and 2, no array)."""
+    if len(a) == 1:
+        return [complex(-a[0])]
+    if len(a) == 2:
+        half = -0.5 * a[0]
+        root = cmath.sqrt(half * half - a[1])
+        return [half + root, half - root]
+    return polynomial_roots(a).tolist()
+
+
+def _hausdorff(p: list[complex], q: list[complex]) -> float:
+    """:func:`pole_distance` on lists (the supervisor's per-sample path)."""
+    if not p or not q:
+        return 0.0 if len(p) == len(q) else math.inf
+    worst = 0.0
+    for a, b in ((p, q), (q, p)):
+        for x in a:
+            nearest = math.inf
+            for z in b:
+                dist = abs(x - z)
+                if dist < nearest:
+                    nearest = dist
+            if nearest > worst or nearest != nearest:  # NaN propagates
+                worst = nearest
+    return worst
 
 
 def pole_distance(poles: np.ndarray, reference: np.ndarray) -> float:
@@ -168,6 +197,7 @@ class Supervisor(_ModeSwitch):
         nominal_gain: float = 1.0,
     ) -> None:
         self.nominal_poles = np.asarray(nominal_poles, dtype=complex)
+        self._nominal_list = self.nominal_poles.ravel().tolist()  # converted once
         self.nominal_gain = float(nominal_gain)
         self.config = config or SupervisorConfig()
         self.reset()
@@ -178,7 +208,7 @@ class Supervisor(_ModeSwitch):
         self.distance = 0.0
         self.gain_deviation = 0.0
 
-    def update(self, poles: np.ndarray | None, gain: float | None = None) -> str:
+    def update(self, poles: np.ndarray | list[complex] | None, gain: float | None = None) -> str:
         """Feed this sample's estimated poles and DC gain (``None``: no valid estimate).
 
         Returns the mode, ``"nominal"`` or ``"disturbance"``.
@@ -192,7 +222,9 @@ class Supervisor(_ModeSwitch):
         if poles is None:
             self._streak = 0
             return self.mode
-        self.distance = d = pole_distance(poles, self.nominal_poles)
+        if type(poles) is not list:
+            poles = np.asarray(poles, dtype=complex).ravel().tolist()
+        self.distance = d = _hausdorff(poles, self._nominal_list)
         g = 0.0
         if gain is not None and self.nominal_gain:
             g = abs(gain - self.nominal_gain) / abs(self.nominal_gain)
@@ -273,12 +305,18 @@ class AdaptiveDMC(_SupervisedDMC):
     disturbance_model
         The paper's scheme (§3.1): one fixed ARX used in ``disturbance`` mode instead of the
         running estimate (:func:`paper_disturbance_model`).
+    history_length
+        Samples kept in :attr:`history` (a ring buffer, so memory stays flat in a long flight;
+        default 24,000 = 10 min at 40 Hz).
 
     Notes
     -----
     The dither is a known input: it goes into the prediction (:meth:`admc.DMC.add_known_input`),
     so the DMC does not fight it. A model swap re-predicts the free response from the input
-    history (:meth:`admc.DMC.set_step_response`).
+    history (:meth:`admc.DMC.set_step_response`). A periodic refresh in ``disturbance`` mode
+    is spread over two samples: the step response is evaluated and its matrices built
+    (:meth:`admc.DMC.prepare_step_response`) on one, swapped in on the next; the switches
+    themselves swap a model prepared at construction.
     """
 
     def __init__(
@@ -304,6 +342,7 @@ class AdaptiveDMC(_SupervisedDMC):
         gain_bound: float = 0.5,
         min_excitation: float = 1e-4,
         disturbance_model: ARXModel | None = None,
+        history_length: int = DEFAULT_HISTORY_LENGTH,
         **dmc_kwargs: Any,
     ) -> None:
         self.nominal = nominal or ARXModel.paper()
@@ -350,7 +389,7 @@ class AdaptiveDMC(_SupervisedDMC):
         self.gain_bound = float(gain_bound)
         self.min_excitation = float(min_excitation)
         self.n_unexcited = 0
-        self._phi_prev: np.ndarray | None = None
+        self._phi_prev: list[float] | None = None
         self._s_disturbance: np.ndarray | None = None
         if disturbance_model is not None:
             if not isinstance(disturbance_model, ARXModel) or not disturbance_model.is_stable:
@@ -360,7 +399,9 @@ class AdaptiveDMC(_SupervisedDMC):
         self._last_dither = 0.0
         self._last_output: float | None = float(u0)  # the input before the first step
         self._gain = math.nan
-        self._poles = polynomial_roots(self.rls.theta[: self.nominal.na].tolist())
+        self._coef_bound = [float(math.comb(na, i + 1)) for i in range(na)]
+        self._nan_poles = [complex(math.nan, math.nan)] * na
+        self._poles: list[complex] = _roots_list(self.rls.theta[:na].tolist())
         self._dither_seq = (
             excitation("prbs", 1 << 14, dither, max(1, int(dither_hold)), dither_seed)
             if dither
@@ -372,39 +413,66 @@ class AdaptiveDMC(_SupervisedDMC):
         self.adapt = bool(adapt)
         self.p = self.dmc.p
         self._u0 = float(u0)
-        self._reg: ARXRegressor | None = None
+        self._phi: list[float] | None = None  # the regressor, eq. (8), in deviation variables
         self._y0 = 0.0
         self.mode = NOMINAL
         self.n_rejected = 0
         self.n_model_updates = 0
         self._since_refresh = 0
         self.last_estimate_ok = False
-        self.history: dict[str, list[Any]] = {
-            k: [] for k in ("mode", "theta", "poles", "trace_P", "distance", "gain_deviation")
-        }
+        # the models swapped in on a switch, prepared once (no factorisation in the loop)
+        self._prepared_nominal = self.dmc.prepare_step_response(self._s_nominal)
+        self._prepared_disturbance = (
+            None
+            if self._s_disturbance is None
+            else self.dmc.prepare_step_response(self._s_disturbance)
+        )
+        self._pending: PreparedModel | None = None  # a refresh prepared, swapped in next sample
+        # the CasADi step response evaluated through preallocated buffers (no DM conversion)
+        self._theta_in = np.zeros(na + nb)
+        self._s_out = np.zeros(n)
+        buf, self._eval_step = self._step_fn.buffer()
+        buf.set_arg(0, memoryview(self._theta_in))  # type: ignore[call-arg, arg-type]
+        buf.set_res(0, memoryview(self._s_out))  # type: ignore[call-arg, arg-type]
+        self._step_buffer = buf  # keeps the buffer (and its views) alive
+        self.history = History(
+            history_length,
+            {
+                "mode": object,
+                "theta": np.float64,
+                "poles": np.complex128,
+                "trace_P": np.float64,
+                "distance": np.float64,
+                "gain_deviation": np.float64,
+            },
+        )
 
     # controllers' interface ------------------------------------------------------------------
     def step(self, y: float, setpoint: Any) -> float:
         """One sample: estimate, supervise, maybe swap the model, then the DMC step."""
         y = float(y)
-        if self._reg is None and math.isfinite(y):
-            self._y0 = y
-            self._reg = ARXRegressor(self._na, self._nb, u_init=0.0)
+        finite = math.isfinite(y)
         poles = None
-        if self._reg is not None and math.isfinite(y):
-            phi = self._reg.phi()
-            moved = (
-                self.min_excitation <= 0
-                or self._phi_prev is None
-                or (float(np.max(np.abs(phi - self._phi_prev))) > self.min_excitation)
-            )
-            self._phi_prev = phi
+        if finite:
+            phi = self._phi
+            if phi is None:  # first sample: deviation variables around it, past at rest
+                self._y0 = y
+                phi = self._phi = [0.0] * (self._na + self._nb)
+            prev = self._phi_prev
+            threshold = self.min_excitation
+            moved = threshold <= 0 or prev is None
+            if not moved:
+                assert prev is not None
+                for a, b in zip(phi, prev, strict=True):
+                    if abs(a - b) > threshold:
+                        moved = True
+                        break
+            self._phi_prev = phi.copy()
             if moved:  # gate: no update on data that carries no information (a still hover)
-                theta = self.rls.update(phi, y - self._y0)
+                self.rls._step(phi, y - self._y0)
             else:
                 self.n_unexcited += 1
-                theta = self.rls.theta
-            poles = self._valid_poles(theta)
+            poles = self._valid_poles(self.rls._theta_list)
         mode = self.supervisor.update(poles, self._gain if poles is not None else None)
         if self.adapt:
             self._apply_mode(mode)
@@ -414,8 +482,15 @@ class AdaptiveDMC(_SupervisedDMC):
             u = self._dithered(u)
             # the dither is a known input: its effect goes into the prediction (s Δdither)
             self.dmc.add_known_input(self._last_dither - previous)
-        if self._reg is not None and math.isfinite(y):
-            self._reg.push(y - self._y0, u - self._u0)
+        if finite and self._phi is not None:  # φ(k+1) = [-y(k), -y(k-1), …, u(k), …]
+            phi = self._phi
+            na = self._na
+            if na:
+                phi[1:na] = phi[: na - 1]
+                phi[0] = -(y - self._y0)
+            if self._nb:
+                phi[na + 1 :] = phi[na:-1]
+                phi[na] = u - self._u0
         self._record()
         return u
 
@@ -445,79 +520,104 @@ class AdaptiveDMC(_SupervisedDMC):
         self.dmc.record_output(z)
 
     # internals -------------------------------------------------------------------------------
-    def _valid_poles(self, theta: np.ndarray) -> np.ndarray | None:
-        values = theta.tolist()
-        if not all(math.isfinite(v) for v in values):
+    def _valid_poles(self, values: list[float]) -> list[complex] | None:
+        """The estimate's poles if the estimate is usable (stable, positive gain near the
+        reference's), else ``None``; also sets :attr:`last_estimate_ok` and the gain."""
+        na = self._na
+        a = values[:na]
+        ok = True
+        for i, v in enumerate(a):
+            # a stable monic polynomial has |a_i| <= binom(na, i+1): anything larger (or
+            # non-finite) is rejected before its roots are computed (they cannot overflow)
+            if not abs(v) <= self._coef_bound[i]:
+                ok = False
+                break
+        b_sum = 0.0
+        for v in values[na:]:
+            b_sum += v
+        if not ok or not math.isfinite(b_sum):
             self.last_estimate_ok = False
-            self._poles = np.full(self._na, np.nan)
+            self._poles = self._nan_poles
+            self._gain = math.nan
             return None
-        a = values[: self._na]
-        poles = self._poles = polynomial_roots(a)
-        b_sum = math.fsum(values[self._na :])
-        a_sum = 1.0 + math.fsum(a)
+        poles = self._poles = _roots_list(a)
+        a_sum = 1.0
+        for v in a:
+            a_sum += v
         self._gain = b_sum / a_sum if a_sum else math.inf
         ref_gain = self.supervisor.nominal_gain
-        self.last_estimate_ok = bool(
+        self.last_estimate_ok = ok = bool(
             a_sum != 0
-            and b_sum / a_sum > 0
-            and all(abs(z) < 1.0 for z in poles.tolist())
+            and self._gain > 0
+            and all(abs(z) < 1.0 for z in poles)
             and (not ref_gain or abs(self._gain / ref_gain - 1.0) <= self.gain_bound)
         )
-        return poles if self.last_estimate_ok else None
+        return poles if ok else None
+
+    def _swap(self, model: PreparedModel | np.ndarray) -> None:
+        try:
+            self.dmc.set_step_response(model)
+            self.n_model_updates += 1
+        except AdmcError:  # never raise inside the loop; the model stays as it was
+            self.n_rejected += 1
 
     def _apply_mode(self, mode: str) -> None:
         if mode == NOMINAL:
+            self._pending = None
             if self.mode != NOMINAL:
-                try:
-                    self.dmc.set_step_response(self._s_nominal)
-                    self.n_model_updates += 1
-                except AdmcError:  # never raise inside the loop; the model stays as it was
-                    self.n_rejected += 1
+                self._swap(self._prepared_nominal)
             self.mode = NOMINAL
             return
         entering = self.mode != DISTURBANCE
-        if self._s_disturbance is not None:  # the paper's scheme: one fixed disturbance model
+        if self._prepared_disturbance is not None:  # the paper's scheme: one fixed model
             if entering:
-                try:
-                    self.dmc.set_step_response(self._s_disturbance)
-                    self.n_model_updates += 1
-                except AdmcError:
-                    self.n_rejected += 1
+                self._swap(self._prepared_disturbance)
             self.mode = DISTURBANCE
             return
         self._since_refresh += 1
-        if (entering or self._since_refresh >= self.refresh) and self.last_estimate_ok:
+        if self._pending is not None:  # prepared on the last sample: swap it in now
+            pending, self._pending = self._pending, None
+            self._swap(pending)
+        elif (entering or self._since_refresh >= self.refresh) and self.last_estimate_ok:
             self._since_refresh = 0
-            s = np.asarray(self._step_fn(self.rls.theta), dtype=np.float64).ravel()
+            self._theta_in[:] = self.rls._theta_list
+            self._eval_step()  # the CasADi step response into self._s_out
             try:
-                if not np.isfinite(s).all():
-                    raise ProblemError("step_response: non-finite")
-                self.dmc.set_step_response(s)
-                self.n_model_updates += 1
-            except AdmcError:  # a rejected model, or a backend rebuilt on the old one
+                prepared = self.dmc.prepare_step_response(self._s_out)
+            except AdmcError:  # non-finite, or G'G + rI not positive definite
                 self.n_rejected += 1
+            else:
+                if entering:  # the switch itself is not delayed
+                    self._swap(prepared)
+                else:
+                    self._pending = prepared
         self.mode = DISTURBANCE
 
     def _record(self) -> None:
-        h = self.history
-        h["mode"].append(self.mode)
-        h["theta"].append(np.array(self.rls.theta))
-        h["poles"].append(self._poles)
-        h["trace_P"].append(self.rls.trace_P)
-        h["distance"].append(self.supervisor.distance)
-        h["gain_deviation"].append(self.supervisor.gain_deviation)
+        sup = self.supervisor
+        rls = self.rls
+        self.history.record(
+            (
+                self.mode,
+                rls._theta_list,
+                self._poles,
+                rls._trace,
+                sup.distance,
+                sup.gain_deviation,
+            )
+        )
 
     # inspection ------------------------------------------------------------------------------
     def trace_fields(self) -> dict[str, Any]:
         """This sample's mode, θ, poles, tr P and pole distance, for :class:`admc.Trace`."""
-        h = self.history
+        mode, theta, poles, trace_p, distance, gain_deviation = self.history._rows[self.history.row]  # type: ignore[misc]
         return {
-            "mode": h["mode"][-1],
-            "theta": h["theta"][-1],
-            "poles": h["poles"][-1],
-            "trace_P": h["trace_P"][-1],
-            "pole_distance": h["distance"][-1],
-            "gain_deviation": h["gain_deviation"][-1],
+            "mode": mode,
+            "theta": np.array(theta),
+            "poles": np.array(poles, dtype=complex),
+            "trace_P": trace_p,
+            "pole_distance": distance,
+            "gain_deviation": gain_deviation,
         }
 
 
@@ -662,6 +762,7 @@ class ForceAdaptiveDMC(_SupervisedDMC):
         always: bool = False,
         alpha_disturbance: float | None = 0.7,
         deadband: float = 0.2,
+        history_length: int = DEFAULT_HISTORY_LENGTH,
         **dmc_kwargs: Any,
     ) -> None:
         from .observer import ForceObserver
@@ -700,7 +801,9 @@ class ForceAdaptiveDMC(_SupervisedDMC):
         self.always = bool(always)
         self.p = self.dmc.p
         self.mode = NOMINAL
-        self.history: dict[str, list[Any]] = {k: [] for k in ("mode", "force", "statistic")}
+        self.history = History(
+            history_length, {"mode": object, "force": np.float64, "statistic": np.float64}
+        )
 
     def step(self, y: float, setpoint: Any) -> float:
         """One sample: estimate the force, supervise, feed forward, then the DMC step."""
@@ -718,10 +821,7 @@ class ForceAdaptiveDMC(_SupervisedDMC):
         if not active or abs(target - self.dmc.disturbance) > self.deadband:
             self.dmc.feed_forward(target)
         u = self.dmc.step(y, setpoint)
-        h = self.history
-        h["mode"].append(self.mode)
-        h["force"].append(force)
-        h["statistic"].append(self.supervisor.statistic)
+        self.history.record((mode, force, self.supervisor.statistic))
         return u
 
     def record_applied(self, u: float) -> None:
@@ -735,12 +835,8 @@ class ForceAdaptiveDMC(_SupervisedDMC):
 
     def trace_fields(self) -> dict[str, Any]:
         """This sample's mode, force estimate and statistic, for :class:`admc.Trace`."""
-        h = self.history
-        return {
-            "mode": h["mode"][-1],
-            "force_estimate": h["force"][-1],
-            "statistic": h["statistic"][-1],
-        }
+        mode, force, statistic = self.history._rows[self.history.row]  # type: ignore[misc]
+        return {"mode": mode, "force_estimate": force, "statistic": statistic}
 
 
 # --------------------------------------------------------------------------- the paper's scheme

@@ -15,10 +15,12 @@ At each sample :math:`k` the controller
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.linalg import toeplitz
+from scipy.linalg.lapack import dposv as _dposv
 
 import solvers
 from solvers import Status
@@ -28,8 +30,6 @@ from .problem import (
     Constraints,
     DMCProblem,
     OutputConstraint,
-    dynamic_matrix,
-    gain_matrix,
     reference_trajectory,
 )
 from .qp import clip_moves, constraint_bounds, constraint_matrix
@@ -58,6 +58,35 @@ def _first_difference(z: np.ndarray, z_prev: float) -> np.ndarray:
     dz[1:] -= z[:-1]
     dz[0] -= z_prev
     return dz
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedModel:
+    r"""A validated step-response model with its matrices, ready to swap into a :class:`DMC`
+    (:meth:`DMC.prepare_step_response`).
+
+    Attributes
+    ----------
+    s
+        :math:`s(1) \dots s(N)`.
+    s_ext
+        :math:`\mathbf s` extended (settled) to the free response's length.
+    G, Gt, neg_Gt
+        The dynamic matrix of eq. (19), its transpose and negated transpose.
+    H
+        The closed-form gain of eq. (20).
+    P
+        The QP Hessian :math:`G^\top G + rI` (positive definite: its Cholesky succeeded).
+    """
+
+    owner: object
+    s: np.ndarray
+    s_ext: np.ndarray
+    G: np.ndarray
+    Gt: np.ndarray
+    neg_Gt: np.ndarray
+    H: np.ndarray
+    P: np.ndarray
 
 
 class DMC:
@@ -207,6 +236,7 @@ class DMC:
                 self._backend = solvers.get_solver(solver, **(solver_settings or {}))
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
+            self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
         self.reset(u=self._u0)
 
     # -- auxiliary output (e.g. thrust) ------------------------------------------------------
@@ -350,28 +380,81 @@ class DMC:
         self._hist[self._hpos] += delta
 
     # -- model -----------------------------------------------------------------------------
+    def prepare_step_response(self, step_response: np.ndarray) -> PreparedModel:
+        r"""Validate a step response and build its matrices, without changing the controller.
+
+        Pure: returns a :class:`PreparedModel` (:math:`\mathbf s`, :math:`G`, :math:`H` of
+        eq. 20 and the QP Hessian :math:`G^\top G + rI`) that :meth:`set_step_response` swaps
+        in with no further factorisation. The adaptive controllers prepare a model on one
+        sample and swap it in on the next, so no single sample pays for both.
+
+        Raises
+        ------
+        ProblemError
+            Too short, non-finite or too large values, or :math:`G^\top G + rI` not positive
+            definite (its Cholesky factorisation fails).
+        """
+        if isinstance(step_response, PreparedModel):
+            if step_response.owner is not self._model_key:
+                raise ProblemError("step_response: prepared for another controller")
+            return step_response
+        s = np.array(step_response, dtype=np.float64).ravel()
+        if s.size < self._n:
+            raise ProblemError(f"step_response: expected at least {self._n} values, got {s.size}")
+        return self._prepare(s[: self._n])
+
+    def _prepare(self, s: np.ndarray) -> PreparedModel:
+        if not math.isfinite(s.dot(s)):  # non-finite, or so large that G'G overflows
+            raise ProblemError("step_response: contains non-finite or too large values")
+        s_ext = np.empty(self._m)
+        s_ext[: s.size] = s
+        s_ext[s.size :] = s[-1]
+        self._s0[1:] = s[: self.p]
+        G = self._s0[self._g_index]  # G_ij = s(i - j + 1), 0 above the diagonal (eq. 19)
+        Gt = np.ascontiguousarray(G.T)
+        P = Gt @ G
+        P.flat[:: self.c + 1] += self.r
+        # H = (G'G + rI)^-1 G' (eq. 20) by Cholesky (LAPACK dposv): its success proves the QP
+        # Hessian positive definite, so no eigen-check is needed downstream
+        _, H, info = _dposv(P, Gt)
+        if info != 0 or not math.isfinite(float(np.abs(H).max())):
+            raise ProblemError(
+                "step_response: G'G + rI is not positive definite (r = 0 needs G of full "
+                "column rank)"
+            )
+        s.setflags(write=False)
+        return PreparedModel(self._model_key, s, s_ext, G, Gt, -Gt, H, P)
+
     def _set_model(self, s: np.ndarray) -> None:
-        self.step_response_ = s
         # free-response vector covers k ... k+M-1 with M >= p+1; beyond N the response is settled
-        m = max(self._n, self.p + 1)
-        self._s_ext = np.r_[s, np.full(m - s.size, s[-1])]
-        self._G = dynamic_matrix(s, self.p, self.c)
-        self._Gt = np.ascontiguousarray(self._G.T)
-        self._neg_Gt = -self._Gt
-        self._H = gain_matrix(s, self.p, self.c, self.r)
-        P = self._Gt @ self._G + self.r * np.eye(self.c)
-        self._P = 0.5 * (P + P.T)
+        self._m = max(self._n, self.p + 1)
+        self._model_key = object()  # identifies this controller's prepared models
+        self._s0 = np.zeros(self.p + 1)
+        i, j = np.indices((self.p, self.c))
+        self._g_index = np.where(i >= j, i - j + 1, 0)
+        self._install(self._prepare(np.array(s, dtype=np.float64)))
 
-    def set_step_response(self, step_response: np.ndarray, *, repredict: bool = True) -> None:
-        """Swap in a new step-response model of the same length, keeping the solver.
+    def _install(self, model: PreparedModel) -> None:
+        self.step_response_ = model.s
+        self._s_ext = model.s_ext
+        self._G, self._Gt, self._neg_Gt = model.G, model.Gt, model.neg_Gt
+        self._H, self._P = model.H, model.P
+        self._model = model
 
-        The QP Hessian is updated in place (same sparsity), so no solver is rebuilt. With
+    def set_step_response(
+        self, step_response: np.ndarray | PreparedModel, *, repredict: bool = True
+    ) -> None:
+        r"""Swap in a new step-response model of the same length, keeping the solver.
+
+        ``step_response`` is an array (at least as long as the current model; the rest is
+        ignored) or a :class:`PreparedModel` from :meth:`prepare_step_response`. The QP
+        Hessian is updated in place (same sparsity), so no solver is rebuilt. With
         ``repredict`` (default) the part of the free response due to the inputs already applied
         is predicted again with the new model from the input history (the last :math:`N`
         moves and the sum of older ones, which the truncated model treats as settled):
 
-        .. math:: y^0(k+i) \\mathrel{+}= \\sum_{j \\ge 0}
-            \\big(s_{new}(i+j+1) - s_{old}(i+j+1)\\big)\\,\\Delta u(k-1-j)
+        .. math:: y^0(k+i) \mathrel{+}= \sum_{j \ge 0}
+            \big(s_{new}(i+j+1) - s_{old}(i+j+1)\big)\,\Delta u(k-1-j)
 
         so every past move is predicted by one model, not by the models in force when each
         was made; the disturbance term and eq. (19)'s correction are kept. ``repredict=False``
@@ -380,42 +463,45 @@ class DMC:
         Raises
         ------
         ProblemError
-            Wrong length, non-finite values, or :math:`G^\\top G + rI` not positive definite.
+            Wrong length, non-finite values, or :math:`G^\top G + rI` not positive definite.
         """
-        s = np.array(step_response, dtype=np.float64).ravel()
-        if s.size < self._n:
-            raise ProblemError(f"step_response: expected at least {self._n} values, got {s.size}")
-        s = s[: self._n]
-        if not np.isfinite(s).all():
-            raise ProblemError("step_response: contains non-finite values")
-        names = ("step_response_", "_s_ext", "_G", "_Gt", "_neg_Gt", "_H", "_P")
-        old = {name: getattr(self, name) for name in names}
-        s_old = self._s_ext
         try:
-            self._set_model(s)
-            if self._backend is not None:
-                with translate_errors():
-                    self._backend.update(P=self._P)
-        except (ProblemError, ValueError) as err:
-            self.__dict__.update(old)
+            model = self.prepare_step_response(step_response)  # type: ignore[arg-type]
+        except ProblemError as err:
             raise ProblemError(f"step_response: rejected ({err})") from err
-        except SolverError:
-            # a native update failure leaves the backend unusable: rebuild it on the old model
-            self.__dict__.update(old)
-            self._rebuild_backend()
-            raise
+        old = self._model
+        if self._backend is not None:
+            try:
+                with translate_errors():
+                    # P is positive definite by construction (its Cholesky succeeded)
+                    self._backend.update_trusted_hessian(model.P)
+            except ProblemError as err:
+                raise ProblemError(f"step_response: rejected ({err})") from err
+            except SolverError:
+                # a native update failure leaves the backend unusable: rebuild it on the old model
+                self._rebuild_backend()
+                raise
+        self._install(model)
         if repredict:
-            self._y0 += self._input_part(self._s_ext) - self._input_part(s_old)
+            self._y0 += self._input_part(model.s_ext - old.s_ext)
 
     def _input_part(self, s_ext: np.ndarray) -> np.ndarray:
-        """The free response's part due to the applied inputs, predicted with ``s_ext``."""
+        r"""The free response's part due to the applied inputs, predicted with ``s_ext``.
+
+        :math:`\sum_{j=0}^{n-1} s_{ext}(\min(i + j, M - 1))\,\Delta u(k-1-j)` plus the settled
+        sum of older moves: one correlation of the padded model with the history.
+        """
         m = s_ext.size
         hist = self._hist  # a ring: hist[self._hpos] is the change applied at k-1
         n = hist.size
-        newest_first = hist[(self._hpos - np.arange(n)) % n]
-        # y0[i] (time k+i) holds s(i+j+1) Δu(k-1-j), i.e. s_ext[min(i + j, m - 1)]
-        idx = np.minimum(np.arange(m)[:, None] + np.arange(n)[None, :], m - 1)
-        return np.asarray(s_ext[idx] @ newest_first + s_ext[-1] * self._hist_old, dtype=np.float64)
+        pos = self._hpos
+        newest_first = np.concatenate((hist[pos::-1], hist[:pos:-1]))
+        padded = np.empty(m + n - 1)
+        padded[:m] = s_ext
+        padded[m:] = s_ext[-1]
+        out = np.correlate(padded, newest_first, "valid")
+        out += s_ext[-1] * self._hist_old
+        return out
 
     def _rebuild_backend(self) -> None:
         """Set the backend up again on the current model and bounds (after a native failure)."""
@@ -474,6 +560,7 @@ class DMC:
                 raise ProblemError(f"{name}: must be a finite number, got {value!r}")
         self.u_prev = self._u0 if u is None else float(u)
         self._y0 = np.zeros(self._s_ext.size)
+        self._tmp = np.empty(self._s_ext.size)
         self._started = y is not None
         if y is not None:
             self._y0[:] = float(y)
@@ -556,7 +643,11 @@ class DMC:
         y = float(y)
         y0 = self._y0
         e = self._e
-        if type(setpoint) is float and abs(y) < MAX_MAGNITUDE and abs(setpoint) < MAX_MAGNITUDE:
+        tp = type(setpoint)
+        if tp is not float and (tp is np.float64 or tp is int or tp is np.float32):
+            setpoint = float(setpoint)  # numpy scalars and ints take the fast path too
+            tp = float
+        if tp is float and abs(y) < MAX_MAGNITUDE and abs(setpoint) < MAX_MAGNITUDE:
             # scalar set-point: e = y_ref - y0[1:p+1] - (y - y0[0]) in as few numpy calls as
             # possible; y_ref(k+i) = sp + α^i (y - sp) is eq. (16) solved for a constant y_sp
             if not self._started:
@@ -634,8 +725,8 @@ class DMC:
         backend = self._backend
         assert backend is not None  # closed forms never reach here
         cons = self.constraints
-        self._lower[: self.c] = cons.u_min - self.u_prev
-        self._upper[: self.c] = cons.u_max - self.u_prev
+        self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
+        self._upper_u.fill(cons.u_max - self.u_prev)
         if self._oc is not None:
             self._output_bounds(self._lower, self._upper)
         self.last_fast_path = False
@@ -684,7 +775,9 @@ class DMC:
         y0 = self._y0
         y0[:-1] = y0[1:]
         if move:
-            y0 += self._s_ext * move
+            tmp = self._tmp
+            np.multiply(self._s_ext, move, out=tmp)
+            y0 += tmp
         # O(1) in the loop: the oldest change leaves the ring into the settled sum
         pos = self._hpos + 1 if self._hpos + 1 < self._hist.size else 0
         self._hist_old += self._hist[pos]

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -111,6 +111,60 @@ def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
     if not np.isfinite(arr).all():
         raise ProblemError(f"{name}: contains non-finite values")
     return arr
+
+
+_BIERMAN: dict[int, Callable[..., tuple[list[float], list[float], list[float], float, float]]] = {}
+
+
+def _bierman(n: int) -> Callable[..., tuple[list[float], list[float], list[float], float, float]]:
+    """Bierman's UD measurement update for ``n`` parameters as straight-line Python.
+
+    ``f(U, d, theta, h, y, inv_lam) -> (U+, d+, theta+, alpha, tr P+)`` with :math:`P = UDU^\\top`
+    (``U`` unit upper triangular, row-major flat list; ``d`` the diagonal of :math:`D`) forgotten
+    by ``inv_lam`` first; the loops of the textbook algorithm (f = U'h, v = D f,
+    alpha_j = 1 + sum_{i<=j} f_i v_i, the gain b / alpha) are unrolled once per ``n`` and
+    compiled, which makes the update about three times faster than the loops for n ~ 3.
+    """
+    fn = _BIERMAN.get(n)
+    if fn is not None:
+        return fn
+    L: list[str] = ["def _update(U, d, th, h, y, inv_lam):"]
+    L += [f"    h{i} = h[{i}]" for i in range(n)]
+    L += [f"    d{j} = d[{j}] * inv_lam" for j in range(n)]
+    L += [f"    u{i}_{j} = U[{i * n + j}]" for j in range(n) for i in range(j)]
+    for j in range(n):  # f = U' h
+        L.append(f"    f{j} = h{j}" + "".join(f" + u{i}_{j} * h{i}" for i in range(j)))
+    L.append("    a = 1.0")
+    for j in range(n):
+        L.append(f"    v{j} = d{j} * f{j}")
+        L.append(f"    an = a + f{j} * v{j}")
+        L.append(f"    d{j} *= a / an")
+        if j:
+            L.append(f"    pj = -f{j} / a")
+        for i in range(j):
+            L.append(f"    w = u{i}_{j}")
+            L.append(f"    u{i}_{j} = w + b{i} * pj")
+            L.append(f"    b{i} += w * v{j}")
+        L.append(f"    b{j} = v{j}")
+        L.append("    a = an")
+    L.append("    g = (y" + "".join(f" - h{i} * th[{i}]" for i in range(n)) + ") / a")
+    L.append("    th_new = [" + ", ".join(f"th[{i}] + b{i} * g" for i in range(n)) + "]")
+    terms = []
+    for j in range(n):
+        col = "".join(f" + u{i}_{j} * u{i}_{j}" for i in range(j))
+        terms.append(f"d{j} * (1.0{col})" if col else f"d{j}")
+    L.append("    tr = " + " + ".join(terms))
+    flat = [
+        ("1.0" if i == j else f"u{i}_{j}" if i < j else "0.0") for i in range(n) for j in range(n)
+    ]
+    L.append("    U_new = [" + ", ".join(flat) + "]")
+    L.append("    d_new = [" + ", ".join(f"d{j}" for j in range(n)) + "]")
+    L.append("    return U_new, d_new, th_new, a, tr")
+    namespace: dict[str, object] = {}
+    exec(compile("\n".join(L), f"<bierman n={n}>", "exec"), namespace)
+    fn = namespace["_update"]  # type: ignore[assignment]
+    _BIERMAN[n] = fn  # type: ignore[assignment]
+    return fn  # type: ignore[return-value]
 
 
 class RLS:
@@ -202,8 +256,8 @@ class RLS:
         self._d = [rho_f] * n
         self._P: FloatArray | None = None  # formed from U, D on demand
         self._theta_list = theta.tolist()
-        self._theta = theta
-        self._theta.setflags(write=False)
+        self._theta: FloatArray | None = theta
+        theta.setflags(write=False)
         self._trace = trace0
         self._n_updates = 0
         self._n_rejected = 0
@@ -244,7 +298,11 @@ class RLS:
     @property
     def theta(self) -> FloatArray:
         """Current estimate :math:`\\hat\\theta`, shape ``(n,)`` (read-only snapshot)."""
-        return self._theta
+        theta = self._theta
+        if theta is None:
+            theta = self._theta = np.array(self._theta_list)
+            theta.setflags(write=False)
+        return theta
 
     @property
     def P(self) -> FloatArray:
@@ -286,7 +344,7 @@ class RLS:
 
     def predict(self, phi: ArrayLike) -> float:
         """One-step prediction :math:`\\varphi^\\top\\hat\\theta`, eq. (8)."""
-        return float(np.dot(np.asarray(phi, dtype=np.float64), self._theta))
+        return float(np.dot(np.asarray(phi, dtype=np.float64), self.theta))
 
     def update(self, phi: ArrayLike, y: float) -> FloatArray:
         """Take one sample :math:`(\\varphi, y)` and return the new :math:`\\hat\\theta`.
@@ -321,74 +379,41 @@ class RLS:
         return self._update(phi_a.tolist(), y_f)
 
     def _update(self, h: list[float], y_f: float) -> FloatArray:
+        """:meth:`update` on a list (the adaptive loop's path); returns the new estimate."""
+        self._step(h, y_f)
+        return self.theta
+
+    def _step(self, h: list[float], y_f: float) -> bool:
+        """One sample on a list ``h``; False if rejected. No array is formed."""
         # Python float arithmetic: overflow gives inf/nan, never an exception or a warning.
         s = y_f
         for x in h:
             s += x * x
         if not math.isfinite(s):  # NaN/inf in phi or y, or |phi|^2 overflowing
             self._n_rejected += 1
-            return self._theta
-        n = self._n
+            return False
         # Forgetting first, reduced just enough that tr(P / lam_k) <= trace_max.
         lam = self._lam
         ratio = self._trace / self._trace_max
         bounded = ratio > lam
         if bounded:
             lam = min(1.0, ratio)
-        inv_lam = 1.0 / lam
-        U = self._U.copy()
-        d = [dj * inv_lam for dj in self._d]
-        # Bierman's UD measurement update with unit measurement weight: f = U'phi, v = D f,
-        # alpha_j = 1 + sum_{i<=j} f_i v_i; b accumulates the unnormalised gain.
-        f = h.copy()
-        for j in range(1, n):
-            acc = f[j]
-            for i in range(j):
-                acc += U[i * n + j] * h[i]
-            f[j] = acc
-        b = [0.0] * n
-        alpha = 1.0
-        for j in range(n):
-            fj = f[j]
-            vj = d[j] * fj
-            alpha_new = alpha + fj * vj
-            d[j] *= alpha / alpha_new
-            p = -fj / alpha
-            for i in range(j):
-                k = i * n + j
-                u_ij = U[k]
-                U[k] = u_ij + b[i] * p
-                b[i] += u_ij * vj
-            b[j] = vj
-            alpha = alpha_new
-        theta = self._theta_list
-        eps = y_f
-        for i in range(n):
-            eps -= h[i] * theta[i]
-        gain = eps / alpha  # K = b / alpha
-        theta_new = [theta[i] + b[i] * gain for i in range(n)]
-        trace = 0.0
-        for j in range(n):
-            col = 1.0
-            for i in range(j):
-                u_ij = U[i * n + j]
-                col += u_ij * u_ij
-            trace += d[j] * col
+        U, d, theta_new, alpha, trace = _bierman(self._n)(
+            self._U, self._d, self._theta_list, h, y_f, 1.0 / lam
+        )
         if not math.isfinite(alpha + trace + sum(theta_new)):
             self._n_rejected += 1
-            return self._theta
-        out = np.array(theta_new)
-        out.setflags(write=False)
+            return False
         self._U = U
         self._d = d
         self._P = None
         self._theta_list = theta_new
-        self._theta = out
+        self._theta = None  # the array is formed on demand (the adaptive loop reads the list)
         self._trace = trace
         self._n_updates += 1
         if bounded:
             self._n_bounded += 1
-        return out
+        return True
 
     def __repr__(self) -> str:
         return (

@@ -313,6 +313,39 @@ class Solver(abc.ABC):
             self._K[self._n :] = An
         self._setup_time = perf_counter() - t0
 
+    def update_trusted_hessian(self, P: np.ndarray) -> None:
+        """Replace ``P`` with a Hessian the caller guarantees symmetric positive definite.
+
+        For a model refresh inside a control loop (``admc.DMC.set_step_response``): the caller
+        proves definiteness itself (a successful Cholesky factorisation), so the eigenvalue check
+        of :meth:`update` is skipped; the shape and finiteness are still checked (cheap).
+
+        Raises
+        ------
+        ProblemError
+            Wrong shape or non-finite entries; nothing is changed.
+        SolverError
+            Called before :meth:`setup`, or the native update failed (call ``setup`` again).
+        """
+        if not self._ready:
+            raise SolverError(f"{self.name}: update() called before setup(qp)")
+        if type(P) is not np.ndarray or P.shape != self._pshape or P.dtype != np.float64:
+            P = np.array(self._checked_shape(P, self._pshape, "P"), dtype=np.float64)
+        if not _isfinite(float(np.abs(P).sum())):
+            raise ProblemError(f"{self.name}: update: P: contains non-finite values")
+        Pn = 0.5 * (P + P.T)  # exactly symmetric, and a private copy
+        try:
+            self._update_native(None, None, None, Pn, None)
+        except Exception as err:
+            self._ready = False
+            if isinstance(err, QPError):
+                raise
+            raise SolverError(
+                f"{self.name}: native update failed ({err}); call setup() again"
+            ) from err
+        self._P = Pn
+        self._K[: self._n] = Pn
+
     def solve_trusted(
         self,
         q: np.ndarray,
