@@ -369,8 +369,64 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_adaptive(args: argparse.Namespace) -> int:
+    from . import bench, bench_adaptive
+
+    steps = args.steps if args.steps_given else 4000
+    print(f"admc bench adaptive — {bench.machine()}")
+    print(f"AdaptiveDMC (RLS variant) p = c = 5, DAQP, {steps} closed-loop steps\n", flush=True)
+    result = bench_adaptive.run(steps=steps)
+    print(result.to_markdown())
+    return 0
+
+
+def _bench_peers(args: argparse.Namespace) -> int:
+    from . import bench, bench_peers
+    from .exceptions import ProblemError
+
+    names = tuple(args.contender) if args.contender else None
+    for name in names or ():
+        if name not in bench_peers.CONTENDERS:
+            raise ProblemError(
+                f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
+            )
+    print(f"admc bench peers — {bench.machine()}")
+    if args.scaling:
+        steps = args.steps if args.steps_given else 400
+        print(f"p = 4c, c in {bench_peers.SCALING_C}, {steps} steps per point\n", flush=True)
+        print(bench_peers.to_markdown([]).split("\n", 2)[0])
+        print(bench_peers.to_markdown([]).split("\n", 2)[1], flush=True)
+
+        def on_row(row: bench_peers.PeerRow) -> None:
+            print(bench_peers.to_markdown([row]).split("\n")[-1], flush=True)
+
+        rows = bench_peers.scaling(
+            steps=steps, contenders=names or bench_peers.SCALING_CONTENDERS, on_row=on_row
+        )
+        if args.plot:
+            fig = bench_peers.plot_scaling(rows, args.plot)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+            print(f"\nplot written to {args.plot}")
+        return 0
+    steps = args.steps if args.steps_given else 1000
+    p, c = args.horizons[0] if args.horizons else (5, 5)
+    print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
+    print(bench_peers.to_markdown(bench_peers.run(p, c, steps, names)))
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
+
+    args.steps_given = args.steps is not None
+    if args.what == "adaptive":
+        return _bench_adaptive(args)
+    if args.what == "peers":
+        return _bench_peers(args)
+    if args.steps is None:
+        args.steps = 2000
 
     for name in args.solver or []:
         _check_solver(name)
@@ -634,18 +690,35 @@ def build_parser() -> argparse.ArgumentParser:
         sub,
         "bench",
         "benchmarks: DMC.step per backend and horizon (docs/performance.md)",
-        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500",
+        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500\n"
+        "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
+        "admc bench peers --scaling --plot docs/scaling.png",
         _bench,
     )
-    bench.add_argument("what", choices=["solve"], help="which benchmark")
+    bench.add_argument(
+        "what",
+        choices=["solve", "adaptive", "peers"],
+        help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
+        "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control",
+    )
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
     bench.add_argument(
         "--horizons", nargs="+", type=_horizon_pair, metavar="P,C", help="e.g. 5,5 200,50"
     )
     bench.add_argument(
-        "--steps", type=_positive_int, default=2000, help="closed-loop steps per row"
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="closed-loop steps per row (default: solve 2000, adaptive 4000, peers 1000)",
     )
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
+    bench.add_argument(
+        "--contender", action="append", help="peers: a contender (repeatable; default: all)"
+    )
+    bench.add_argument(
+        "--scaling", action="store_true", help="peers: sweep c = 1 … 100 with p = 4c"
+    )
+    bench.add_argument("--plot", metavar="FILE", help="peers --scaling: the log-log plot")
 
     pap = _sub(
         sub,
