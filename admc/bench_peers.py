@@ -64,7 +64,12 @@ CONTENDERS: dict[str, tuple[float, int]] = {
     "do-mpc:ipopt": (1e-5, 20),
     "control:slsqp": (1e-3, 100),
 }
-OSQP_SETTINGS: dict[str, Any] = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "verbose": False}
+OSQP_SETTINGS: dict[str, Any] = {
+    "eps_abs": 1e-6,
+    "eps_rel": 1e-6,
+    "polishing": True,
+    "verbose": False,
+}
 
 
 @dataclass(frozen=True)

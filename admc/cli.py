@@ -679,7 +679,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--controller", required=True, choices=["pid", "dmc", "admc"])
     sim.add_argument("--scenario", required=True, help="a name of admc.SCENARIOS (e.g. ramp)")
-    sim.add_argument("--solver", help="QP backend of dmc/admc (default osqp)")
+    sim.add_argument("--solver", help="QP backend of dmc/admc (default auto: DAQP, else OSQP)")
     sim.add_argument("--seed", type=_int, default=1, help="seed of noise and gusts (default 1)")
     sim.add_argument("--dt", type=_positive_float, default=0.025, help="sampling time in s")
     sim.add_argument("--t-end", type=_positive_float, help="duration in s (default: scenario's)")

@@ -38,6 +38,7 @@ from .solve import (
     CLOSED_FORMS,
     ClosedFormStatus,
     check_solver_name,
+    resolve_solver,
     translate_errors,
 )
 
@@ -105,7 +106,8 @@ class DMC:
     constraints
         Thrust and slew :class:`Constraints`.
     solver
-        A :mod:`solvers` backend name or ``"closed-form"`` / ``"closed-form-clipped"``.
+        A :mod:`solvers` backend name, ``"auto"`` (default: DAQP if installed, else OSQP —
+        :func:`admc.solve.resolve_solver`) or ``"closed-form"`` / ``"closed-form-clipped"``.
     n_model
         Length of the truncated step-response model used for the free response (default: all
         of ``step_response``); beyond it the response is taken as settled at :math:`s(N)`.
@@ -148,7 +150,7 @@ class DMC:
         r: float,
         alpha: float = 0.0,
         constraints: Constraints | None = None,
-        solver: str = "osqp",
+        solver: str = "auto",
         n_model: int | None = None,
         *,
         u0: float = 0.0,
@@ -186,6 +188,7 @@ class DMC:
         if not isinstance(solver, str):
             raise ProblemError(f"solver: expected a name, got {solver!r}")
         check_solver_name(solver)
+        solver = resolve_solver(solver)
         self.p, self.c, self.r, self.alpha = proto.p, proto.c, proto.r, proto.alpha
         self.constraints = constraints
         self.solver = solver
@@ -404,8 +407,10 @@ class DMC:
         return self._prepare(s[: self._n])
 
     def _prepare(self, s: np.ndarray) -> PreparedModel:
-        if not math.isfinite(s.dot(s)):  # non-finite, or so large that G'G overflows
-            raise ProblemError("step_response: contains non-finite or too large values")
+        if not float(np.abs(s).max()) < MAX_MAGNITUDE:  # NaN fails too; G'G cannot overflow
+            raise ProblemError(
+                f"step_response: needs finite values below {MAX_MAGNITUDE:g} in magnitude"
+            )
         s_ext = np.empty(self._m)
         s_ext[: s.size] = s
         s_ext[s.size :] = s[-1]

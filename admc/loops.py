@@ -181,7 +181,7 @@ def dmc_loop(
     r: float = 0.01,
     alpha: float = 0.9,
     constraints: Constraints | None = None,
-    solver: str = "osqp",
+    solver: str = "auto",
     n_model: int | None = None,
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
@@ -227,7 +227,7 @@ def dmc_loop(
         u0=h0,
         **dmc_kwargs,
     )
-    return Cascade(dmc, pid, name=f"DMC({solver})")
+    return Cascade(dmc, pid, name=f"DMC({dmc.solver})")
 
 
 def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int:
@@ -255,7 +255,7 @@ def admc_loop(
     r: float = 0.01,
     alpha: float = 0.9,
     constraints: Constraints | None = None,
-    solver: str = "osqp",
+    solver: str = "auto",
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
     thrust_limits: bool = True,
@@ -304,7 +304,7 @@ def admc_loop(
             disturbance_response=sd,
             **adaptive_kwargs,
         )
-        return Cascade(ctl, pid, name=f"ADMC({solver})")
+        return Cascade(ctl, pid, name=f"ADMC({ctl.dmc.solver})")
     if variant not in ("rls", "paper"):
         raise ProblemError(f"variant: expected 'force', 'rls' or 'paper', got {variant!r}")
     reference = adaptive_kwargs.pop("reference", "identified")
@@ -336,7 +336,7 @@ def admc_loop(
         reference=reference,
         **adaptive_kwargs,
     )
-    return Cascade(ctl, pid, name=f"ADMC-{variant}({solver})")
+    return Cascade(ctl, pid, name=f"ADMC-{variant}({ctl.dmc.solver})")
 
 
 @lru_cache(maxsize=8)

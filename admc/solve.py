@@ -186,7 +186,8 @@ def solve(
         The instant's data.
     solver
         A :mod:`solvers` backend name (``"osqp"``, ``"daqp"``, ``"qpsolvers:<name>"``,
-        ``"casadi:<plugin>"``, ``"unconstrained"``), or ``"closed-form"`` (eq. (20),
+        ``"casadi:<plugin>"``, ``"unconstrained"``), ``"auto"`` (:func:`resolve_solver`:
+        DAQP if installed, else OSQP), or ``"closed-form"`` (eq. (20),
         :math:`H\\mathbf e`, bounds ignored) or ``"closed-form-clipped"`` (:math:`H\\mathbf e`
         clipped move by move to the bounds). :func:`available_solvers` lists them.
     fast_path
@@ -203,6 +204,7 @@ def solve(
     SolverNotFound
         Unknown or uninstalled backend.
     """
+    solver = resolve_solver(solver) if isinstance(solver, str) else solver
     t0 = time.perf_counter()
     e = problem.error
     H = problem.H
@@ -241,9 +243,27 @@ def solve(
     )
 
 
+#: What ``solver="auto"`` picks, in order: the first one installed. DAQP (dual active set,
+#: exact to rounding) is 2-100x faster than OSQP on the condensed DMC QP (dense, c <= 100
+#: variables; docs/performance.md), and OSQP takes milliseconds at c = 50.
+AUTO_ORDER = ("daqp", "osqp")
+
+
+def resolve_solver(solver: str) -> str:
+    """The backend a name stands for: ``"auto"`` -> the first of :data:`AUTO_ORDER`
+    installed; any other name unchanged."""
+    if solver != "auto":
+        return solver
+    names = solvers.available()
+    for name in AUTO_ORDER:
+        if name in names:
+            return name
+    raise SolverNotFound(f"solver: 'auto' found none of {AUTO_ORDER} installed")
+
+
 def check_solver_name(solver: str) -> None:
     """Raise :class:`SolverNotFound` unless ``solver`` is a name :func:`solve` accepts here."""
-    if solver in CLOSED_FORMS:
+    if solver in CLOSED_FORMS or solver == "auto":
         return
     names = solvers.available()
     if solver not in names:
