@@ -417,6 +417,34 @@ def _bench_peers(args: argparse.Namespace) -> int:
     return 0
 
 
+def _soak(args: argparse.Namespace) -> int:
+    from . import soak
+
+    tty = sys.stderr.isatty()
+
+    def progress(k: int, n: int) -> None:
+        if tty:
+            print(f"\r\033[K  step {k:,}/{n:,}", end="", file=sys.stderr, flush=True)
+
+    print(soak.MARKDOWN_HEAD, flush=True)
+    ok = True
+    loops = ("adaptive", "closed") if args.loop == "both" else (args.loop,)
+    for loop in loops:
+        if loop == "adaptive":
+            report = soak.soak_adaptive(args.steps or 1_000_000, args.seed, progress)
+        else:
+            report = soak.soak_closed_loop(args.steps or 100_000, args.seed, progress)
+        if tty:
+            print("\r\033[K", end="", file=sys.stderr)
+        print(report.to_markdown(), flush=True)
+        details = ", ".join(f"{k} {v:g}" for k, v in report.notes.items())
+        print(
+            f"  ({details})" + (f"; first: {report.first_exception}" if report.exceptions else "")
+        )
+        ok = ok and report.ok
+    return 0 if ok else 1
+
+
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
 
@@ -719,6 +747,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--scaling", action="store_true", help="peers: sweep c = 1 … 100 with p = 4c"
     )
     bench.add_argument("--plot", metavar="FILE", help="peers --scaling: the log-log plot")
+
+    sk = _sub(
+        sub,
+        "soak",
+        "long closed loops that must never raise (docs/reliability.md); exit 1 if one breaks",
+        "admc soak --loop adaptive --steps 1000000\nadmc soak --loop closed --steps 100000",
+        _soak,
+    )
+    sk.add_argument("--loop", choices=["adaptive", "closed", "both"], default="both")
+    sk.add_argument(
+        "--steps", type=_positive_int, help="samples (default 1e6 adaptive, 1e5 closed loop)"
+    )
+    sk.add_argument("--seed", type=_int, default=0, help="seed of noise and events")
 
     pap = _sub(
         sub,

@@ -1,0 +1,51 @@
+"""Short soaks (the full ones: ``admc soak``, docs/reliability.md): the loop contract over
+thousands of samples of noise, jumps, disturbances, plant changes and bad measurements."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from admc import ProblemError
+from admc.soak import soak_adaptive, soak_closed_loop
+
+
+def test_adaptive_soak_keeps_the_contract() -> None:
+    """10k samples: nothing raises, every input finite and in the box, P symmetric positive
+    definite (numpy's eigvalsh) and under its trace bound, switches at least a dwell apart,
+    memory flat once the history ring (500 rows here) is full."""
+    report = soak_adaptive(10_000, seed=3, history_length=500)
+    assert report.exceptions == 0, report.first_exception
+    assert report.non_finite_inputs == 0 and report.outside_box == 0
+    assert report.min_eig_P > 0 and report.max_asym_P == 0.0
+    assert report.max_trace_P <= report.trace_max
+    assert report.min_switch_interval >= report.dwell
+    assert report.notes["history_held"] == 500
+    assert report.memory_growth_mb < 20.0
+    assert report.ok
+
+
+def test_closed_loop_soak_keeps_the_contract() -> None:
+    report = soak_closed_loop(3_000, seed=5, history_length=200)
+    assert report.exceptions == 0, report.first_exception
+    assert report.non_finite_inputs == 0 and report.outside_box == 0
+    assert report.min_switch_interval >= report.dwell
+    assert np.isfinite(report.notes["highest_altitude"])
+    assert report.ok
+
+
+def test_a_broken_contract_is_reported() -> None:
+    """The report's verdict can fail: a report with an exception or a short switch interval
+    is not ok."""
+    report = soak_adaptive(200, seed=0)
+    assert report.ok
+    report.exceptions = 1
+    assert not report.ok
+    report.exceptions, report.min_switch_interval = 0, report.dwell - 1
+    assert not report.ok
+
+
+@pytest.mark.parametrize("bad", [0, 5, -1, 1.5, True])
+def test_soak_steps_are_validated(bad: object) -> None:
+    with pytest.raises(ProblemError, match="steps"):
+        soak_adaptive(bad)  # type: ignore[arg-type]
