@@ -18,8 +18,10 @@ Contenders
 - ``admc:<backend>``: :meth:`admc.DMC.step` (the closed loop's own controllers, fed the same
   measurements; they keep their own free response, which equals the driver's while their moves
   agree).
-- ``hand:daqp`` / ``hand:osqp``: a minimal hand-written DMC step on the raw ``daqp.Model`` /
-  ``osqp.OSQP`` (set up once, updated in place): the floor a wrapper can approach.
+- ``hand:daqp`` / ``hand:osqp``: a minimal hand-written DMC controller (its own free response,
+  eq. 20's moves, a feasibility test) on the raw ``daqp.Model`` / ``osqp.OSQP`` (set up once,
+  updated in place): the floor a wrapper can approach. Like ``admc:*`` it is given the
+  measurement and the set-point; the other contenders are given the QP's data only.
 - ``cvxpy:osqp``: a parametrised cvxpy problem (``Parameter`` for the target and
   :math:`u(k-1)`), warm-started OSQP.
 - ``qpsolvers:osqp`` / ``qpsolvers:daqp``: ``qpsolvers.solve_qp`` on the condensed QP.
@@ -85,6 +87,8 @@ class PeerRow:
     max_first_move_error: float
     tolerance: float
     note: str = ""
+    qp_median_us: float = float("nan")
+    qp_p99_us: float = float("nan")
 
     @property
     def agrees(self) -> bool:
@@ -114,91 +118,88 @@ class _Condensed:
         self.H = np.linalg.solve(self.P, self.Gt)
 
 
-class _HandDAQP:
-    """A minimal DMC step on a raw ``daqp.Model``: simple bounds on Δu, rows L Δu."""
+class _HandDMC:
+    """A minimal hand-written DMC controller: its own free response (eq. 19), the unconstrained
+    moves of eq. (20), a feasibility test, and the raw solver for the constrained steps — the
+    floor a wrapper can approach (no validation, no statuses, no fallbacks)."""
 
-    def __init__(self, cq: _Condensed) -> None:
-        import daqp
-
-        self.cq = cq
+    def __init__(self, cq: _Condensed, s: np.ndarray, solver: str) -> None:
+        self.cq, self.solver = cq, solver
+        m = max(s.size, cq.p + 1)
+        self.s_ext = np.r_[s, np.full(m - s.size, s[-1])]
+        self.y0 = np.zeros(m)
+        self.started = False
+        self.u_prev = 0.0
         c = cq.c
         cons = CONSTRAINTS
-        self.bu = np.r_[np.full(c, cons.du_max), np.full(c, cons.u_max)]
-        self.bl = np.r_[np.full(c, cons.du_min), np.full(c, cons.u_min)]
-        self.model = daqp.Model()
-        self.model.setup(
-            cq.P.copy(),
-            np.zeros(c),
-            cq.L.copy(),
-            self.bu.copy(),
-            self.bl.copy(),
-            np.zeros(2 * c, dtype=np.intc),
-        )
-        self.bu_k, self.bl_k = self.bu.copy(), self.bl.copy()
+        self.du_lo, self.du_hi = cons.du_min, cons.du_max
+        self.u_lo, self.u_hi = cons.u_min, cons.u_max
+        if solver == "daqp":
+            import daqp
 
-    def first_move(self, e: np.ndarray, u_prev: float) -> float:
-        cq, c = self.cq, self.cq.c
+            self.bu = np.r_[np.full(c, cons.du_max), np.full(c, cons.u_max)]
+            self.bl = np.r_[np.full(c, cons.du_min), np.full(c, cons.u_min)]
+            self.model = daqp.Model()
+            self.model.setup(
+                cq.P.copy(),
+                np.zeros(c),
+                cq.L.copy(),
+                self.bu.copy(),
+                self.bl.copy(),
+                np.zeros(2 * c, dtype=np.intc),
+            )
+        else:
+            import osqp
+            import scipy.sparse as sp
+
+            A = sp.csc_matrix(np.vstack([np.eye(c), cq.L]))
+            self.bl = np.r_[np.full(c, cons.du_min), np.full(c, cons.u_min)]
+            self.bu = np.r_[np.full(c, cons.du_max), np.full(c, cons.u_max)]
+            self.osqp = osqp.OSQP()
+            self.osqp.setup(
+                sp.triu(sp.csc_matrix(cq.P), format="csc"),
+                np.zeros(c),
+                A,
+                self.bl,
+                self.bu,
+                **OSQP_SETTINGS,
+            )
+
+    def step(self, y: float, sp: float) -> float:
+        cq, c, y0 = self.cq, self.cq.c, self.y0
+        if not self.started:
+            y0[:] = y
+            self.started = True
+        e = (sp - (y - y0[0])) - y0[1 : cq.p + 1]
         du = cq.H @ e
-        u = u_prev + np.cumsum(du)
-        cons = CONSTRAINTS
-        if (
-            du.min() >= cons.du_min
-            and du.max() <= cons.du_max
-            and u.min() >= cons.u_min
-            and u.max() <= cons.u_max
+        u = self.u_prev + np.cumsum(du)
+        if not (
+            du.min() >= self.du_lo
+            and du.max() <= self.du_hi
+            and u.min() >= self.u_lo
+            and u.max() <= self.u_hi
         ):
-            return float(du[0])
-        self.bu_k[c:] = cons.u_max - u_prev
-        self.bl_k[c:] = cons.u_min - u_prev
-        self.model.update(f=-(cq.Gt @ e), bupper=self.bu_k, blower=self.bl_k)
-        x, _fval, _flag, _info = self.model.solve()
-        return float(x[0])
-
-
-class _HandOSQP:
-    """A minimal DMC step on a raw ``osqp.OSQP`` (set up once, vectors updated in place)."""
-
-    def __init__(self, cq: _Condensed) -> None:
-        import osqp
-        import scipy.sparse as sp
-
-        self.cq = cq
-        c = cq.c
-        cons = CONSTRAINTS
-        A = sp.csc_matrix(np.vstack([np.eye(c), cq.L]))
-        self.l = np.r_[np.full(c, cons.du_min), np.full(c, cons.u_min)]
-        self.u = np.r_[np.full(c, cons.du_max), np.full(c, cons.u_max)]
-        self.solver = osqp.OSQP()
-        self.solver.setup(
-            sp.triu(sp.csc_matrix(cq.P), format="csc"),
-            np.zeros(c),
-            A,
-            self.l,
-            self.u,
-            **OSQP_SETTINGS,
+            self.bu[c:] = self.u_hi - self.u_prev
+            self.bl[c:] = self.u_lo - self.u_prev
+            if self.solver == "daqp":
+                self.model.update(f=-(cq.Gt @ e), bupper=self.bu, blower=self.bl)
+                du = self.model.solve()[0]
+            else:
+                self.osqp.update(q=-(cq.Gt @ e), l=self.bl, u=self.bu)
+                out, sys.stdout = sys.stdout, NULL_WRITER  # "Polishing not needed" (osqp#785)
+                try:
+                    du = self.osqp.solve(raise_error=False).x
+                finally:
+                    sys.stdout = out
+        move = min(
+            max(float(du[0]), self.du_lo, self.u_lo - self.u_prev),
+            self.du_hi,
+            self.u_hi - self.u_prev,
         )
-
-    def first_move(self, e: np.ndarray, u_prev: float) -> float:
-        cq, c = self.cq, self.cq.c
-        du = cq.H @ e
-        u = u_prev + np.cumsum(du)
-        cons = CONSTRAINTS
-        if (
-            du.min() >= cons.du_min
-            and du.max() <= cons.du_max
-            and u.min() >= cons.u_min
-            and u.max() <= cons.u_max
-        ):
-            return float(du[0])
-        self.l[c:] = cons.u_min - u_prev
-        self.u[c:] = cons.u_max - u_prev
-        self.solver.update(q=-(cq.Gt @ e), l=self.l, u=self.u)
-        out, sys.stdout = sys.stdout, NULL_WRITER  # OSQP prints "Polishing not needed" (osqp#785)
-        try:
-            res = self.solver.solve(raise_error=False)
-        finally:
-            sys.stdout = out
-        return float(res.x[0])
+        y0[:-1] = y0[1:]
+        y0 += self.s_ext * move
+        self.u_prev += move
+        return self.u_prev
 
 
 class _Cvxpy:
@@ -395,15 +396,12 @@ class _Timer:
     tol: float
     stride: int
     times: list[float] = field(default_factory=list)
+    qp_step: list[bool] = field(default_factory=list)
     errors: list[float] = field(default_factory=list)
     note: str = ""
 
 
 def _make(name: str, cq: _Condensed, s: np.ndarray) -> Callable[[np.ndarray, float], float]:
-    if name == "hand:daqp":
-        return _HandDAQP(cq).first_move
-    if name == "hand:osqp":
-        return _HandOSQP(cq).first_move
     if name == "cvxpy:osqp":
         return _Cvxpy(cq).first_move
     if name.startswith("qpsolvers:"):
@@ -428,17 +426,22 @@ def run(
     cq = _Condensed(s, p, c, r)
     driver = DMC(s, p, c, r, constraints=CONSTRAINTS, solver="daqp")
     timers: list[_Timer] = []
-    admc_ctls: dict[str, DMC] = {}
+    admc_ctls: dict[str, Any] = {}  # controllers: given (y, sp), keep their own free response
     for name in names:
         tol, stride = CONTENDERS.get(name, (1e-6, 1))
-        if name.startswith("admc:"):
+        if name.startswith(("admc:", "hand:")):
             backend = name.split(":", 1)[1]
-            settings = (
-                {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True} if backend == "osqp" else {}
-            )
-            admc_ctls[name] = DMC(
-                s, p, c, r, constraints=CONSTRAINTS, solver=backend, solver_settings=settings
-            )
+            if name.startswith("hand:"):
+                admc_ctls[name] = _HandDMC(cq, s, backend)
+            else:
+                settings = (
+                    {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True}
+                    if backend == "osqp"
+                    else {}
+                )
+                admc_ctls[name] = DMC(
+                    s, p, c, r, constraints=CONSTRAINTS, solver=backend, solver_settings=settings
+                )
             timers.append(_Timer(name, lambda e, u: 0.0, tol, stride))
             continue
         if p != c and name in ("do-mpc:ipopt", "control:slsqp"):
@@ -468,6 +471,7 @@ def run(
             u_prev = driver.u_prev
             u = driver.step(y, sp)
             exact = u - u_prev
+            qp = not driver.last_fast_path
             e = sp - f
             for tm in timers:
                 if tm.note or k % tm.stride:
@@ -484,6 +488,7 @@ def run(
                     move = tm.fn(e, u_prev)
                     dt_ns = time.perf_counter_ns() - t0
                 tm.times.append(dt_ns / 1e3)
+                tm.qp_step.append(qp)
                 tm.errors.append(abs(move - exact) if np.isfinite(move) else float("inf"))
             u_hist.append(u)
             y_next = -sum(PLANT_A[i] * y_hist[-1 - i] for i in range(len(PLANT_A)))
@@ -493,7 +498,9 @@ def run(
         gc.enable()
     rows = []
     for tm in timers:
-        t = np.asarray(tm.times[5:] if len(tm.times) > 20 else tm.times)
+        skip = 5 if len(tm.times) > 20 else 0
+        t = np.asarray(tm.times[skip:])
+        qp_t = t[np.asarray(tm.qp_step[skip:], dtype=bool)] if t.size else t
         if tm.note or not t.size:
             rows.append(PeerRow(tm.name, p, c, 0, np.nan, np.nan, np.nan, tm.tol, tm.note))
             continue
@@ -507,6 +514,8 @@ def run(
                 float(np.percentile(t, 99)),
                 float(np.max(tm.errors)),
                 tm.tol,
+                qp_median_us=float(np.median(qp_t)) if qp_t.size else np.nan,
+                qp_p99_us=float(np.percentile(qp_t, 99)) if qp_t.size else np.nan,
             )
         )
     return rows
@@ -514,19 +523,23 @@ def run(
 
 def to_markdown(rows: list[PeerRow]) -> str:
     """The table, with each contender's time relative to ``admc:daqp``."""
-    base = next((r.median_us for r in rows if r.contender == "admc:daqp"), np.nan)
+    base = {(r.p, r.c): r.median_us for r in rows if r.contender == "admc:daqp"}
     lines = [
-        "| contender | p | c | calls | median µs | p99 µs | × admc:daqp | max first-move error "
-        "| tolerance | agrees |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| contender | p | c | calls | median µs | p99 µs | QP-step median µs | QP-step p99 µs "
+        "| × admc:daqp | max first-move error | tolerance | agrees |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if r.note:
-            lines.append(f"| {r.contender} | {r.p} | {r.c} | – | – | – | – | – | – | {r.note} |")
+            lines.append(
+                f"| {r.contender} | {r.p} | {r.c} | – | – | – | – | – | – | – | – | {r.note} |"
+            )
             continue
+        ratio = r.median_us / base.get((r.p, r.c), np.nan)
         lines.append(
             f"| {r.contender} | {r.p} | {r.c} | {r.calls} | {r.median_us:.1f} | {r.p99_us:.1f} "
-            f"| {r.median_us / base:.1f} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
+            f"| {r.qp_median_us:.1f} | {r.qp_p99_us:.1f} "
+            f"| {ratio:.1f} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
             f"| {'yes' if r.agrees else 'NO'} |"
         )
     return "\n".join(lines)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .exceptions import ProblemError
+from .history import DEFAULT_HISTORY_LENGTH
 
 
 def _rss_mb() -> float:
@@ -127,7 +128,7 @@ def soak_adaptive(
         solver="daqp",
         supervisor=MEASURED_RULE,
         dither=0.02,
-        **({} if history_length is None else {"history_length": history_length}),
+        history_length=history_length or DEFAULT_HISTORY_LENGTH,
     )
     cons = CONSTRAINTS
     report = SoakReport("AdaptiveDMC on the ARX", steps, 0.0, dwell=MEASURED_RULE.dwell)
@@ -218,7 +219,7 @@ def soak_closed_loop(
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
     dt = 0.025
     rng = np.random.default_rng(seed)
-    ctl = admc_loop(dt=dt, **({} if history_length is None else {"history_length": history_length}))
+    ctl = admc_loop(dt=dt, history_length=history_length or DEFAULT_HISTORY_LENGTH)
     plant = Quadrotor()
     nominal_mass = plant.mass
     max_thrust = plant.params.max_thrust
