@@ -116,18 +116,28 @@ class ForceObserver:
 
     def reset(self, y: float | None = None) -> None:
         """Start at rest at altitude ``y`` (default: the first measurement), no force."""
-        self.x = np.zeros(3)
+        # the per-sample update is scalar Python arithmetic on these (3 states: faster than
+        # numpy's call overhead)
+        self._A = [[float(v) for v in row] for row in np.asarray(self.A)]
+        self._B = [float(v) for v in np.asarray(self.B).ravel()]
+        self._K = [float(v) for v in np.asarray(self.K).ravel()]
+        self._x = [0.0, 0.0, 0.0]
         self._started = False
         if y is not None:
-            self.x[0] = float(y)
+            self._x[0] = float(y)
             self._started = True
         self._u_prev = self.hover_thrust
         self.n_invalid = 0
 
     @property
+    def x(self) -> np.ndarray:
+        r"""The estimate :math:`[\hat h, \hat{\dot h}, \hat F]` (a copy)."""
+        return np.array(self._x)
+
+    @property
     def force(self) -> float:
         r""":math:`\hat F` (N, positive up)."""
-        return float(self.x[2])
+        return self._x[2]
 
     def record_applied(self, u: float) -> None:
         """The thrust the motors applied this sample (used by the next :meth:`update`)."""
@@ -146,14 +156,21 @@ class ForceObserver:
             if not valid:
                 self.n_invalid += 1
                 return self.force
-            self.x[:] = 0.0
-            self.x[0] = y
+            self._x = [y, 0.0, 0.0]
             self._started = True
             return 0.0
-        prior = self.A @ self.x + self.B * (self._u_prev - self.hover_thrust)
-        if valid:
-            self.x = prior + self.K * (y - prior[0])
+        x0, x1, x2 = self._x
+        du = self._u_prev - self.hover_thrust
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._A
+        b0, b1, b2 = self._B
+        p0 = a00 * x0 + a01 * x1 + a02 * x2 + b0 * du  # x⁻ = A x̂ + B (u - u_hover)
+        p1 = a10 * x0 + a11 * x1 + a12 * x2 + b1 * du
+        p2 = a20 * x0 + a21 * x1 + a22 * x2 + b2 * du
+        if valid:  # x̂ = x⁻ + K (y - C x⁻), C = [1, 0, 0]
+            k0, k1, k2 = self._K
+            innovation = y - p0
+            self._x = [p0 + k0 * innovation, p1 + k1 * innovation, p2 + k2 * innovation]
         else:  # no correction: the prediction is kept
             self.n_invalid += 1
-            self.x = prior
-        return float(self.x[2])
+            self._x = [p0, p1, p2]
+        return self._x[2]
