@@ -106,8 +106,10 @@ class DMC:
     constraints
         Thrust and slew :class:`Constraints`.
     solver
-        A :mod:`solvers` backend name, ``"auto"`` (default: DAQP if installed, else OSQP —
-        :func:`admc.solve.resolve_solver`) or ``"closed-form"`` / ``"closed-form-clipped"``.
+        A :mod:`solvers` backend name (default OSQP), ``"auto"`` (DAQP if installed, else
+        OSQP — :func:`admc.solve.resolve_solver`; what :func:`admc.dmc_loop` uses: an active-set
+        method is 2-100x faster on this dense QP) or ``"closed-form"`` /
+        ``"closed-form-clipped"``.
     n_model
         Length of the truncated step-response model used for the free response (default: all
         of ``step_response``); beyond it the response is taken as settled at :math:`s(N)`.
@@ -150,7 +152,7 @@ class DMC:
         r: float,
         alpha: float = 0.0,
         constraints: Constraints | None = None,
-        solver: str = "auto",
+        solver: str = "osqp",
         n_model: int | None = None,
         *,
         u0: float = 0.0,
@@ -240,6 +242,9 @@ class DMC:
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
             self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
+            self._t = np.empty(lower.size)
+        self._all_rows = self._backend is not None and self._oc is not None
+        self._bounds_step = -1
         self.reset(u=self._u0)
 
     # -- auxiliary output (e.g. thrust) ------------------------------------------------------
@@ -523,6 +528,17 @@ class DMC:
         """
         if not math.isfinite(du.dot(du)) and not np.isfinite(du).all():
             return math.inf  # NaN would compare as feasible below (max(0.0, nan) == 0.0)
+        if self._all_rows:
+            # with an auxiliary output every row of the QP is tested at once: l <= A du <= u
+            # with this sample's bounds (which the QP then reuses)
+            if self._bounds_step != self.n_steps:
+                self._step_bounds()
+            w = self._A @ du
+            t = self._t
+            np.subtract(self._lower, w, out=t)
+            worst = float(t.max())
+            np.subtract(w, self._upper, out=t)
+            return max(0.0, worst, float(t.max()))
         if self._py_check:
             cons = self.constraints
             u_min, u_max, du_min, du_max = cons.u_min, cons.u_max, cons.du_min, cons.du_max
@@ -582,6 +598,7 @@ class DMC:
         self.last_fast_path = False
         self.last_iterations = 0
         self.n_steps = 0
+        self._bounds_step = -1  # the sample whose QP bounds are in self._lower/_upper
         self.n_solves = 0
         self.n_fast_path = 0
         self.n_fallbacks = 0
@@ -726,14 +743,21 @@ class DMC:
         self._apply(float(move))
         return self.u_prev
 
-    def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
-        backend = self._backend
-        assert backend is not None  # closed forms never reach here
+    def _step_bounds(self) -> None:
+        """This sample's QP bounds: the thrust rows from u(k-1), the auxiliary rows from the
+        auxiliary free response."""
         cons = self.constraints
         self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
         self._upper_u.fill(cons.u_max - self.u_prev)
         if self._oc is not None:
             self._output_bounds(self._lower, self._upper)
+        self._bounds_step = self.n_steps
+
+    def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
+        backend = self._backend
+        assert backend is not None  # closed forms never reach here
+        if self._bounds_step != self.n_steps:
+            self._step_bounds()
         self.last_fast_path = False
         self.n_solves += 1
         q = self._neg_Gt @ e

@@ -225,7 +225,7 @@ def test_refresh_installs_the_step_response_of_the_estimate() -> None:
 def test_auto_is_daqp_when_installed() -> None:
     assert resolve_solver("auto") == ("daqp" if "daqp" in solvers.available() else "osqp")
     s = _stable_step(np.random.default_rng(1), 40)
-    assert DMC(s, 10, 3, 0.1, constraints=CONS).solver == resolve_solver("auto")
+    assert DMC(s, 10, 3, 0.1, constraints=CONS, solver="auto").solver == resolve_solver("auto")
 
 
 @pytest.mark.parametrize("kind", [np.float64, np.float32, int, float])
