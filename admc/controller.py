@@ -243,6 +243,8 @@ class DMC:
             self._lower, self._upper = lower, upper
             self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
             self._t = np.empty(lower.size)
+            if self._oc is not None:
+                self._bind_output_views()
         self._all_rows = self._backend is not None and self._oc is not None
         self._bounds_step = -1
         self.reset(u=self._u0)
@@ -273,6 +275,7 @@ class DMC:
         self._zl = np.empty(self._Az.shape[0])
         self._zu = np.empty(self._Az.shape[0])
         self._z0 = np.full(m, z0)
+        self._ztmp = np.empty(m)
         self._z_meas: float | None = None
 
     def _z_free(self) -> tuple[np.ndarray, float]:
@@ -295,6 +298,37 @@ class DMC:
             dz = _first_difference(zf, z_prev)
             lower[k + h : k + 2 * h] = oc.rate_lower - dz
             upper[k + h : k + 2 * h] = oc.rate_upper - dz
+
+    def _bind_output_views(self) -> None:
+        """Views into the QP bounds and the auxiliary free response, so that the per-sample
+        bounds are written by a few ufuncs with ``out=`` and no temporaries."""
+        h, k = self._zh, 2 * self.c
+        self._zv = self._z0[1 : h + 1]  # z0 is only ever changed in place
+        self._zf_buf = np.empty(h)
+        self._dz_buf = np.empty(h)
+        self._lz, self._uz = self._lower[k : k + h], self._upper[k : k + h]
+        self._lr, self._ur = self._lower[k + h : k + 2 * h], self._upper[k + h : k + 2 * h]
+
+    def _output_bounds_fast(self) -> None:
+        """:meth:`_output_bounds` into ``self._lower``/``self._upper`` (same values)."""
+        oc = self._oc
+        assert oc is not None
+        zf = self._zf_buf
+        z0 = self._z0
+        if self._z_meas is None:
+            np.copyto(zf, self._zv)
+            z_prev = float(z0[0])
+        else:
+            np.add(self._zv, self._z_meas - z0[0], out=zf)
+            z_prev = self._z_meas
+        np.subtract(oc.lower, zf, out=self._lz)
+        np.subtract(oc.upper, zf, out=self._uz)
+        if self._z_rate:
+            dz = self._dz_buf
+            np.subtract(zf[1:], zf[:-1], out=dz[1:])
+            dz[0] = zf[0] - z_prev
+            np.subtract(oc.rate_lower, dz, out=self._lr)
+            np.subtract(oc.rate_upper, dz, out=self._ur)
 
     def _output_violation(self, du: np.ndarray) -> float:
         oc = self._oc
@@ -750,7 +784,7 @@ class DMC:
         self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
         self._upper_u.fill(cons.u_max - self.u_prev)
         if self._oc is not None:
-            self._output_bounds(self._lower, self._upper)
+            self._output_bounds_fast()
         self._bounds_step = self.n_steps
 
     def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
@@ -819,7 +853,9 @@ class DMC:
                 self._z_meas = None
             z0[:-1] = z0[1:]
             if move:
-                z0 += self._zg * move
+                ztmp = self._ztmp
+                np.multiply(self._zg, move, out=ztmp)
+                z0 += ztmp
         self.u_prev += move
 
     @property
