@@ -39,14 +39,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import casadi as ca
-import control
 import numpy as np
 import numpy.typing as npt
 
+from . import codegen as _codegen
 from .exceptions import ProblemError, SolverError
+
+if TYPE_CHECKING:  # python-control costs ~1.7 s to import: only linearize() needs it
+    import control
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -226,9 +229,19 @@ def inputs_from_rotor_speeds(omega: npt.ArrayLike, params: QuadrotorParams) -> F
     return mixer_matrix(params) @ (w * w)
 
 
+@lru_cache(maxsize=16)
+def _mixer_pair(params: QuadrotorParams) -> tuple[FloatArray, FloatArray]:
+    """:math:`M` and :math:`M^{-1}` of ``params``, computed once (read-only)."""
+    m = mixer_matrix(params)
+    m_inv = np.asarray(np.linalg.inv(m), dtype=np.float64)
+    m.setflags(write=False)
+    m_inv.setflags(write=False)
+    return m, m_inv
+
+
 def rotor_speeds_squared_from_inputs(u: npt.ArrayLike, params: QuadrotorParams) -> FloatArray:
     r"""Exact inverse :math:`\omega^2 = M^{-1} u`; entries may be negative (infeasible input)."""
-    w2 = np.linalg.solve(mixer_matrix(params), _vector("u", u, NU))
+    w2 = _mixer_pair(params)[1] @ _vector("u", u, NU)
     return np.asarray(w2, dtype=np.float64)
 
 
@@ -256,9 +269,17 @@ def limit_input(
 
     In order: clamp :math:`u_1` to :math:`[0, T_{max}]`; limit its change to
     :math:`|u_1 - u_1^{prev}| \le \dot T_{max}\,\Delta t`; map to rotors with
-    :math:`M^{-1}` and clip each :math:`\omega_i^2` to :math:`[0, \omega_{max}^2]`; map back.
-    With zero torques the last step changes nothing, so :math:`u_1` is exactly the clamped,
-    slew-limited command; with large torques the per-rotor clip shares the headroom.
+    :math:`M^{-1}` (computed once per ``params``) and clip each :math:`\omega_i^2` to
+    :math:`[0, \omega_{max}^2]`; map back as
+
+    .. math::
+
+        u = u_{lim} + M\,(\mathrm{clip}(\omega^2) - \omega^2) \;(= M\,\mathrm{clip}(\omega^2)),
+
+    which is bitwise :math:`u_{lim}` when no rotor is clipped. With zero torques the clip acts
+    at most by rounding at :math:`T_{max}`, so :math:`u_1` is the clamped, slew-limited
+    command; with large torques the per-rotor clip shares the headroom. :class:`Quadrotor`
+    evaluates the same formula inside its compiled step.
 
     Parameters
     ----------
@@ -281,10 +302,25 @@ def limit_input(
     prev = _finite("previous_thrust", previous_thrust)
     u1 = min(max(float(u[0]), 0.0), params.max_thrust)
     rate = params.thrust_slew_rate * h
-    u1 = min(max(u1, prev - rate), prev + rate)
-    u[0] = u1
-    w2 = np.clip(np.linalg.solve(mixer_matrix(params), u), 0.0, params.max_rotor_speed**2)
-    return mixer_matrix(params) @ w2, w2
+    u[0] = min(max(u1, prev - rate), prev + rate)
+    m, m_inv = _mixer_pair(params)
+    w2 = m_inv @ u
+    w2_clipped = np.clip(w2, 0.0, params.max_rotor_speed**2)
+    # u + M (clip(w2) - w2) rather than M clip(w2): bitwise u when no rotor is clipped
+    return u + m @ (w2_clipped - w2), w2_clipped
+
+
+def _limit_expr(u_cmd: Any, previous_thrust: Any, dt: Any, params: QuadrotorParams) -> Any:
+    """:func:`limit_input` as CasADi expressions: ``(applied, omega_sq)``."""
+    u1 = ca.fmin(ca.fmax(u_cmd[0], 0.0), params.max_thrust)
+    if math.isfinite(params.thrust_slew_rate):  # an infinite rate is no limit (and no inf in C)
+        rate = params.thrust_slew_rate * dt
+        u1 = ca.fmin(ca.fmax(u1, previous_thrust - rate), previous_thrust + rate)
+    u = ca.vertcat(u1, u_cmd[1], u_cmd[2], u_cmd[3])
+    m, m_inv = _mixer_pair(params)
+    w2 = ca.mtimes(ca.DM(m_inv), u)
+    w2_clipped = ca.fmin(ca.fmax(w2, 0.0), params.max_rotor_speed**2)
+    return u + ca.mtimes(ca.DM(m), w2_clipped - w2), w2_clipped
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -373,6 +409,67 @@ def rk4_step_function(params: QuadrotorParams, substeps: int = 1) -> Any:
         k4 = f(xk + h * k3, u, p)
         xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return ca.Function("quadrotor_rk4", [x, u, p, dt], [xk], ["x", "u", "p", "dt"], ["x_next"])
+
+
+#: Layout of the second input ``w`` of :func:`plant_step_function`.
+STEP_INPUT_NAMES: tuple[str, ...] = (
+    *INPUT_NAMES,
+    "previous_thrust",
+    "mass",
+    "disturbance",
+    "thrust_efficiency",
+    "dt",
+)
+#: Layout of the second output ``aux`` of :func:`plant_step_function`.
+STEP_OUTPUT_NAMES: tuple[str, ...] = (
+    *INPUT_NAMES,
+    "omega1_sq",
+    "omega2_sq",
+    "omega3_sq",
+    "omega4_sq",
+)
+_W_U1, _W_PREV, _W_MASS, _W_DIST, _W_ETA, _W_DT = (
+    STEP_INPUT_NAMES.index(name)
+    for name in ("u1", "previous_thrust", "mass", "disturbance", "thrust_efficiency", "dt")
+)
+
+
+@lru_cache(maxsize=16)
+def plant_step_function(params: QuadrotorParams, substeps: int = 1) -> Any:
+    r"""All of :meth:`Quadrotor.step` (RK4) as one CasADi ``SX`` ``Function``.
+
+    ``(x[12], w[9]) -> (x_next[12], aux[8])`` with
+    ``w = [u_cmd (4), previous_thrust, mass, disturbance, thrust_efficiency, dt]``
+    (:data:`STEP_INPUT_NAMES`) and ``aux = [applied (4), omega_sq (4)]``: the motor limits
+    of :func:`limit_input`, the efficiency
+    :math:`u_{eff} = [\eta u_1, \eta\tau_\phi, \eta\tau_\theta, \tau_\psi]` and
+    :func:`rk4_step_function` on :math:`u_{eff}`, in one expression graph that CasADi can
+    generate C for (:mod:`admc.codegen`).
+    """
+    rk4 = rk4_step_function(params, substeps)
+    x, w = ca.SX.sym("x", NX), ca.SX.sym("w", len(STEP_INPUT_NAMES))
+    applied, w2 = _limit_expr(w[0:NU], w[_W_PREV], w[_W_DT], params)
+    eta = w[_W_ETA]
+    u_eff = ca.vertcat(eta * applied[0], eta * applied[1], eta * applied[2], applied[3])
+    x_next = rk4(x, u_eff, ca.vertcat(w[_W_MASS], w[_W_DIST]), w[_W_DT])
+    return ca.Function(
+        "admc_quadrotor_plant",
+        [x, w],
+        [x_next, ca.vertcat(applied, w2)],
+        ["x", "w"],
+        ["x_next", "aux"],
+    )
+
+
+@lru_cache(maxsize=16)
+def _plant_kernel(params: QuadrotorParams, substeps: int, compile_c: bool) -> tuple[Any, str]:
+    """The step function to call and its kind: ``"c"`` (generated, compiled) or ``"casadi"``."""
+    f = plant_step_function(params, substeps)
+    if compile_c:
+        lib = _codegen.compiled(f)
+        if lib is not None:
+            return lib, "c"
+    return f, "casadi"
 
 
 def cvodes_step_function(
@@ -488,6 +585,8 @@ def linearize(
     jac = ca.Function("quadrotor_jac", [x, u, ps], [ca.jacobian(f, x), ca.jacobian(f, u), f])
     A_dm, B_dm, f_dm = jac(x0, u0, p)
     A, B = np.array(A_dm, dtype=np.float64), np.array(B_dm, dtype=np.float64)
+    import control
+
     sys_c = control.ss(
         A,
         B,
@@ -520,6 +619,8 @@ def altitude_channel(
     the ZOH discretisation :math:`G(z) = \frac{\Delta t^2}{2m}\frac{z + 1}{(z - 1)^2}`.
     """
     m = params.mass if mass is None else _positive("mass", mass)
+    import control
+
     sys = control.ss(
         [[0.0, 1.0], [0.0, 0.0]],
         [[0.0], [1.0 / m]],
@@ -558,14 +659,23 @@ class Quadrotor:
     as unchanged. ``last_applied`` stays :math:`u`, what the motors were commanded after the
     limits (all a flight controller knows), not the force produced.
 
+    With RK4 the limits, :math:`u_{eff}` and the integration are one CasADi function
+    (:func:`plant_step_function`), compiled to C when a C compiler is at hand
+    (:mod:`admc.codegen`, ``backend == "c"``) and otherwise run by CasADi
+    (``backend == "casadi"``); both are called through ``Function.buffer()`` on arrays the
+    plant owns, so a step allocates almost nothing.
+
     Parameters
     ----------
     params
         Plant parameters (default: Table 1 and docs/plant.md).
     integrator
-        ``"rk4"`` (one CasADi RK4 ``Function``, fast) or ``"cvodes"`` (reference).
+        ``"rk4"`` (one CasADi function, fast) or ``"cvodes"`` (reference).
     substeps
         RK4 sub-steps per ``step``.
+    codegen
+        With RK4, use the generated C when it can be built (the default); ``False`` keeps
+        CasADi's own evaluation. Either computes the same numbers (to rounding).
     """
 
     def __init__(
@@ -574,18 +684,47 @@ class Quadrotor:
         *,
         integrator: Literal["rk4", "cvodes"] = "rk4",
         substeps: int = 1,
+        codegen: bool = True,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
         if not isinstance(self.params, QuadrotorParams):
             raise ProblemError(f"params: expected QuadrotorParams, got {type(params).__name__}")
-        if integrator == "rk4":
-            self._step_fn = rk4_step_function(self.params, substeps)
-        elif integrator == "cvodes":
-            self._step_fn = cvodes_step_function(self.params)
-        else:
+        if integrator not in ("rk4", "cvodes"):
             raise ProblemError(f"integrator: must be 'rk4' or 'cvodes', got {integrator!r}")
+        try:
+            whole = int(substeps) == substeps and substeps >= 1
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole:
+            raise ProblemError(f"substeps: must be an integer >= 1, got {substeps!r}")
         self.integrator = integrator
-        self._mixer = mixer_matrix(self.params)
+        # the plant's own arrays; the step functions read and write them in place
+        self._w = np.zeros(len(STEP_INPUT_NAMES))
+        self._aux = np.zeros(len(STEP_OUTPUT_NAMES))
+        self._xs = (np.zeros(NX), np.zeros(NX))
+        self._phase = 0
+        self._x = self._xs[0]
+        self._torques = False  # some torque in _w is non-zero
+        self._cvodes: Any = None
+        self._triggers: tuple[Any, ...] = ()
+        if integrator == "rk4":
+            kernel, self.backend = _plant_kernel(
+                self.params, int(substeps), bool(codegen) and codegen_enabled()
+            )
+            # ping-pong: trigger i reads state i and writes state 1 - i (no copy per step)
+            buffers = []
+            for i in (0, 1):
+                buf, trigger = kernel.buffer()
+                buf.set_arg(0, _view(self._xs[i]))
+                buf.set_arg(1, _view(self._w))
+                buf.set_res(0, _view(self._xs[1 - i]))
+                buf.set_res(1, _view(self._aux))
+                buffers.append((buf, trigger))
+            self._buffers = buffers  # keeps the buffers alive with the arrays they point to
+            self._triggers = (buffers[0][1], buffers[1][1])
+        else:
+            self._cvodes = cvodes_step_function(self.params)
+            self.backend = "cvodes"
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -604,16 +743,16 @@ class Quadrotor:
         :math:`[0, T_{max}]`. Returns a copy of the state.
         """
         eta = _efficiency(thrust_efficiency)
-        self._mass = self.params.mass if mass is None else _positive("mass", mass)
-        self.set_thrust_efficiency(eta)
-        self._x = hover_state(altitude) if state is None else _vector("state", state, NX).copy()
-        if not np.isfinite(self._x).all():
+        m = self.params.mass if mass is None else _positive("mass", mass)
+        x = hover_state(altitude) if state is None else _vector("state", state, NX)
+        if not np.isfinite(x).all():
             raise ProblemError("state: contains non-finite values")
-        u1 = min(self._mass * self.params.gravity / self._eta, self.params.max_thrust)
-        self.last_applied: FloatArray = np.array([u1, 0.0, 0.0, 0.0])
-        self.last_rotor_speeds: FloatArray = np.sqrt(
-            np.maximum(np.linalg.solve(self._mixer, self.last_applied), 0.0)
-        )
+        self.set_mass(m)
+        self.set_thrust_efficiency(eta)
+        self._x[:] = x
+        u1 = min(m * self.params.gravity / eta, self.params.max_thrust)
+        self._aux[:NU] = (u1, 0.0, 0.0, 0.0)
+        self._aux[NU:] = np.maximum(_mixer_pair(self.params)[1] @ self._aux[:NU], 0.0)
         self.last_disturbance = 0.0
         self.time = 0.0
         return self.state
@@ -624,6 +763,21 @@ class Quadrotor:
         return self._x.copy()
 
     @property
+    def last_applied(self) -> FloatArray:
+        """Copy of the input applied in the last step (after the limits, before :math:`\\eta`)."""
+        return self._aux[:NU].copy()
+
+    @property
+    def last_thrust(self) -> float:
+        """``last_applied[0]``, the thrust applied in the last step (N), as a float."""
+        return float(self._aux[0])
+
+    @property
+    def last_rotor_speeds(self) -> FloatArray:
+        r"""Rotor speeds :math:`\omega_i` (rad/s) of the last step."""
+        return np.sqrt(self._aux[NU:])
+
+    @property
     def mass(self) -> float:
         """Current mass (kg)."""
         return self._mass
@@ -631,6 +785,7 @@ class Quadrotor:
     def set_mass(self, mass: float) -> None:
         """Change the mass mid-flight (payload); motor limits stay those of ``params``."""
         self._mass = _positive("mass", mass)
+        self._w[_W_MASS] = self._mass
 
     @property
     def thrust_efficiency(self) -> float:
@@ -647,8 +802,7 @@ class Quadrotor:
         """
         v = _efficiency(eta)
         self._eta = v
-        # the force produced is diag(eta, eta, eta, 1) @ applied (class docstring)
-        self._eta_scale = np.array([v, v, v, 1.0])
+        self._w[_W_ETA] = v
 
     def altitude(self, x: npt.ArrayLike | None = None) -> float:
         """Altitude :math:`h = -z` of ``x`` (default: the current state)."""
@@ -674,25 +828,80 @@ class Quadrotor:
 
         The motors apply the limited input :math:`u` (kept in ``last_applied``); the rotors
         produce :math:`u_{eff}` (class docstring), which is what is integrated.
+
+        Raises
+        ------
+        ProblemError
+            Naming ``u_cmd``, ``dt`` or ``disturbance``, before anything changes.
+        SolverError
+            If CVODES gives up.
         """
-        h = _positive("dt", dt)
-        p = _runtime_params(self.params, self._mass, disturbance)
-        applied, w2 = limit_input(u_cmd, float(self.last_applied[0]), h, self.params)
-        # u_eff = diag(eta, eta, eta, 1) u: the rotors give eta of the limited thrust
-        u_eff = applied if self._eta == 1.0 else applied * self._eta_scale
+        w = self._w
+        # the hot path: a float or int thrust; checks by comparison (NaN fails every one)
+        if isinstance(u_cmd, float | int):
+            u1 = float(u_cmd)
+            if not -math.inf < u1 < math.inf:
+                raise ProblemError(f"u_cmd: contains non-finite values {[u1, 0.0, 0.0, 0.0]}")
+            if self._torques:
+                w[1:NU] = 0.0
+                self._torques = False
+            w[_W_U1] = u1
+        else:
+            u = _command(u_cmd)
+            w[:NU] = u
+            self._torques = True
         try:
-            x_next = self._step_fn(self._x, u_eff, p, h)
+            h = float(dt)
+        except (TypeError, ValueError):
+            h = math.nan
+        if not 0.0 < h < math.inf:
+            h = _positive("dt", dt)  # raises, naming dt
+        try:
+            d = float(disturbance)
+        except (TypeError, ValueError):
+            d = math.nan
+        if not -math.inf < d < math.inf:
+            d = _finite("disturbance", disturbance)  # raises, naming disturbance
+        w[_W_PREV] = self._aux[0]
+        w[_W_DIST] = d
+        w[_W_DT] = h
+        if self._cvodes is None:
+            phase = self._phase
+            self._triggers[phase]()
+            self._phase = phase = 1 - phase
+            self._x = self._xs[phase]
+        else:
+            self._cvodes_step()
+        self.last_disturbance = d
+        self.time += h
+        return self._x.copy()
+
+    def _cvodes_step(self) -> None:
+        w = self._w
+        applied, w2 = limit_input(w[:NU], float(w[_W_PREV]), float(w[_W_DT]), self.params)
+        eta = self._eta
+        u_eff = applied * np.array([eta, eta, eta, 1.0])
+        p = np.array([w[_W_MASS], w[_W_DIST]])
+        try:
+            x_next = self._cvodes(self._x, u_eff, p, w[_W_DT])
         except RuntimeError as err:  # CVODES gives up (e.g. a diverging state)
             raise SolverError(f"{self.integrator} integration failed at t = {self.time}") from err
-        self._x = np.asarray(x_next, dtype=np.float64).ravel()
-        self.last_applied = applied
-        self.last_rotor_speeds = np.sqrt(w2)
-        self.last_disturbance = float(p[1])
-        self.time += h
-        return self.state
+        self._x[:] = np.asarray(x_next, dtype=np.float64).ravel()
+        self._aux[:NU] = applied
+        self._aux[NU:] = w2
+
+
+def codegen_enabled() -> bool:
+    """Whether :class:`Quadrotor` may use generated C (``ADMC_CODEGEN`` not ``0``/``off``)."""
+    return _codegen.enabled()
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _view(arr: FloatArray) -> memoryview:
+    # numpy arrays export the buffer protocol; numpy's stubs do not say so to mypy
+    return memoryview(arr)  # type: ignore[arg-type]
 
 
 def _vector(name: str, value: npt.ArrayLike, n: int) -> FloatArray:

@@ -351,7 +351,8 @@ def test_thrust_saturation_and_slew_limit_act_before_integration() -> None:
 def test_rotor_clip_bounds_torques() -> None:
     applied, w2 = limit_input([M * G, 1.0, 0.0, 0.0], M * G, 0.025, P)
     assert np.all(w2 >= 0.0) and np.all(w2 <= P.max_rotor_speed**2 * (1 + 1e-12))
-    assert_allclose(applied, mixer_matrix(P) @ w2, rtol=1e-14, atol=1e-16)
+    # applied = u + M (clip(w2) - w2): M @ w2 up to the rounding of sums of terms ~ u1
+    assert_allclose(applied, mixer_matrix(P) @ w2, rtol=1e-14, atol=1e-14 * M * G)
     assert 0.0 < applied[1] < 1.0
 
 
@@ -399,3 +400,184 @@ def test_cvodes_plant_agrees_with_rk4_plant() -> None:
 def test_plant_input_validation(call, field: str) -> None:
     with pytest.raises(ProblemError, match=r"^" + re.escape(field)):
         call(Quadrotor())
+
+
+# --------------------------------------------------------------------------- the fast step
+
+
+def random_flight(seed: int, n: int) -> list[tuple[object, float, float, float, float]]:
+    """(u_cmd, dt, disturbance, mass, eta) per step: thrust around hover that saturates and
+    slews, torques on a third of the steps (some large enough to clip rotors), a disturbance
+    force, a payload and a thrust loss partway."""
+    rng = np.random.default_rng(seed)
+    steps = []
+    for k in range(n):
+        thrust = float(rng.uniform(-2.0, 1.3 * P.max_thrust))
+        u: object = thrust
+        if rng.random() < 1 / 3:
+            scale = 1e-3 if rng.random() < 0.8 else 0.5
+            u = [thrust, *rng.normal(0.0, scale, 3)]
+        dt = float(rng.choice([0.025, 0.01, 1e-3]))
+        mass = M if k < n // 3 else 1.3 * M
+        eta = 1.0 if k < n // 2 else 0.8
+        steps.append((u, dt, float(rng.normal(0.0, 0.5)), mass, eta))
+    return steps
+
+
+def fly(q: Quadrotor, steps: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """States, applied inputs and rotor speeds after each step; restarts near hover whenever
+    the random inputs have thrown the vehicle far (so the comparison stays in a sane range)."""
+    q.reset(altitude=1.0)
+    xs, us, ws = [], [], []
+    for u, dt, d, mass, eta in steps:
+        if mass != q.mass:
+            q.set_mass(mass)
+        if eta != q.thrust_efficiency:
+            q.set_thrust_efficiency(eta)
+        xs.append(q.step(u, dt, d))
+        us.append(q.last_applied)
+        ws.append(q.last_rotor_speeds)
+        if np.abs(q.state[3:5]).max() > 1.0 or np.abs(q.state).max() > 1e3:
+            q.reset(altitude=1.0, mass=q.mass, thrust_efficiency=q.thrust_efficiency)
+    return np.array(xs), np.array(us), np.array(ws)
+
+
+def reference_step(x, u_cmd, dt, d, mass, eta, previous_thrust):
+    """The plant's step by the textbook route: M^-1 by np.linalg.solve, M @ clip(w2), and the
+    RK4 CasADi Function called directly (the pre-buffer implementation)."""
+    u = np.array([u_cmd, 0.0, 0.0, 0.0]) if np.ndim(u_cmd) == 0 else np.array(u_cmd, float)
+    rate = P.thrust_slew_rate * dt
+    u[0] = min(
+        max(min(max(u[0], 0.0), P.max_thrust), previous_thrust - rate), previous_thrust + rate
+    )
+    w2 = np.clip(np.linalg.solve(mixer_matrix(P), u), 0.0, P.max_rotor_speed**2)
+    applied = mixer_matrix(P) @ w2
+    u_eff = applied * np.array([eta, eta, eta, 1.0])
+    x_next = np.asarray(rk4_step_function(P)(x, u_eff, [mass, d], dt)).ravel()
+    return x_next, applied, w2
+
+
+def test_fast_step_matches_the_textbook_step() -> None:
+    """Each step of the compiled (or buffered) plant from the state the reference reached."""
+    q = Quadrotor()
+    steps = random_flight(3, 400)
+    q.reset(altitude=1.0)
+    clipped = 0
+    for u, dt, d, mass, eta in steps:
+        q.set_mass(mass)
+        q.set_thrust_efficiency(eta)
+        x0, prev = q.state, float(q.last_applied[0])
+        x_ref, applied_ref, w2_ref = reference_step(x0, u, dt, d, mass, eta, prev)
+        x1 = q.step(u, dt, d)
+        assert_allclose(x1, x_ref, rtol=1e-12, atol=1e-12)
+        assert_allclose(q.last_applied, applied_ref, rtol=1e-12, atol=1e-14)
+        assert_allclose(q.last_rotor_speeds**2, w2_ref, rtol=1e-12, atol=1e-9)
+        if np.ndim(u) == 1 and 0.0 < applied_ref[0] < P.max_thrust:
+            clipped += bool(np.any(w2_ref == 0.0) or np.any(w2_ref == P.max_rotor_speed**2))
+        if np.abs(x1[3:5]).max() > 1.0:
+            q.reset(altitude=1.0, mass=mass, thrust_efficiency=eta)
+    assert clipped >= 5  # the torques clipped rotors, not only the thrust clamp
+
+
+def test_generated_c_plant_agrees_with_the_casadi_plant() -> None:
+    """2,000 random steps with both backends from the same start: states, applied inputs and
+    rotor speeds to 1e-12."""
+    c_plant, vm_plant = Quadrotor(), Quadrotor(codegen=False)
+    assert vm_plant.backend == "casadi"
+    if c_plant.backend != "c":
+        pytest.skip("no working C compiler here: the plant runs on CasADi's evaluator only")
+    steps = random_flight(11, 2000)
+    xc, uc, wc = fly(c_plant, steps)
+    xv, uv, wv = fly(vm_plant, steps)
+    assert np.ptp(xc[:, I["z"]]) > 1.0  # the flight went somewhere
+    assert_allclose(xc, xv, rtol=1e-12, atol=1e-12)
+    assert_allclose(uc, uv, rtol=1e-12, atol=1e-15)
+    assert_allclose(wc, wv, rtol=1e-12, atol=1e-12)
+
+
+def test_scalar_thrust_is_applied_bitwise_below_saturation() -> None:
+    q = Quadrotor()
+    q.reset(altitude=1.0)
+    rng = np.random.default_rng(5)
+    for thrust in rng.uniform(4.0, 7.0, 50):
+        q.reset(altitude=1.0)
+        q.step(float(thrust), 1.0)  # a long dt: the slew limit does not bind
+        assert q.last_thrust == thrust and q.last_applied[0] == thrust
+        assert np.all(q.last_applied[1:] == 0.0)
+
+
+def test_outputs_are_copies() -> None:
+    q = Quadrotor()
+    x = q.step(M * G, 0.025)
+    u = q.last_applied
+    x[:] = 99.0
+    u[:] = 99.0
+    assert q.state[0] == 0.0 and q.last_applied[0] == pytest.approx(M * G, rel=1e-15)
+
+
+def test_numpy_and_int_thrusts_take_the_same_path_as_floats() -> None:
+    a, b, c = Quadrotor(), Quadrotor(), Quadrotor()
+    for k in range(30):
+        a.step(5.0 + 0.01 * k, 0.025)
+        b.step(np.float64(5.0 + 0.01 * k), 0.025)
+        c.step([5.0 + 0.01 * k], 0.025)
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.state, c.state)
+    d = Quadrotor()
+    d.step(6, 0.025)
+    assert d.last_thrust == 6.0
+
+
+def test_a_refused_step_changes_nothing() -> None:
+    q = Quadrotor()
+    q.reset(altitude=1.0)
+    q.step([M * G, 1e-3, 0.0, 0.0], 0.025)
+    x, u = q.state, q.last_applied
+    for bad in (lambda: q.step(M * G, -1.0), lambda: q.step(M * G, 0.025, disturbance="x")):
+        with pytest.raises(ProblemError):
+            bad()
+    assert_allclose(q.state, x, rtol=0, atol=0)
+    assert_allclose(q.last_applied, u, rtol=0, atol=0)
+    q.step(M * G, 0.025)  # a scalar thrust after a torque: the torques are zero again
+    assert q.last_applied[1] == 0.0
+
+
+def test_codegen_falls_back_without_a_working_compiler(tmp_path, monkeypatch) -> None:
+    from admc import codegen
+    from admc.quadrotor import plant_step_function
+
+    f = plant_step_function(P)
+    monkeypatch.setenv("ADMC_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "false")  # a "compiler" that always fails
+    assert codegen.compiled(f) is None
+    monkeypatch.setenv("CC", "no-such-compiler-anywhere")
+    assert codegen.compiler() is None and codegen.compiled(f) is None
+    monkeypatch.delenv("CC")
+    monkeypatch.setenv("ADMC_CODEGEN", "0")
+    assert codegen.compiled(f) is None
+    assert list(tmp_path.iterdir()) == []  # nothing half-built left behind
+
+
+def test_codegen_caches_the_library_by_source(tmp_path, monkeypatch) -> None:
+    from admc import codegen
+    from admc.quadrotor import plant_step_function
+
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler on the path")
+    monkeypatch.setenv("ADMC_CACHE_DIR", str(tmp_path))
+    f = plant_step_function(P)
+    lib = codegen.compiled(f)
+    assert lib is not None
+    (built,) = tmp_path.iterdir()
+    assert built.name.startswith("admc_quadrotor_plant-")
+    stamp = built.stat().st_mtime_ns
+    codegen._compiled.cache_clear()
+    assert (
+        codegen.compiled(f) is not None and built.stat().st_mtime_ns == stamp
+    )  # loaded, not rebuilt
+    other = plant_step_function(QuadrotorParams(mass=0.7))
+    assert codegen.library_key(codegen.source(other), "cc") != codegen.library_key(
+        codegen.source(f), "cc"
+    )
+    x, w = hover_state(1.0), np.array([M * G, 0, 0, 0, M * G, M, 0.0, 1.0, 0.025])
+    assert_allclose(np.asarray(lib(x, w)[0]).ravel(), hover_state(1.0), rtol=0, atol=1e-15)
