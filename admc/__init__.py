@@ -13,31 +13,105 @@ The solve API (Chikasha & Dube, IFAC 2017, §3.2, eqs 15-20):
 'optimal'
 """
 
-from . import metrics
-from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
-from .arx import ARXModel, step_response_function
-from .controller import DMC
+# Importing admc is cheap: each public name below is imported from its module on first use
+# (PEP 562), so `import admc` loads neither python-control, scipy.signal, matplotlib, pandas
+# nor CasADi (docs/performance.md, "Start-up").
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
 from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
-from .identification import fit_percent, identify_arx, identify_plant, select_order
-from .loops import Cascade, admc_loop, dmc_loop, pid_loop
-from .pid import PID, PIDGains, tune_altitude_pid
-from .problem import (
-    Constraints,
-    DMCProblem,
-    OutputConstraint,
-    dynamic_matrix,
-    gain_matrix,
-    reference_trajectory,
-)
-from .qp import build_qp
-from .quadrotor import Quadrotor, QuadrotorParams, linearize
-from .rls import RLS, ARXRegressor
-from .scenarios import SAMPLING_TIMES, SCENARIOS, Scenario
-from .simulate import simulate
-from .solve import DMCSolution, available_solvers, solve
-from .trace import Trace
+
+if TYPE_CHECKING:
+    from . import metrics
+    from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
+    from .arx import ARXModel, step_response_function
+    from .controller import DMC
+    from .identification import fit_percent, identify_arx, identify_plant, select_order
+    from .loops import Cascade, admc_loop, dmc_loop, pid_loop
+    from .pid import PID, PIDGains, tune_altitude_pid
+    from .problem import (
+        Constraints,
+        DMCProblem,
+        OutputConstraint,
+        dynamic_matrix,
+        gain_matrix,
+        reference_trajectory,
+    )
+    from .qp import build_qp
+    from .quadrotor import Quadrotor, QuadrotorParams, linearize
+    from .rls import RLS, ARXRegressor
+    from .scenarios import SAMPLING_TIMES, SCENARIOS, Scenario
+    from .simulate import simulate
+    from .solve import DMCSolution, available_solvers, solve
+    from .trace import Trace
 
 __version__ = "0.1.0"
+
+#: Where each lazily imported public name lives (a module name maps to itself).
+_LAZY: dict[str, str] = {
+    "metrics": "metrics",
+    **dict.fromkeys(("AdaptiveDMC", "Supervisor", "SupervisorConfig"), "adaptive"),
+    **dict.fromkeys(("ARXModel", "step_response_function"), "arx"),
+    "DMC": "controller",
+    **dict.fromkeys(
+        ("fit_percent", "identify_arx", "identify_plant", "select_order"), "identification"
+    ),
+    **dict.fromkeys(("Cascade", "admc_loop", "dmc_loop", "pid_loop"), "loops"),
+    **dict.fromkeys(("PID", "PIDGains", "tune_altitude_pid"), "pid"),
+    **dict.fromkeys(
+        (
+            "Constraints",
+            "DMCProblem",
+            "OutputConstraint",
+            "dynamic_matrix",
+            "gain_matrix",
+            "reference_trajectory",
+        ),
+        "problem",
+    ),
+    "build_qp": "qp",
+    **dict.fromkeys(("Quadrotor", "QuadrotorParams", "linearize"), "quadrotor"),
+    **dict.fromkeys(("RLS", "ARXRegressor"), "rls"),
+    **dict.fromkeys(("SAMPLING_TIMES", "SCENARIOS", "Scenario"), "scenarios"),
+    "simulate": "simulate",
+    **dict.fromkeys(("DMCSolution", "available_solvers", "solve"), "solve"),
+    "Trace": "trace",
+}
+#: Functions named like the module that holds them: ``admc.simulate`` is the function.
+_SHADOWED = frozenset(name for name, module in _LAZY.items() if name == module != "metrics")
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value: Any = importlib.import_module(f".{module}", __name__)
+    if name != "metrics":
+        value = getattr(value, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package module; importing the submodule ``admc.simulate`` (or ``admc.solve``)
+    makes Python set ``admc.simulate`` to the module: keep the function there instead."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _SHADOWED and isinstance(value, types.ModuleType):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "DMC",

@@ -1,0 +1,100 @@
+"""Start-up: ``import admc`` stays light, yet every public name resolves (fresh interpreters)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+import admc
+
+HEAVY = ("control", "matplotlib", "scipy.signal", "pandas", "casadi", "osqp", "daqp")
+
+
+def _python(code: str) -> str:
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    return out.stdout
+
+
+def test_import_admc_loads_none_of_the_heavy_libraries() -> None:
+    loaded = json.loads(
+        _python(
+            f"import sys, json, admc; print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
+        )
+    )
+    assert loaded == []
+
+
+def test_the_cli_module_is_light_too() -> None:
+    loaded = json.loads(
+        _python(
+            "import sys, json; from admc import cli; cli.build_parser(); "
+            f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
+        )
+    )
+    assert loaded == []
+
+
+def test_every_public_name_resolves_to_the_object_of_its_module() -> None:
+    """In a fresh interpreter, after importing the modules ``admc.simulate`` and ``admc.solve``
+    first (Python then sets ``admc.simulate`` to the module unless the package keeps the
+    function): every name of ``__all__`` is the object its module defines."""
+    code = (
+        "import importlib, json, admc\n"
+        "from admc.simulate import simulate\n"
+        "import admc.solve\n"
+        "out = {'simulate is the function': admc.simulate is simulate}\n"
+        "for name in admc.__all__:\n"
+        "    obj = getattr(admc, name)\n"
+        "    home = admc._LAZY.get(name)\n"
+        "    same = None\n"
+        "    if home is not None and name != 'metrics':\n"
+        "        same = obj is getattr(importlib.import_module('admc.' + home), name)\n"
+        "    out[name] = [type(obj).__name__, same]\n"
+        "print(json.dumps(out))\n"
+    )
+    out = json.loads(_python(code))
+    assert out.pop("simulate is the function") is True
+    assert sorted(out) == sorted(admc.__all__)
+    assert all(same in (None, True) for _, same in out.values())
+    assert out["metrics"][0] == "module"
+    assert out["simulate"][0] == out["solve"][0] == "function"
+    assert out["__version__"][0] == "str"
+
+
+@pytest.mark.parametrize("name", sorted(admc.__all__))
+def test_from_admc_import_each_name(name: str) -> None:
+    namespace: dict[str, object] = {}
+    exec(f"from admc import {name}", namespace)
+    assert namespace[name] is getattr(admc, name)
+
+
+def test_unknown_names_are_attribute_errors_and_dir_lists_the_public_names() -> None:
+    with pytest.raises(AttributeError, match="no_such_name"):
+        admc.no_such_name  # noqa: B018
+    assert set(admc.__all__) <= set(dir(admc))
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
+def test_ctrl_c_while_a_command_imports_is_one_line() -> None:
+    """SIGINT half a second in (the command is importing CasADi, python-control, the solvers or
+    already simulating): exit 130 and one line on stderr, no traceback."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "admc", "simulate", "--controller", "admc", "--scenario", "step"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert err.strip().splitlines() == ["admc simulate: interrupted"]
