@@ -93,71 +93,76 @@ def simulate(
     horizon = getattr(controller, "p", None) if preview else None
 
     t = np.arange(n) * dt
-    cols = {
-        key: np.empty(n)
-        for key in (
-            "altitude",
-            "measured",
-            "setpoint",
-            "command",
-            "thrust_cmd",
-            "thrust",
-            "disturbance",
-            "noise",
-            "mass",
-            "thrust_efficiency",
-            "compute_time",
-        )
-    }
-    miss = np.zeros(n, dtype=bool)
+    times = t.tolist()
+    noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
+    gust = scenario.gust_force(n, dt, gust_rng)
+    # the scenario's profiles, sample by sample, before the loop (the same values the loop
+    # used to ask for at each t[k]); the loop then only reads lists and writes arrays
+    setpoint = [scenario.setpoint(tk) for tk in times]
+    force = np.array([scenario.disturbance_force(tk) for tk in times]) + gust
+    masses = [scenario.mass(tk, nominal_mass) for tk in times]
+    efficiencies = [scenario.efficiency(tk) for tk in times]
+    noise_k, force_k = noise.tolist(), force.tolist()
+    altitude = np.empty(n)
+    command = np.empty(n)
+    thrust_cmd = np.empty(n)
+    thrust_applied = np.empty(n)
+    compute_time = np.empty(n)
     status: list[str] = []
     extra: dict[str, list[Any]] = {}
     record = getattr(controller, "record_applied", None)
     fields = getattr(controller, "trace_fields", None)
-    thrust_prev = float(plant.last_applied[0])
-    noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
-    gust = scenario.gust_force(n, dt, gust_rng)
+    control_step = controller.step
+    plant_step = plant.step
+    clock = time.perf_counter
+    hold = deadline == "hold"
+    thrust_prev = plant.last_thrust
+    mass, eta = plant.mass, plant.thrust_efficiency
     for k in range(n):
-        tk = t[k]
-        mass = scenario.mass(tk, nominal_mass)
-        if mass != plant.mass:
+        if masses[k] != mass:
+            mass = masses[k]
             plant.set_mass(mass)
-        eta = scenario.efficiency(tk)
-        if eta != plant.thrust_efficiency:
+        if efficiencies[k] != eta:
+            eta = efficiencies[k]
             plant.set_thrust_efficiency(eta)
         h = plant.altitude()
-        y = h + noise[k]
-        sp_now = scenario.setpoint(tk)
-        sp: Any = sp_now
+        y = h + noise_k[k]
+        sp: Any = setpoint[k]
         if horizon:
+            tk = times[k]
             sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
-        t0 = time.perf_counter()
-        thrust = float(controller.step(y, sp))
-        elapsed = time.perf_counter() - t0
-        late = elapsed > dt
-        applied_cmd = thrust_prev if (late and deadline == "hold") else thrust
-        d = scenario.disturbance_force(tk) + gust[k]
-        plant.step(applied_cmd, dt, d)
-        applied = float(plant.last_applied[0])
+        t0 = clock()
+        thrust = float(control_step(y, sp))
+        elapsed = clock() - t0
+        # "hold": a late sample leaves the previous command on the motors
+        plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
+        applied = plant.last_thrust
         if record is not None:
             record(applied)
         thrust_prev = thrust
-        cols["altitude"][k] = h
-        cols["measured"][k] = y
-        cols["setpoint"][k] = sp_now
-        cols["command"][k] = getattr(controller, "last_command", thrust)
-        cols["thrust_cmd"][k] = thrust
-        cols["thrust"][k] = applied
-        cols["disturbance"][k] = d
-        cols["noise"][k] = noise[k]
-        cols["mass"][k] = mass
-        cols["thrust_efficiency"][k] = eta
-        cols["compute_time"][k] = elapsed
-        miss[k] = late
+        altitude[k] = h
+        command[k] = getattr(controller, "last_command", thrust)
+        thrust_cmd[k] = thrust
+        thrust_applied[k] = applied
+        compute_time[k] = elapsed
         status.append(str(getattr(controller, "last_status", "ok")))
         if fields is not None:
             for key, value in fields().items():
                 extra.setdefault(key, []).append(value)
+    cols = {
+        "altitude": altitude,
+        "measured": altitude + noise,  # elementwise the y the controller saw
+        "setpoint": np.array(setpoint, dtype=np.float64),
+        "command": command,
+        "thrust_cmd": thrust_cmd,
+        "thrust": thrust_applied,
+        "disturbance": force,
+        "noise": noise,
+        "mass": np.array(masses, dtype=np.float64),
+        "thrust_efficiency": np.array(efficiencies, dtype=np.float64),
+        "compute_time": compute_time,
+    }
+    miss = compute_time > dt
     label = name or getattr(controller, "name", type(controller).__name__)
     return Trace(
         name=scenario.name,

@@ -198,3 +198,119 @@ def test_metrics_take_the_disturbance_onset_from_the_scenario() -> None:
 def test_simulate_rejects_bad_seed_and_sample_count_before_running(kwargs, field) -> None:
     with pytest.raises(admc.ProblemError, match=field):
         simulate(Quadrotor(), pid_loop(), SCENARIOS["ramp"], **kwargs)
+
+
+# --------------------------------------------------------------------------- the lean loop
+
+
+def reference_simulate(plant, controller, scenario, dt, seed, preview=False, hold=False):
+    """The loop as it was written before it was made lean (one scenario call per quantity
+    and sample, a dict of columns written sample by sample): the independent formula."""
+    seeds = np.random.SeedSequence(seed)
+    rng = np.random.default_rng(seeds)
+    gust_rng = np.random.default_rng(seeds.spawn(1)[0])
+    n = round(scenario.t_end / dt)
+    plant.reset(scenario.h0)
+    horizon = getattr(controller, "p", None) if preview else None
+    t = np.arange(n) * dt
+    names = ("altitude", "measured", "setpoint", "command", "thrust_cmd", "thrust")
+    names += ("disturbance", "noise", "mass", "thrust_efficiency")
+    cols = {key: np.empty(n) for key in names}
+    status, extra = [], {}
+    thrust_prev = float(plant.last_applied[0])
+    noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
+    gust = scenario.gust_force(n, dt, gust_rng)
+    for k in range(n):
+        # a float, as simulate now passes: with t[k] (numpy float64) a ramp's or sinusoid's
+        # set-point came out a numpy scalar, which DMC.step takes on a slower path that
+        # rounds differently (by ~1e-16); the loop's own arithmetic is the same either way
+        tk = float(t[k])
+        mass = scenario.mass(tk, plant.params.mass)
+        if mass != plant.mass:
+            plant.set_mass(mass)
+        eta = scenario.efficiency(tk)
+        if eta != plant.thrust_efficiency:
+            plant.set_thrust_efficiency(eta)
+        h = plant.altitude()
+        y = h + noise[k]
+        sp_now = scenario.setpoint(tk)
+        sp = sp_now
+        if horizon:
+            sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
+        t0 = time.perf_counter()
+        thrust = float(controller.step(y, sp))
+        late = time.perf_counter() - t0 > dt
+        d = scenario.disturbance_force(tk) + gust[k]
+        plant.step(thrust_prev if (late and hold) else thrust, dt, d)
+        applied = float(plant.last_applied[0])
+        if hasattr(controller, "record_applied"):
+            controller.record_applied(applied)
+        thrust_prev = thrust
+        row = (h, y, sp_now, getattr(controller, "last_command", thrust), thrust, applied)
+        row += (d, noise[k], mass, eta)
+        for key, value in zip(names, row, strict=True):
+            cols[key][k] = value
+        status.append(str(getattr(controller, "last_status", "ok")))
+        if hasattr(controller, "trace_fields"):
+            for key, value in controller.trace_fields().items():
+                extra.setdefault(key, []).append(value)
+    return cols, tuple(status), {k: np.asarray(v) for k, v in extra.items()}
+
+
+def assert_same_trace(tr, ref) -> None:
+    cols, status, extra = ref
+    for key, expected in cols.items():
+        np.testing.assert_array_equal(getattr(tr, key), expected, err_msg=key)
+    assert tr.status == status
+    assert sorted(tr.extra) == sorted(extra)
+    for key, expected in extra.items():
+        np.testing.assert_array_equal(tr.extra[key], expected, err_msg=key)
+
+
+SHORT_CASES = {
+    # noise, gust, a force step, a payload, a ramp set-point and a thrust loss between them
+    "gusty": SCENARIOS["disturbance"].with_(t_end=6.0, noise_std=0.01, gust_std=0.3, t_gust=1.0),
+    "payload": SCENARIOS["payload"].with_(t_end=5.0),
+    "ramp": SCENARIOS["ramp"].with_(t_end=5.0),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SHORT_CASES))
+@pytest.mark.parametrize("which", ["PID", "DMC", "ADMC"])
+def test_lean_loop_gives_the_trace_of_the_step_by_step_formula(case: str, which: str) -> None:
+    """Bitwise: every column, status and extra history (timings aside) of simulate equals the
+    old sample-by-sample loop's on the same seed."""
+    from admc.loops import admc_loop
+
+    make = {
+        "PID": pid_loop,
+        "DMC": lambda: dmc_loop(solver="daqp"),
+        "ADMC": lambda: admc_loop(solver="daqp"),
+    }[which]
+    sc = SHORT_CASES[case]
+    if case == "payload" and which != "PID":
+        sc = sc.with_(thrust_efficiency=0.8, t_thrust=3.0)
+    tr = simulate(Quadrotor(), make(), sc, seed=5)
+    assert_same_trace(tr, reference_simulate(Quadrotor(), make(), sc, 0.025, seed=5))
+    np.testing.assert_array_equal(tr.deadline_miss, tr.compute_time > tr.dt)
+
+
+def test_lean_loop_with_preview_and_hold_matches_too() -> None:
+    sc = SCENARIOS["ramp"].with_(t_end=3.0, noise_std=0.005)
+    tr = simulate(Quadrotor(), dmc_loop(solver="daqp"), sc, seed=2, preview=True)
+    assert_same_trace(
+        tr, reference_simulate(Quadrotor(), dmc_loop(solver="daqp"), sc, 0.025, 2, True)
+    )
+
+    class LateEveryThird(SlowController):
+        def step(self, y: float, setpoint: float) -> float:
+            self.k += 1
+            if self.k % 3 == 0:
+                time.sleep(0.015)  # late at dt = 0.01; the others take microseconds
+            return self.u + 0.05 * math.sin(self.k)
+
+    sc = Scenario("hover", t_end=0.3)
+    tr = simulate(Quadrotor(), LateEveryThird(0.55 * G), sc, dt=0.01, deadline="hold")
+    ref = reference_simulate(Quadrotor(), LateEveryThird(0.55 * G), sc, 0.01, None, hold=True)
+    assert_same_trace(tr, ref)
+    assert tr.deadline_miss.sum() == 10
