@@ -370,6 +370,10 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.what == "simulate":
+        return _bench_simulate(args)
+    if args.what == "plant":
+        return _bench_plant(args)
     from . import bench
 
     for name in args.solver or []:
@@ -396,6 +400,42 @@ def _bench(args: argparse.Namespace) -> int:
     )
     if tty:
         print(file=sys.stderr)
+    return 0
+
+
+def _bench_simulate(args: argparse.Namespace) -> int:
+    from . import bench
+
+    if args.solver and len(args.solver) > 1:
+        raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
+    solver = args.solver[0] if args.solver else None
+    _check_solver(solver)
+    print(f"admc bench simulate — {bench.machine()}")
+    print(
+        f"admc.simulate at dt = 25 ms, {args.t_end:g} s per run, median of {args.repeats} "
+        f"repeats; DMC/ADMC backend {solver or 'default'}; shares of the wall time\n"
+    )
+    print(bench.LOOP_MARKDOWN_HEAD, flush=True)
+    rows = bench.simulate_throughput(
+        repeats=args.repeats,
+        t_end=args.t_end,
+        solver=solver,
+        on_row=lambda row, done, total: print(bench.loop_markdown_row(row), flush=True),
+    )
+    print(f"\nplant backend: {rows[0].plant_backend if rows else '?'}")
+    print()
+    return _bench_plant(args)
+
+
+def _bench_plant(args: argparse.Namespace) -> int:
+    from . import bench
+
+    if args.what == "plant":
+        print(f"admc bench plant — {bench.machine()}")
+    print(f"Quadrotor.step per call (perf_counter_ns), {args.calls} calls after 500 warm-up\n")
+    print(bench.PLANT_MARKDOWN_HEAD, flush=True)
+    for row in bench.plant_timing(calls=args.calls):
+        print(bench.plant_markdown_row(row), flush=True)
     return 0
 
 
@@ -633,11 +673,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench = _sub(
         sub,
         "bench",
-        "benchmarks: DMC.step per backend and horizon (docs/performance.md)",
-        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500",
+        "benchmarks: DMC.step per backend and horizon, the simulate loop, the plant "
+        "(docs/performance.md)",
+        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500\n"
+        "admc bench simulate --repeats 5\nadmc bench plant --calls 20000",
         _bench,
     )
-    bench.add_argument("what", choices=["solve"], help="which benchmark")
+    bench.add_argument("what", choices=["solve", "simulate", "plant"], help="which benchmark")
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
     bench.add_argument(
         "--horizons", nargs="+", type=_horizon_pair, metavar="P,C", help="e.g. 5,5 200,50"
@@ -646,6 +688,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps", type=_positive_int, default=2000, help="closed-loop steps per row"
     )
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
+    bench.add_argument(
+        "--repeats", type=_positive_int, default=5, help="simulate: runs per row (default 5)"
+    )
+    bench.add_argument(
+        "--t-end", type=_positive_float, default=60.0, help="simulate: seconds per run (60)"
+    )
+    bench.add_argument(
+        "--calls", type=_positive_int, default=20000, help="plant: timed calls (default 20000)"
+    )
 
     pap = _sub(
         sub,

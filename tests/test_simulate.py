@@ -314,3 +314,41 @@ def test_lean_loop_with_preview_and_hold_matches_too() -> None:
     ref = reference_simulate(Quadrotor(), LateEveryThird(0.55 * G), sc, 0.01, None, hold=True)
     assert_same_trace(tr, ref)
     assert tr.deadline_miss.sum() == 10
+
+
+# ----------------------------------------------------------------- admc bench simulate / plant
+
+
+def test_bench_simulate_rows_are_consistent() -> None:
+    from admc import bench
+
+    (row,) = bench.simulate_throughput(loops=("PID",), scenarios=("hover",), repeats=2, t_end=1.0)
+    assert (row.loop, row.scenario, row.steps, row.repeats) == ("PID", "hover", 40, 2)
+    assert 0 < row.steps_per_s_min <= row.steps_per_s <= row.steps_per_s_max
+    shares = (row.controller_share, row.plant_share, row.loop_share)
+    assert all(0.0 <= s <= 1.0 for s in shares)
+    assert row.controller_share + row.plant_share <= 1.0 + 1e-12
+    assert row.plant_backend in ("c", "casadi")
+    assert bench.loop_markdown_row(row).count("|") == bench.LOOP_MARKDOWN_HEAD.split("\n")[0].count(
+        "|"
+    )
+
+
+def test_bench_plant_times_every_variant() -> None:
+    from admc import bench
+
+    rows = bench.plant_timing(calls=300, warmup=10)
+    names = [r.variant for r in rows]
+    assert "Quadrotor.step (casadi)" in names and names[-1].startswith("before")
+    assert all(r.calls == 300 and 0 < r.median_us <= r.p99_us <= r.max_us for r in rows)
+
+
+def test_cli_bench_plant_and_a_bad_simulate_option(capsys) -> None:
+    from admc.cli import main
+
+    assert main(["bench", "plant", "--calls", "200"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("admc bench plant — ") and "| Quadrotor.step (casadi) | 200 |" in out
+    assert main(["bench", "simulate", "--solver", "daqp", "--solver", "osqp"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("admc bench: --solver") and len(err.splitlines()) == 1
