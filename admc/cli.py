@@ -369,12 +369,96 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_adaptive(args: argparse.Namespace) -> int:
+    from . import bench, bench_adaptive
+
+    steps = args.steps if args.steps_given else 4000
+    print(f"admc bench adaptive — {bench.machine()}")
+    print(f"AdaptiveDMC (RLS variant) p = c = 5, DAQP, {steps} closed-loop steps\n", flush=True)
+    result = bench_adaptive.run(steps=steps)
+    print(result.to_markdown())
+    return 0
+
+
+def _bench_peers(args: argparse.Namespace) -> int:
+    from . import bench, bench_peers
+    from .exceptions import ProblemError
+
+    names = tuple(args.contender) if args.contender else None
+    for name in names or ():
+        if name not in bench_peers.CONTENDERS:
+            raise ProblemError(
+                f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
+            )
+    print(f"admc bench peers — {bench.machine()}")
+    if args.scaling:
+        steps = args.steps if args.steps_given else 400
+        print(f"p = 4c, c in {bench_peers.SCALING_C}, {steps} steps per point\n", flush=True)
+        print(bench_peers.to_markdown([]).split("\n", 2)[0])
+        print(bench_peers.to_markdown([]).split("\n", 2)[1], flush=True)
+
+        def on_row(row: bench_peers.PeerRow) -> None:
+            print(bench_peers.to_markdown([row]).split("\n")[-1], flush=True)
+
+        rows = bench_peers.scaling(
+            steps=steps, contenders=names or bench_peers.SCALING_CONTENDERS, on_row=on_row
+        )
+        if args.plot:
+            fig = bench_peers.plot_scaling(rows, args.plot)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+            print(f"\nplot written to {args.plot}")
+        return 0
+    steps = args.steps if args.steps_given else 1000
+    p, c = args.horizons[0] if args.horizons else (5, 5)
+    print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
+    print(bench_peers.to_markdown(bench_peers.run(p, c, steps, names)))
+    return 0
+
+
+def _soak(args: argparse.Namespace) -> int:
+    from . import soak
+
+    tty = sys.stderr.isatty()
+
+    def progress(k: int, n: int) -> None:
+        if tty:
+            print(f"\r\033[K  step {k:,}/{n:,}", end="", file=sys.stderr, flush=True)
+
+    print(soak.MARKDOWN_HEAD, flush=True)
+    ok = True
+    loops = ("adaptive", "closed") if args.loop == "both" else (args.loop,)
+    for loop in loops:
+        if loop == "adaptive":
+            report = soak.soak_adaptive(args.steps or 1_000_000, args.seed, progress)
+        else:
+            report = soak.soak_closed_loop(args.steps or 100_000, args.seed, progress)
+        if tty:
+            print("\r\033[K", end="", file=sys.stderr)
+        print(report.to_markdown(), flush=True)
+        details = ", ".join(f"{k} {v:g}" for k, v in report.notes.items())
+        print(
+            f"  ({details})" + (f"; first: {report.first_exception}" if report.exceptions else "")
+        )
+        ok = ok and report.ok
+    return 0 if ok else 1
+
+
 def _bench(args: argparse.Namespace) -> int:
     if args.what == "simulate":
         return _bench_simulate(args)
     if args.what == "plant":
         return _bench_plant(args)
     from . import bench
+
+    args.steps_given = args.steps is not None
+    if args.what == "adaptive":
+        return _bench_adaptive(args)
+    if args.what == "peers":
+        return _bench_peers(args)
+    if args.steps is None:
+        args.steps = 2000
 
     for name in args.solver or []:
         _check_solver(name)
@@ -663,7 +747,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--controller", required=True, choices=["pid", "dmc", "admc"])
     sim.add_argument("--scenario", required=True, help="a name of admc.SCENARIOS (e.g. ramp)")
-    sim.add_argument("--solver", help="QP backend of dmc/admc (default osqp)")
+    sim.add_argument("--solver", help="QP backend of dmc/admc (default auto: DAQP, else OSQP)")
     sim.add_argument("--seed", type=_int, default=1, help="seed of noise and gusts (default 1)")
     sim.add_argument("--dt", type=_positive_float, default=0.025, help="sampling time in s")
     sim.add_argument("--t-end", type=_positive_float, help="duration in s (default: scenario's)")
@@ -673,21 +757,39 @@ def build_parser() -> argparse.ArgumentParser:
     bench = _sub(
         sub,
         "bench",
-        "benchmarks: DMC.step per backend and horizon, the simulate loop, the plant "
-        "(docs/performance.md)",
+        "benchmarks: DMC.step per backend and horizon, the adaptive step, peers, the simulate "
+        "loop, the plant (docs/performance.md)",
         "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500\n"
+        "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
+        "admc bench peers --scaling --plot docs/scaling.png\n"
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000",
         _bench,
     )
-    bench.add_argument("what", choices=["solve", "simulate", "plant"], help="which benchmark")
+    bench.add_argument(
+        "what",
+        choices=["solve", "adaptive", "peers", "simulate", "plant"],
+        help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
+        "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
+        "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call",
+    )
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
     bench.add_argument(
         "--horizons", nargs="+", type=_horizon_pair, metavar="P,C", help="e.g. 5,5 200,50"
     )
     bench.add_argument(
-        "--steps", type=_positive_int, default=2000, help="closed-loop steps per row"
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="closed-loop steps per row (default: solve 2000, adaptive 4000, peers 1000)",
     )
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
+    bench.add_argument(
+        "--contender", action="append", help="peers: a contender (repeatable; default: all)"
+    )
+    bench.add_argument(
+        "--scaling", action="store_true", help="peers: sweep c = 1 … 100 with p = 4c"
+    )
+    bench.add_argument("--plot", metavar="FILE", help="peers --scaling: the log-log plot")
     bench.add_argument(
         "--repeats", type=_positive_int, default=5, help="simulate: runs per row (default 5)"
     )
@@ -697,6 +799,19 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--calls", type=_positive_int, default=20000, help="plant: timed calls (default 20000)"
     )
+
+    sk = _sub(
+        sub,
+        "soak",
+        "long closed loops that must never raise (docs/reliability.md); exit 1 if one breaks",
+        "admc soak --loop adaptive --steps 1000000\nadmc soak --loop closed --steps 100000",
+        _soak,
+    )
+    sk.add_argument("--loop", choices=["adaptive", "closed", "both"], default="both")
+    sk.add_argument(
+        "--steps", type=_positive_int, help="samples (default 1e6 adaptive, 1e5 closed loop)"
+    )
+    sk.add_argument("--seed", type=_int, default=0, help="seed of noise and events")
 
     pap = _sub(
         sub,
