@@ -34,6 +34,11 @@ from .solution import QPSolution, Status
 
 #: OSQP's "no solution" value: ``OSQP_NAN`` is an int cast to float in the C layer (osqp#242).
 OSQP_NO_SOLUTION = 2.143289344e9
+#: A ``max_iter``/``time_limit`` iterate larger than this times ``1 + max |q| + max |bound|``
+#: is withheld: qpOASES drifts to ~6e15 on an unbounded QP and reports its iteration limit.
+#: No minimiser of a QP with data of order 1 and a Hessian it can resolve is that far out.
+LIMIT_ITERATE_CAP = 1e12
+_LIMITS = frozenset((Status.MAX_ITER, Status.TIME_LIMIT))
 
 _NAN = math.nan
 _isfinite = math.isfinite
@@ -206,6 +211,7 @@ class Solver(abc.ABC):
         self._px, self._ax = self._kx[:n], self._kx[n:]
         self._r = np.empty(2 * m)
         self._r_hi, self._r_lo = self._r[:m], self._r[m:]
+        self._feas_tol = self._feasibility_tolerance()
         try:
             self._setup_native()
         except QPError:
@@ -393,6 +399,19 @@ class Solver(abc.ABC):
         )
         raise ProblemError(f"{self.name}: {where}bounds rejected{self._bounds_note}")
 
+    def _feasibility_tolerance(self) -> float:
+        """Primal residual an optimal answer may have, relative to ``1 + max |A x|``.
+
+        Ten times the backend's comparison tolerance (:data:`solvers.registry.TOLERANCES`,
+        read at setup); OSQP and DAQP override it to follow their own settings.
+        """
+        from .registry import tolerance  # registry imports this module
+
+        try:
+            return 10.0 * tolerance(self.name)
+        except QPError:
+            return 1e-3
+
     def _solution(
         self,
         x: np.ndarray | None,
@@ -402,10 +421,21 @@ class Solver(abc.ABC):
         solve_time: float,
         extras: dict[str, Any],
     ) -> QPSolution:
-        """Wrap a native result, computing ``objective`` and ``primal_residual`` at ``x``."""
-        if x is None:
-            obj = res = _NAN
-        else:
+        """Wrap a native result, computing ``objective`` and ``primal_residual`` at ``x``.
+
+        Whatever the backend said, ``x`` is withheld (``x = y = None``, the iterate kept in
+        ``extras["rejected_x"]`` with the reason in ``extras["rejected"]``) when
+
+        - the objective or the residual at ``x`` is not finite (any status), or
+        - the status is optimal and the primal residual exceeds the feasibility tolerance
+          (:meth:`_feasibility_tolerance` times ``1 + max |A x|``): the status becomes
+          ``error``, or
+        - the status is a limit (``max_iter``, ``time_limit``) and ``max |x|`` exceeds
+          :data:`LIMIT_ITERATE_CAP` times ``1 + max |q| + max |finite bound|``: a solver
+          drifting along a direction of unboundedness (the status stays).
+        """
+        obj = res = _NAN
+        if x is not None:
             kx = self._kx
             self._K.dot(x, out=kx)
             obj = 0.5 * float(self._px.dot(x)) + float(self._q.dot(x))
@@ -414,9 +444,37 @@ class Solver(abc.ABC):
                 ax, r = self._ax, self._r
                 _sub(ax, self._u, out=self._r_hi)
                 _sub(self._l, ax, out=self._r_lo)
-                res = max(r.tolist())  # x is finite, so r has no NaN; tolist+max beats a ufunc
+                res = max(r.tolist())  # NaN only if x overflowed A x: caught just below
                 if not res > 0.0:
-                    res = 0.0
+                    res = 0.0 if res == res else _NAN
+            reason = None
+            if not (_isfinite(obj) and _isfinite(res) and _isfinite(kx.dot(kx))) and not (
+                _isfinite(obj) and _isfinite(res) and bool(np.isfinite(kx).all())
+            ):  # kx·kx may overflow for a finite P x, A x: recheck exactly
+                reason = "objective or residual not finite"
+            elif res > self._feas_tol and status.is_optimal:
+                limit = self._feas_tol * (1.0 + float(np.abs(self._ax).max(initial=0.0)))
+                if res > limit:
+                    reason = f"primal residual {res:.3g} > feasibility tolerance {limit:.3g}"
+            elif status in _LIMITS:
+                cap = LIMIT_ITERATE_CAP * (1.0 + self._data_scale())
+                if float(np.abs(x).max(initial=0.0)) > cap:
+                    reason = f"max |x| above {cap:.3g}: not an iterate worth keeping"
+            if reason is not None:
+                extras = {**extras, "rejected": reason, "rejected_x": x}
+                extras["rejected_residual"] = res
+                x = y = None
+                obj = res = _NAN
+                if status.is_optimal:
+                    status = Status.ERROR
         return QPSolution(
             x, status, self.name, y, iterations, obj, res, self._setup_time, solve_time, extras
         )
+
+    def _data_scale(self) -> float:
+        """``max |q|`` and the largest finite bound (for :data:`LIMIT_ITERATE_CAP`)."""
+        scale = float(np.abs(self._q).max(initial=0.0))
+        for b in (self._l, self._u):
+            finite = b[np.isfinite(b) & (np.abs(b) < 1e29)]  # OSQP's ±1e30 means infinite
+            scale = max(scale, float(np.abs(finite).max(initial=0.0)))
+        return scale

@@ -183,6 +183,7 @@ class CasadiSolver(Solver):
             raise ProblemError(f"{name}: not a CasADi conic backend ({list(CANDIDATES)})")
         self._plugin = plugin
         given = check_options(name, settings, option_spec(plugin))
+        self._given = {k: v for k, v in given.items() if k != "quiet"}
         self.settings = _merge(DEFAULT_OPTIONS.get(plugin, {}), given)
         self._quiet = bool(self.settings.pop("quiet", True))
         self._function: Any = None
@@ -196,8 +197,13 @@ class CasadiSolver(Solver):
                 self._function = casadi.conic("qp", self._plugin, sparsity, options)
         except RuntimeError as err:
             text = str(err)
-            kind = ProblemError if "option" in text.lower() or "recogni" in text else SolverError
-            raise kind(f"{self.name}: casadi.conic failed: {text.splitlines()[-1]}") from err
+            bad = "option" in text.lower() or "recogni" in text
+            if bad or self._given:  # validated data: a failed construction is the options'
+                note = "" if bad else f" (options given: {sorted(self._given)})"
+                raise ProblemError(
+                    f"{self.name}: casadi.conic rejected the options{note}: {text.splitlines()[-1]}"
+                ) from err
+            raise SolverError(f"{self.name}: casadi.conic failed: {text.splitlines()[-1]}") from err
 
     def _setup_native(self) -> None:
         self._build()

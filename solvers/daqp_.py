@@ -37,6 +37,8 @@ EXITFLAGS = DAQP_EXITFLAGS
 #: Hot-path table: exit flag -> (status, keep x, name).
 _TABLE = {flag: (st, st in KEEPS_X, nm) for flag, (nm, st) in EXITFLAGS.items()}
 _UNKNOWN = (Status.ERROR, False, "UNKNOWN")
+_INFEASIBLE = -1
+_OPTIMAL = 1
 
 
 def map_exitflag(exitflag: int) -> Status:
@@ -181,6 +183,10 @@ class DAQPSolver(Solver):
         np.take(ux, src, out=self._bu)
         return self._bl, self._bu
 
+    def _feasibility_tolerance(self) -> float:
+        """Ten times the larger of ``primal_tol`` and the registry tolerance."""
+        return max(super()._feasibility_tolerance(), 10.0 * self.settings.primal_tol)
+
     def _setup_native(self) -> None:
         kind, src, inv = _layout(self._A, self.settings.simple_bounds)
         self._kind, self._src, self._inv = kind, src, inv
@@ -203,11 +209,35 @@ class DAQPSolver(Solver):
             )
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp setup failed: {err}") from err
+        if flag == _INFEASIBLE:
+            # DAQP's setup itself detects some infeasibility (a zero row of A whose bounds
+            # exclude 0): a status, not an error. No model is kept; the next update rebuilds.
+            self._model = None
+            return
         if flag < 0:
             name, _status = EXITFLAGS.get(int(flag), ("UNKNOWN", Status.ERROR))
             kind_ = ProblemError if name == "NONCONVEX" else SolverError
             raise kind_(f"{self.name}: daqp setup failed with exit flag {flag} ({name})")
         self._model = model
+
+    def _rebuild(
+        self,
+        q: np.ndarray | None,
+        l: np.ndarray | None,  # noqa: E741
+        u: np.ndarray | None,
+        P: np.ndarray | None,
+        A: np.ndarray | None,
+    ) -> None:
+        """Set the native model up again on the current data overlaid with the new (rare)."""
+        if P is not None:
+            self._P = P
+        if A is not None:
+            self._A = A
+        if q is not None:
+            self._q = q.copy()
+        if l is not None and u is not None:
+            self._l, self._u = l.copy(), u.copy()
+        self._setup_native()
 
     def _update_native(
         self,
@@ -218,6 +248,9 @@ class DAQPSolver(Solver):
         A: np.ndarray | None,
     ) -> None:
         model = self._model
+        if model is None:  # infeasible at setup or at the last update: build from scratch
+            self._rebuild(q, l, u, P, A)
+            return
         if self._m == 0:  # daqp.Model.update indexes into empty bound vectors
             l = u = A = None  # noqa: E741
         if P is None and A is None and self._kind != "gather":  # the per-step path
@@ -226,17 +259,10 @@ class DAQPSolver(Solver):
             except (ValueError, TypeError, IndexError, RuntimeError) as err:
                 raise SolverError(f"{self.name}: daqp update failed: {err}") from err
             if flag is not None and flag < 0:
-                raise SolverError(f"{self.name}: daqp update failed with exit flag {flag}")
+                self._update_failed(flag)
             return
         if A is not None and _layout(A, self.settings.simple_bounds)[0] != self._kind:
-            # the simple-bound layout changed: rebuild from the new data (rare)
-            self._P = self._P if P is None else P
-            self._A = A
-            if q is not None:
-                self._q = q.copy()
-            if l is not None and u is not None:
-                self._l, self._u = l.copy(), u.copy()
-            self._setup_native()
+            self._rebuild(q, l, u, P, A)  # the simple-bound layout changed
             return
         kwargs: dict[str, Any] = {}
         if q is not None:
@@ -254,6 +280,16 @@ class DAQPSolver(Solver):
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp update failed: {err}") from err
         if flag is not None and flag < 0:
+            self._update_failed(flag)
+
+    def _update_failed(self, flag: int) -> None:
+        """``daqp.Model.update`` refused the data: infeasible is a status, the rest errors.
+
+        After a refused update DAQP's ``solve`` answers for the *previous* data (measured:
+        "optimal" with the old x), so the model is dropped and the next update rebuilds it.
+        """
+        self._model = None
+        if flag != _INFEASIBLE:
             raise SolverError(f"{self.name}: daqp update failed with exit flag {flag}")
 
     def solve_trusted(
@@ -263,12 +299,15 @@ class DAQPSolver(Solver):
         u: np.ndarray,
     ) -> tuple[np.ndarray | None, Status, int]:
         """See :meth:`solvers.base.Solver.solve_trusted`: ``daqp.Model.update`` then ``solve``."""
-        if not self._ready or self._kind == "gather" or not self._m:
+        model = self._model
+        if not self._ready or self._kind == "gather" or not self._m or model is None:
             return super().solve_trusted(q, l, u)
         self._store_trusted(q, l, u)
-        model = self._model
         try:
-            model.update(f=self._q, bupper=self._u, blower=self._l)
+            flag = model.update(f=self._q, bupper=self._u, blower=self._l)
+            if flag is not None and flag < 0:  # refused: solve() would answer for the old data
+                self._update_failed(flag)
+                return None, Status.PRIMAL_INFEASIBLE, 0
             x, _fval, flag, info = model.solve()
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp solve failed: {err}") from err
@@ -277,14 +316,40 @@ class DAQPSolver(Solver):
             return None, status, info["iterations"]
         if not _isfinite(x.dot(x)):
             x = usable(x)
-            if x is None:  # "optimal" without a usable iterate is not a solution
-                return None, Status.ERROR, info["iterations"]
+            if x is None:  # "optimal" with NaN in x (PITFALLS): a fresh setup is correct
+                x, status, iterations = self._fresh_solve()
+                return x, status, iterations
+        return x, status, info["iterations"]
+
+    def _fresh_solve(self) -> tuple[np.ndarray | None, Status, int]:
+        """Set up again on the current data and solve once (rare: after a non-finite x).
+
+        DAQP 0.11's ``Model.update`` that makes an *active* bound infinite returns x = NaN
+        with exit flag 1 (OPTIMAL); a fresh setup on the same data is correct (PITFALLS).
+        ``x`` is ``None`` (status ``error`` for an optimal flag) if the answer is still not
+        finite.
+        """
+        self._setup_native()
+        if self._model is None:
+            return None, Status.PRIMAL_INFEASIBLE, 0
+        try:
+            x, _fval, flag, info = self._model.solve()
+        except (ValueError, TypeError, IndexError, RuntimeError) as err:
+            raise SolverError(f"{self.name}: daqp solve failed: {err}") from err
+        status, keeps_x, _name = _TABLE.get(flag, _UNKNOWN)
+        x = usable(x) if keeps_x else None
+        if x is None and status.is_optimal:
+            status = Status.ERROR
         return x, status, info["iterations"]
 
     def solve(self) -> QPSolution:
         """Solve with DAQP; see :class:`~solvers.base.Solver`."""
         if not self._ready:
             raise SolverError(f"{self.name}: solve() called before setup(qp)")
+        if self._model is None:  # DAQP found the data infeasible at setup or update
+            extras = {"exitflag": _INFEASIBLE, "exitflag_name": "INFEASIBLE", "fval": np.nan}
+            extras |= {"nodes": 0, "simple_bounds": self._kind}
+            return self._solution(None, Status.PRIMAL_INFEASIBLE, None, 0, 0.0, extras)
         t0 = perf_counter()
         try:
             x, fval, flag, info = self._model.solve()
@@ -293,10 +358,17 @@ class DAQPSolver(Solver):
         elapsed = perf_counter() - t0
         status, keeps_x, name = _TABLE.get(flag, _UNKNOWN)
         y = None
+        fresh = False
         if keeps_x:
             if not _isfinite(x.dot(x)):  # x·x finite proves x finite; recheck if it overflowed
                 x = usable(x)
-            if x is not None and flag > 0:
+                if x is None:  # NaN with exit flag OPTIMAL after an update: set up afresh
+                    fresh = True
+                    x, status, _ = self._fresh_solve()
+                    if self._model is not None and x is not None:
+                        x, fval, flag, info = self._model.solve()
+                    elapsed = perf_counter() - t0
+            if x is not None and flag > 0 and self._model is not None:
                 lam = info["lam"]
                 y = lam if self._inv is None else lam[self._inv]
         else:
@@ -307,5 +379,6 @@ class DAQPSolver(Solver):
             "fval": fval,
             "nodes": info["nodes"],
             "simple_bounds": self._kind,
+            "fresh_setup": fresh,
         }
         return self._solution(x, status, y, info["iterations"], elapsed, extras)

@@ -217,6 +217,11 @@ class OSQPSolver(Solver):
         self._osqp: Any = None
         self._fast: Any = None
 
+    def _feasibility_tolerance(self) -> float:
+        """Ten times the larger of ``eps_abs``, ``eps_rel`` and the registry tolerance."""
+        st = self.settings
+        return max(super()._feasibility_tolerance(), 10.0 * max(st.eps_abs, st.eps_rel))
+
     def _setup_native(self) -> None:
         n, m = self._n, self._m
         counts = np.arange(1, n + 1)

@@ -67,6 +67,12 @@ def check_hessian(P: np.ndarray, n: int, prefix: str = "") -> None:
     scale = max(1.0, float(np.abs(P).max(initial=0.0)))
     asym = float(np.abs(P - P.T).max(initial=0.0))
     if asym > SYMMETRY_RTOL * scale:
+        if not np.tril(P, -1).any():  # OSQP's convention: only the upper triangle is stored
+            raise ProblemError(
+                f"{prefix}P: not symmetric (max |P - P'| = {asym:.3g}): it holds only its "
+                "upper triangle (OSQP's convention); give the full symmetric P, "
+                "P + P.T - diag(diag(P))"
+            )
         raise ProblemError(f"{prefix}P: not symmetric (max |P - P'| = {asym:.3g})")
     if n:
         lam_min = float(np.linalg.eigvalsh(P).min())
@@ -85,6 +91,9 @@ class QP:
     P
         ``(n, n)`` symmetric positive semidefinite Hessian (symmetry within
         ``SYMMETRY_RTOL`` and eigenvalues above ``-PSD_RTOL`` relative to ``max |P|``).
+        The *full* matrix: an upper triangle alone (OSQP's own convention) is rejected with
+        a message that says so, never symmetrised silently (a triangular ``P`` may as well be
+        a mistake; ``P + P.T - np.diag(np.diag(P))`` makes the full one).
     q
         ``(n,)`` linear term.
     A

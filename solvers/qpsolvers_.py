@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from ._settings import check_options, kind_of
 from ._status import classify
 from .base import Solver, quiet, without_sentinel
-from .exceptions import ProblemError, SolverError
+from .exceptions import ProblemError, QPError, SolverError
 from .solution import QPSolution, Status
 
 PREFIX = "qpsolvers:"
@@ -190,9 +190,33 @@ class QPSolversSolver(Solver):
             raise ProblemError(f"{name}: not a qpsolvers backend here ({names()})")
         self._solver = name[len(PREFIX) :]
         given = check_options(name, settings, option_spec(self._solver))
+        self._given = {k: v for k, v in given.items() if k != "verbose"}
         self.settings = {**DEFAULTS.get(self._solver, {}), **given}
         self._verbose = bool(self.settings.pop("verbose", False))
         self._sparse = self._solver in qpsolvers.sparse_solvers
+
+    def _translate(self, err: Exception) -> QPError:
+        """A native exception as the layer's own: bad input is a :class:`ProblemError`.
+
+        The data reached the native solver validated, so a native complaint about input is
+        about the settings: OSQP's ``OSQPException`` is read by its code's name, as the
+        ``osqp`` backend does (data or settings validation, non-convexity -> ProblemError);
+        a ``ValueError``, ``TypeError`` or ``OverflowError`` while settings were given names
+        them. Anything else is a :class:`SolverError`.
+        """
+        text = f"{type(err).__name__}: {err}"
+        if type(err).__name__ == "OSQPException":
+            from .osqp_ import _BAD_INPUT_ERRORS, _error_name
+
+            name = _error_name(err)
+            if name in _BAD_INPUT_ERRORS:
+                return ProblemError(f"{self.name}: osqp rejected the input: {name}")
+            return SolverError(f"{self.name}: osqp failed: {name}")
+        if self._given and isinstance(err, ValueError | TypeError | OverflowError):
+            return ProblemError(
+                f"{self.name}: a setting was rejected ({sorted(self._given)}): {text}"
+            )
+        return SolverError(f"{self.name}: {text}")
 
     def _setup_native(self) -> None:
         pass  # qpsolvers sets the native solver up inside every solve
@@ -263,7 +287,7 @@ class QPSolversSolver(Solver):
         except qpsolvers.ParamError as err:
             raise ProblemError(f"{self.name}: rejected a setting: {err}") from err
         except Exception as err:  # native errors of any backend: never leak them
-            raise SolverError(f"{self.name}: {type(err).__name__}: {err}") from err
+            raise self._translate(err) from err
         elapsed = perf_counter() - t0
         extras = dict(sol.extras or {})
         status, native, iterations = _native_status(self._solver, extras)

@@ -11,6 +11,7 @@ unbounded below (``dual_infeasible``, ``x = None``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from time import perf_counter
 from typing import Any
@@ -60,6 +61,10 @@ class UnconstrainedSolver(Solver):
         super().__init__(name)
         self.settings = build_settings(UnconstrainedSettings, settings, name)
 
+    def _feasibility_tolerance(self) -> float:
+        """Infinite: the constraints are ignored by definition, only reported."""
+        return math.inf
+
     def _factor(self, P: np.ndarray) -> None:
         try:
             self._cho: Any = sla.cho_factor(P, lower=True, check_finite=False)
@@ -94,15 +99,21 @@ class UnconstrainedSolver(Solver):
         x: np.ndarray | None
         if self._cho is not None:
             x = sla.cho_solve(self._cho, -q, check_finite=False)
-            status = Status.OPTIMAL
-            gap = 0.0
         else:
             x = -(self._pinv @ q)
-            gap = float(np.abs(self._P @ x + q).max(initial=0.0))
-            if gap <= self.settings.range_rtol * max(1.0, float(np.abs(q).max(initial=0.0))):
-                status = Status.OPTIMAL
-            else:
-                x, status = None, Status.DUAL_INFEASIBLE
+        # P x = -q checked on every answer: a Cholesky of a nearly singular P (r = 1e-300
+        # next to entries of order 1) returns garbage or overflow without a word
+        with np.errstate(all="ignore"):
+            px = self._P @ x
+            gap = float(np.abs(px + q).max(initial=0.0))
+            size = float(np.abs(self._P).max(initial=0.0)) * float(np.abs(x).max(initial=0.0))
+            scale = max(1.0, float(np.abs(q).max(initial=0.0)), size)  # |P||x| bounds rounding
+        if math.isfinite(gap) and gap <= self.settings.range_rtol * scale:
+            status = Status.OPTIMAL
+        elif self._cho is None and math.isfinite(gap):
+            x, status = None, Status.DUAL_INFEASIBLE  # q is not in the range of P
+        else:
+            x, status = None, Status.ERROR  # the factorisation could not resolve P x = -q
         elapsed = perf_counter() - t0
         extras = {
             "factorization": "cholesky" if self._cho is not None else "eigh",
