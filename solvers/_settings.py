@@ -151,3 +151,34 @@ def check_options(
         except ProblemError as err:
             raise ProblemError(f"{backend}: {err}") from None
     return dict(given)
+
+
+#: Native option names that set how feasible an "optimal" answer is (OSQP, SCS, PIQP, DAQP,
+#: Clarabel, qpOASES): a user loosening one loosens the layer's residual check with it.
+FEASIBILITY_OPTIONS = frozenset(
+    (
+        "eps_abs",
+        "eps_rel",
+        "eps",
+        "primal_tol",
+        "tol_feas",
+        "tol_gap_abs",
+        "tol_gap_rel",
+        "boundTolerance",
+        "terminationTolerance",
+    )
+)
+
+
+def loosest_feasibility_option(given: Mapping[str, Any]) -> float:
+    """The largest finite value among :data:`FEASIBILITY_OPTIONS` in ``given`` (0 if none).
+
+    Nested dicts (CasADi's ``{"osqp": {...}}``) are searched one level deep.
+    """
+    out = 0.0
+    for key, value in given.items():
+        if isinstance(value, Mapping):
+            out = max(out, loosest_feasibility_option(value))
+        elif key in FEASIBILITY_OPTIONS and _is_real(value) and math.isfinite(float(value)):
+            out = max(out, float(value))
+    return out

@@ -37,7 +37,7 @@ from typing import Any
 import casadi
 import numpy as np
 
-from ._settings import check_options
+from ._settings import check_options, loosest_feasibility_option
 from ._status import KEEPS_X, classify, daqp_status
 from .base import Solver, quiet, without_sentinel
 from .exceptions import ProblemError, SolverError
@@ -204,6 +204,11 @@ class CasadiSolver(Solver):
                     f"{self.name}: casadi.conic rejected the options{note}: {text.splitlines()[-1]}"
                 ) from err
             raise SolverError(f"{self.name}: casadi.conic failed: {text.splitlines()[-1]}") from err
+
+    def _feasibility_tolerance(self) -> float:
+        """The registry's, or ten times the loosest feasibility option the user gave."""
+        given = 10.0 * loosest_feasibility_option(self._given)
+        return max(super()._feasibility_tolerance(), given)
 
     def _setup_native(self) -> None:
         self._build()

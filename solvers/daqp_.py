@@ -322,25 +322,31 @@ class DAQPSolver(Solver):
         return x, status, info["iterations"]
 
     def _fresh_solve(self) -> tuple[np.ndarray | None, Status, int]:
+        """:meth:`_fresh_native` reduced to ``(x, status, iterations)``."""
+        x, status, _fval, _flag, info = self._fresh_native()
+        return x, status, info["iterations"]
+
+    def _fresh_native(self) -> tuple[np.ndarray | None, Status, float, int, dict[str, Any]]:
         """Set up again on the current data and solve once (rare: after a non-finite x).
 
         DAQP 0.11's ``Model.update`` that makes an *active* bound infinite returns x = NaN
         with exit flag 1 (OPTIMAL); a fresh setup on the same data is correct (PITFALLS).
-        ``x`` is ``None`` (status ``error`` for an optimal flag) if the answer is still not
-        finite.
+        Returns ``(x, status, fval, flag, info)``; ``x`` is ``None`` (status ``error`` for an
+        optimal flag) if the answer is still not finite.
         """
         self._setup_native()
         if self._model is None:
-            return None, Status.PRIMAL_INFEASIBLE, 0
+            info: dict[str, Any] = {"iterations": 0, "nodes": 0, "lam": None}
+            return None, Status.PRIMAL_INFEASIBLE, np.nan, _INFEASIBLE, info
         try:
-            x, _fval, flag, info = self._model.solve()
+            x, fval, flag, info = self._model.solve()
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp solve failed: {err}") from err
         status, keeps_x, _name = _TABLE.get(flag, _UNKNOWN)
         x = usable(x) if keeps_x else None
         if x is None and status.is_optimal:
             status = Status.ERROR
-        return x, status, info["iterations"]
+        return x, status, fval, flag, info
 
     def solve(self) -> QPSolution:
         """Solve with DAQP; see :class:`~solvers.base.Solver`."""
@@ -364,11 +370,10 @@ class DAQPSolver(Solver):
                 x = usable(x)
                 if x is None:  # NaN with exit flag OPTIMAL after an update: set up afresh
                     fresh = True
-                    x, status, _ = self._fresh_solve()
-                    if self._model is not None and x is not None:
-                        x, fval, flag, info = self._model.solve()
+                    x, status, fval, flag, info = self._fresh_native()
+                    name = _TABLE.get(flag, _UNKNOWN)[2]
                     elapsed = perf_counter() - t0
-            if x is not None and flag > 0 and self._model is not None:
+            if x is not None and flag > 0:
                 lam = info["lam"]
                 y = lam if self._inv is None else lam[self._inv]
         else:

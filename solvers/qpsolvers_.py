@@ -28,7 +28,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from ._settings import check_options, kind_of
+from ._settings import check_options, kind_of, loosest_feasibility_option
 from ._status import classify
 from .base import Solver, quiet, without_sentinel
 from .exceptions import ProblemError, QPError, SolverError
@@ -217,6 +217,11 @@ class QPSolversSolver(Solver):
                 f"{self.name}: a setting was rejected ({sorted(self._given)}): {text}"
             )
         return SolverError(f"{self.name}: {text}")
+
+    def _feasibility_tolerance(self) -> float:
+        """The registry's, or ten times the loosest feasibility option the user gave."""
+        given = 10.0 * loosest_feasibility_option(self._given)
+        return max(super()._feasibility_tolerance(), given)
 
     def _setup_native(self) -> None:
         pass  # qpsolvers sets the native solver up inside every solve

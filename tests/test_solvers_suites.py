@@ -470,3 +470,33 @@ def test_a_found_answer_is_finite_and_feasible_on_hostile_scales(name: str) -> N
         solver = solvers.get_solver(name)
         solver.setup(qp)
         check_common(name, qp, solver.solve())
+
+
+@pytest.mark.parametrize(
+    ("name", "settings"),
+    [
+        ("osqp", {"eps_abs": 1e-3, "eps_rel": 1e-3, "polishing": False}),
+        ("qpsolvers:osqp", {"eps_abs": 1e-3, "eps_rel": 1e-3, "polishing": False}),
+        ("casadi:osqp", {"osqp": {"eps_abs": 1e-3, "eps_rel": 1e-3, "polishing": False}}),
+    ],
+)
+def test_a_loosened_tolerance_loosens_the_residual_check(
+    name: str, settings: dict[str, Any]
+) -> None:
+    """OSQP at eps 1e-3 violates box bounds by ~1e-3 (PITFALLS): still optimal, not error."""
+    if name not in BACKENDS:
+        pytest.skip(f"{name} is not installed here")
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(40):
+        M = rng.uniform(-1, 1, (4, 4))
+        qp = solvers.QP(
+            M @ M.T + 0.1 * np.eye(4), rng.uniform(-5, 5, 4), np.eye(4), -np.ones(4), np.ones(4)
+        )
+        solver = solvers.get_solver(name, **settings)
+        solver.setup(qp)
+        sol = solver.solve()
+        assert sol.found, (sol.status, sol.extras.get("rejected"))
+        worst = max(worst, primal_residual(qp, sol.x) / 2.0)  # 1 + max |A x| <= 2 here
+    # the case matters: the default check (10 x 1e-5) would have rejected some of these
+    assert worst > 10 * solvers.tolerance(name)
