@@ -1,6 +1,7 @@
 """The QP layer against other projects' test problems, and the defects they found (issue 11).
 
-The problems are vendored in ``tests/data`` (qpsolvers' 62, osqp-python's 25; sources, licences
+The problems are vendored in ``tests/data`` (qpsolvers' 62, osqp-python's 25, 26 small
+Maros-Meszaros problems; sources, licences
 and the conversion rule in ``tests/data/README.md``). Every case runs through every backend of
 :func:`solvers.available`, with one documented expectation per (backend, case): the status, and
 for solvable problems ``x`` and the objective against a reference that is not the code under
@@ -23,7 +24,7 @@ from solvers.base import LIMIT_ITERATE_CAP, OSQP_NO_SOLUTION
 from tests.test_solvers_support import ORACLE_X_TOL, kkt, primal_residual
 
 DATA = Path(__file__).parent / "data"
-SUITES = ("qpsolvers_suite.npz", "osqp_python_suite.npz")
+SUITES = ("qpsolvers_suite.npz", "osqp_python_suite.npz", "maros_meszaros_suite.npz")
 BACKENDS = solvers.available()
 INF = np.inf
 INFEASIBLE = {"primal_infeasible", "dual_infeasible", "infeasible"}
@@ -130,8 +131,9 @@ _NO_CERTIFICATE = [case_id(c) for c in CASES if c["expect"] in INFEASIBLE]
 _limit(
     "casadi:daqp",
     _SINGULAR,
-    {"error"},
-    "CasADi's DAQP has no automatic proximal term: a singular P is an error (casadi_.py)",
+    {"error", "optimal"},
+    "CasADi's DAQP has no automatic proximal term: a singular P is mostly an error "
+    "(casadi_.py); where it does say optimal (TAME), the answer is checked as usual",
 )
 _limit(
     "qpsolvers:daqp",
@@ -160,11 +162,28 @@ _limit(
     "CasADi's DAQP says 'success' with a residual of 4.7: withheld by the residual check",
 )
 
+for _name in ("osqp", "qpsolvers:osqp", "casadi:osqp"):
+    _limit(
+        _name,
+        ["maros_meszaros:QSHARE2B"],
+        {"max_iter"},
+        "OSQP does not converge on QSHARE2B in 10 000 iterations (qpbenchmark's results "
+        "record osqp failing on it at every accuracy too)",
+    )
+
 #: (backend, case) -> (x tolerance, reason): measured looser than the tolerance rule.
 LOOSER: dict[tuple[str, str], tuple[float, str]] = {
     ("casadi:piqp", "qpsolvers:sparse"): (
         2e-4,
         "PIQP (eps 1e-10) 'optimal' 1e-4 off with 149 of 150 bounds active",
+    ),
+    ("qpsolvers:clarabel", "maros_meszaros:HS35MOD"): (
+        1e-4,
+        "interior point on a degenerate vertex: x 6.6e-5 off, the objective right to 2e-9",
+    ),
+    ("casadi:piqp", "maros_meszaros:HS35MOD"): (
+        1e-4,
+        "interior point on a degenerate vertex: x 3.5e-5 off, the objective right to 7e-10",
     ),
     ("casadi:piqp", "qpsolvers:sparse_least_squares_20"): (
         2e-4,
@@ -213,6 +232,16 @@ def test_vendored_data_reproduces_its_source(case: dict[str, Any]) -> None:
             solvers.QP(case["P"], case["q"], case["A"], case["l"], case["u"])
         return
     qp = qp_of(case_id(case))
+    if case["suite"] == "maros_meszaros":
+        # the report's objective (constant r included) against the certified reference
+        if "obj" in case:
+            _x, f_ref, accuracy = reference(case_id(case))
+            f = f_ref + case["r"]
+            if case["name"] in ("HS268", "S268"):  # optimum 0; the report gives 5.7e-7
+                assert abs(f - case["obj"]) <= 1e-6
+            else:
+                assert abs(f - case["obj"]) <= 1e-7 * max(1.0, abs(case["obj"])), (f, case["obj"])
+        return
     if "x" not in case:
         return
     x_ref, f_ref, accuracy = reference(case_id(case))
@@ -246,7 +275,7 @@ def test_every_backend_on_every_suite_problem(name: str) -> None:
                 continue
             allowed = expected_statuses(name, case)
             assert sol.status.value in allowed, (sol.status, sol.extras)
-            if case["expect"] != "optimal" or "optimal" not in allowed:
+            if case["expect"] != "optimal" or not sol.status.is_optimal:  # allowed, not found
                 assert not sol.found
                 continue
             x_ref, f_ref, accuracy = reference(key)

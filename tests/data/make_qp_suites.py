@@ -2,8 +2,9 @@
 """Regenerate ``qpsolvers_suite.npz`` and ``osqp_python_suite.npz`` (see README.md here).
 
 Not run by the tests: the data files it writes are committed. Run from the repository root with
-``python tests/data/make_qp_suites.py SOLUTIONS`` (``SOLUTIONS``: osqp-python's
-``src/osqp/tests/solutions`` folder); it needs numpy, scipy, cvxpy with Clarabel and the
+``python tests/data/make_qp_suites.py SOLUTIONS MM_DATA`` (``SOLUTIONS``: osqp-python's
+``src/osqp/tests/solutions`` folder; ``MM_DATA``: maros_meszaros_qpbenchmark's ``data``
+folder); it needs numpy, scipy, cvxpy with Clarabel and the
 installed ``qpsolvers`` package (its ``qpsolvers.problems`` module).
 
 For every solvable problem it also stores a reference ``(x_ref, y_ref)``: cvxpy + Clarabel's
@@ -30,6 +31,41 @@ import scipy.sparse as sp
 HERE = Path(__file__).parent
 QPSOLVERS = "https://github.com/qpsolvers/qpsolvers/blob/69b15d2518a68bba9c60c25c85a628fadc96c912/"
 OSQP = "https://github.com/osqp/osqp-python/blob/ff37893c9091519be914532a995fa2800e777154/"
+MAROS = (
+    "https://github.com/qpsolvers/maros_meszaros_qpbenchmark/blob/"
+    "0cae37f473c2fd0a762e537a61bd4db5b31ff00c/data/"
+)
+#: Optimal objectives (constant ``r`` included) of the Maros-Meszaros report (I. Maros and
+#: C. Meszaros, "A repository of convex quadratic programming problems", 1999), to the digits
+#: it gives; the tests re-check each against a KKT-certified reference (``None``: not quoted).
+MAROS_OBJECTIVES: dict[str, float | None] = {
+    "HS21": -99.96,
+    "HS35": 0.1111111111,
+    "HS35MOD": 0.25,
+    "HS51": 0.0,
+    "HS52": 5.32664756,
+    "HS53": 4.09302326,
+    "HS76": -4.68181818,
+    "HS118": 664.820450,
+    "HS268": 5.7310705e-07,  # the optimum is 0: the report's value is its solver's accuracy
+    "S268": 5.7310705e-07,
+    "TAME": 0.0,
+    "ZECEVIC2": -4.125,
+    "GENHS28": 0.927173694,
+    "QPTEST": 4.371875,
+    "LOTSCHD": 2398.41589,
+    "QAFIRO": -1.59078179,
+    "DUALC1": 6155.25083,
+    "DUALC2": 3551.30770,
+    "DUALC5": 427.232327,
+    "DUALC8": None,
+    "CVXQP1_S": 11590.7181,
+    "CVXQP2_S": 8120.94022,
+    "CVXQP3_S": 11943.4318,
+    "QPCBLEND": -0.00784254,
+    "QSHARE2B": 11703.6920,
+    "QADLITTL": 480318.859,
+}
 INF = np.inf
 
 
@@ -479,6 +515,30 @@ def reference(case: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, bool]:
     return x0, y0, False
 
 
+def maros_cases(data_dir: Path) -> list[dict[str, Any]]:
+    """Small Maros-Meszaros problems (``.mat`` files of maros_meszaros_qpbenchmark).
+
+    Bounds of magnitude 1e20 (the set's infinity) become ``±inf``; the constant ``r`` of the
+    objective is kept beside the data (the QP layer has none).
+    """
+    import scipy.io as sio
+
+    cases = []
+    for name, obj in MAROS_OBJECTIVES.items():
+        d = sio.loadmat(data_dir / f"{name}.mat")
+        case: dict[str, Any] = {"name": name, "source": MAROS + f"{name}.mat", "expect": "optimal"}
+        for key in "PqAlu":
+            case[key] = dense(d[key]) if key in "PA" else np.asarray(d[key], float).ravel()
+        for key in "lu":
+            big = np.abs(case[key]) >= 1e20
+            case[key][big] = np.sign(case[key][big]) * INF
+        case["r"] = float(np.asarray(d["r"]).ravel()[0])
+        if obj is not None:
+            case["obj"] = obj
+        cases.append(case)
+    return cases
+
+
 def save(path: Path, cases: list[dict[str, Any]]) -> None:
     arrays: dict[str, np.ndarray] = {}
     index = []
@@ -492,7 +552,7 @@ def save(path: Path, cases: list[dict[str, Any]]) -> None:
         index.append(
             {
                 k: case[k]
-                for k in ("name", "source", "expect", "obj", "digits", "certified")
+                for k in ("name", "source", "expect", "obj", "r", "digits", "certified")
                 if k in case
             }
         )
@@ -504,8 +564,10 @@ def save(path: Path, cases: list[dict[str, Any]]) -> None:
 if __name__ == "__main__":
     import sys
 
+    if len(sys.argv) != 3:
+        raise SystemExit(
+            "usage: make_qp_suites.py OSQP_PYTHON/src/osqp/tests/solutions MAROS_MESZAROS/data"
+        )
     save(HERE / "qpsolvers_suite.npz", qpsolvers_cases())
-    osqp_solutions = Path(sys.argv[1]) if len(sys.argv) > 1 else None
-    if osqp_solutions is None:
-        raise SystemExit("usage: make_qp_suites.py OSQP_PYTHON_REPO/src/osqp/tests/solutions")
-    save(HERE / "osqp_python_suite.npz", osqp_cases(osqp_solutions))
+    save(HERE / "osqp_python_suite.npz", osqp_cases(Path(sys.argv[1])))
+    save(HERE / "maros_meszaros_suite.npz", maros_cases(Path(sys.argv[2])))
