@@ -423,8 +423,9 @@ class Solver(abc.ABC):
     ) -> QPSolution:
         """Wrap a native result, computing ``objective`` and ``primal_residual`` at ``x``.
 
-        Whatever the backend said, ``x`` is withheld (``x = y = None``, the iterate kept in
-        ``extras["rejected_x"]`` with the reason in ``extras["rejected"]``) when
+        An optimal status without an ``x`` becomes ``error``. Whatever the backend said,
+        ``x`` is withheld (``x = y = None``, the iterate kept in ``extras["rejected_x"]`` with
+        the reason in ``extras["rejected"]``) when
 
         - the objective or the residual at ``x`` is not finite (any status), or
         - the status is optimal and the primal residual exceeds the feasibility tolerance
@@ -435,7 +436,10 @@ class Solver(abc.ABC):
           drifting along a direction of unboundedness (the status stays).
         """
         obj = res = _NAN
-        if x is not None:
+        if x is None:
+            if status.is_optimal:  # never an optimal status without an x
+                status = Status.ERROR
+        else:
             kx = self._kx
             self._K.dot(x, out=kx)
             obj = 0.5 * float(self._px.dot(x)) + float(self._q.dot(x))

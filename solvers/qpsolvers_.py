@@ -9,7 +9,9 @@ native solver up again (that is how qpsolvers works: ~10 µs for DAQP, ~300-600 
 fine for studies, not for a control loop.
 
 ``solve_problem`` keeps the raw iterate in ``Solution.x`` whatever happened (OSQP's 2.14e9
-"no solution" value included), so ``x`` is returned only when ``Solution.found``; the status
+"no solution" value included), so ``x`` is returned only when ``Solution.found``, or as
+``optimal_inaccurate`` when the native status says "almost solved" (and the residual check
+passes: never an optimal status without an ``x``); the status
 of a failure is read from the native status the backend leaves in ``Solution.extras``
 (OSQP, Clarabel, SCS) and is ``error`` where qpsolvers keeps none (DAQP, HiGHS).
 Warnings are silenced, and C-level output (HiGHS prints a banner per solve) too unless
@@ -297,11 +299,18 @@ class QPSolversSolver(Solver):
         extras = dict(sol.extras or {})
         status, native, iterations = _native_status(self._solver, extras)
         x = y = None
+        raw = None if sol.x is None else np.asarray(sol.x, dtype=np.float64)
         if sol.found:
-            x = without_sentinel(None if sol.x is None else np.asarray(sol.x, dtype=np.float64))
+            x = without_sentinel(raw)
             status = Status.OPTIMAL if x is not None else Status.ERROR
             if x is not None:
                 y = self._dual(sol, upper, lower, eq)
+        elif status.is_optimal:
+            # the native solver says "almost solved" (Clarabel, SCS) and qpsolvers does not
+            # accept it: never an optimal status without an x. Its iterate is returned as
+            # optimal_inaccurate, and the residual check of every solution judges it.
+            x = without_sentinel(raw)
+            status = Status.OPTIMAL_INACCURATE if x is not None else Status.ERROR
         extras.update(
             native_status=native,
             found=bool(sol.found),

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import solvers
 from solvers.base import LIMIT_ITERATE_CAP, OSQP_NO_SOLUTION
@@ -213,7 +215,11 @@ def check_common(name: str, qp: solvers.QP, sol: solvers.QPSolution) -> None:
     if sol.x is not None:
         assert np.isfinite(sol.x).all() and not (sol.x == OSQP_NO_SOLUTION).any()
         assert np.isfinite(sol.objective) and np.isfinite(sol.primal_residual)
-        assert sol.primal_residual == pytest.approx(primal_residual(qp, sol.x), abs=1e-12, rel=1e-9)
+        bounds = np.r_[qp.l, qp.u]
+        size = 1.0 + (np.abs(qp.A) @ np.abs(sol.x)).max(initial=0.0)
+        size += np.abs(bounds[np.isfinite(bounds)]).max(initial=0.0)
+        # the same formula; A x and a difference of large numbers may round differently
+        assert abs(sol.primal_residual - primal_residual(qp, sol.x)) <= 1e-12 * size
     if sol.status.is_optimal and name != "unconstrained":
         assert sol.x is not None
         bounds = np.r_[qp.l, qp.u]
@@ -483,22 +489,31 @@ def test_unconstrained_exact_tiny_curvature_is_honest() -> None:
     assert sol.objective == pytest.approx(-0.5 * (1.0 + 1e300), rel=1e-15)
 
 
+@st.composite
+def hostile_qps(draw: st.DrawFn) -> solvers.QP:
+    """Random convex QPs whose P, curvature, q and bounds each have a scale in 1e-12..1e12."""
+    n, m = draw(st.integers(1, 4)), draw(st.integers(0, 5))
+    e = [draw(st.floats(-12, 12)) for _ in range(4)]
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    M = rng.uniform(-1, 1, (n, n)) * 10 ** e[0]
+    P = M @ M.T + 10 ** e[1] * np.eye(n)
+    c = rng.uniform(-1, 1, m) * 10 ** e[3]
+    w = rng.uniform(0, 1, m) * 10 ** e[3]
+    q = rng.uniform(-1, 1, n) * 10 ** e[2]
+    return solvers.QP(0.5 * (P + P.T), q, rng.uniform(-1, 1, (m, n)), c - w, c + w)
+
+
 @pytest.mark.parametrize("name", BACKENDS)
-def test_a_found_answer_is_finite_and_feasible_on_hostile_scales(name: str) -> None:
-    """Large and tiny data: whatever the status, a found answer is finite and within tolerance."""
-    rng = np.random.default_rng(11)
-    for scale in (1e-8, 1.0, 1e8):
-        M = rng.uniform(-1, 1, (3, 3))
-        qp = solvers.QP(
-            M @ M.T + 1e-3 * np.eye(3),
-            scale * rng.uniform(-1, 1, 3),
-            np.eye(3),
-            -np.ones(3),
-            np.ones(3),
-        )
-        solver = solvers.get_solver(name)
-        solver.setup(qp)
-        check_common(name, qp, solver.solve())
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(qp=hostile_qps())
+def test_a_found_answer_is_finite_and_feasible_on_hostile_scales(name: str, qp: solvers.QP) -> None:
+    """Whatever the status, nothing raises and a found answer is finite and within tolerance.
+
+    A longer profile (300 QPs x 11 backends, clean here): raise ``max_examples``.
+    """
+    solver = solvers.get_solver(name)
+    solver.setup(qp)
+    check_common(name, qp, solver.solve())
 
 
 @pytest.mark.parametrize(
