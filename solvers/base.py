@@ -452,9 +452,10 @@ class Solver(abc.ABC):
                 if not res > 0.0:
                     res = 0.0 if res == res else _NAN
             reason = None
-            if not (_isfinite(obj) and _isfinite(res) and _isfinite(kx.dot(kx))) and not (
-                _isfinite(obj) and _isfinite(res) and bool(np.isfinite(kx).all())
-            ):  # kx·kx may overflow for a finite P x, A x: recheck exactly
+            finite = _isfinite(obj) and _isfinite(res)
+            if finite and not _isfinite(kx.dot(kx)):  # may overflow for a finite P x, A x
+                finite = bool(np.isfinite(kx).all())
+            if not finite:
                 reason = "objective or residual not finite"
             elif res > self._feas_tol and status.is_optimal:
                 limit = self._feas_tol * (1.0 + float(np.abs(self._ax).max(initial=0.0)))

@@ -14,6 +14,12 @@ per bound update, which at n = 5 costs more than DAQP saves).
 
 Exit flags (``daqp.h``, ``DAQP_EXIT_*``) are the documented C constants; the Python module
 exposes no names for them.
+
+Two traps of DAQP 0.11 (PITFALLS), handled here off the hot path: ``setup`` or ``update``
+returning -1 (infeasible, e.g. a zero row of ``A`` whose bounds exclude 0) is the status
+``primal_infeasible``, the model is dropped and the next update sets it up again (after a
+refused update DAQP would answer for the old data); and an update making an *active* bound
+infinite gives x = NaN with flag OPTIMAL, answered by one fresh setup and solve.
 """
 
 from __future__ import annotations
