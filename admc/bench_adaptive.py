@@ -107,15 +107,15 @@ def _replay(
 
 
 class _TimedRLS:
-    """Forwards the RLS calls the controller makes, timing ``_update``."""
+    """Forwards the RLS calls the controller makes, timing ``_step`` (the update)."""
 
     def __init__(self, rls: Any, acc: list[int]) -> None:
         self._rls = rls
         self._acc = acc
 
-    def _update(self, h: list[float], y: float) -> Any:
+    def _step(self, h: list[float], y: float) -> Any:
         t0 = time.perf_counter_ns()
-        out = self._rls._update(h, y)
+        out = self._rls._step(h, y)
         self._acc[0] += time.perf_counter_ns() - t0
         return out
 
