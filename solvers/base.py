@@ -373,11 +373,14 @@ class Solver(abc.ABC):
         return sol.x, sol.status, sol.iterations
 
     def _store_trusted(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:  # noqa: E741
-        """Copy trusted data into the stored QP (clipped like :meth:`update` would)."""
-        _copyto(self._q, q)
+        """Copy trusted data into the stored QP (clipped like :meth:`update` would).
+
+        ``dst[...] = src`` rather than ``np.copyto``: the same copy for float64 arrays of one
+        shape, without copyto's Python-level dispatch (~0.1 µs instead of ~0.5 here)."""
+        self._q[...] = q
         if self._clip is None:
-            _copyto(self._l, l)
-            _copyto(self._u, u)
+            self._l[...] = l
+            self._u[...] = u
         else:
             _maximum(l, self._clip[0], out=self._l)
             _minimum(u, self._clip[1], out=self._u)
