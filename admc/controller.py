@@ -615,6 +615,7 @@ class DMC:
                 raise ProblemError(f"{name}: must be a finite number, got {value!r}")
         self.u_prev = self._u0 if u is None else float(u)
         self._y0 = np.zeros(self._s_ext.size)
+        self._y0_ahead = self._y0[1 : self.p + 1]  # y0(k+1 … k+p), a view (y0 changes in place)
         self._tmp = np.empty(self._s_ext.size)
         self._started = y is not None
         if y is not None:
@@ -710,11 +711,11 @@ class DMC:
                 self._start(y)
             shift = setpoint - (y - y0[0])
             if self.alpha == 0.0:
-                np.subtract(shift, y0[1 : self.p + 1], out=e)
+                np.subtract(shift, self._y0_ahead, out=e)
             else:
                 np.multiply(self._alpha_pow, y - setpoint, out=e)
                 e += shift
-                e -= y0[1 : self.p + 1]
+                e -= self._y0_ahead
         else:
             y_ref = self._reference(y, setpoint) if abs(y) < MAX_MAGNITUDE else None
             if y_ref is None:
@@ -726,7 +727,7 @@ class DMC:
             if not self._started:
                 self._start(y)
             with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-                np.subtract(y_ref, y0[1 : self.p + 1], out=e)
+                np.subtract(y_ref, self._y0_ahead, out=e)
                 e -= y - y0[0]
             if not np.isfinite(e).all():  # overflow (|y - sp| ~ 1e308): nothing to act on
                 self.n_invalid += 1
