@@ -52,6 +52,7 @@ class SoakReport:
     first_exception: str = ""
     non_finite_inputs: int = 0
     outside_box: int = 0
+    outside_envelope: int = 0
     switches: int = 0
     min_switch_interval: float = math.inf
     dwell: int = 0
@@ -70,12 +71,14 @@ class SoakReport:
 
     @property
     def ok(self) -> bool:
-        """The contract: nothing raised, every input finite and in its box, P SPD and
-        bounded, switches at least ``dwell`` apart, memory flat (< 20 MB growth)."""
+        """The contract: nothing raised, every input finite and in its box, the output in its
+        envelope (the quadrotor within :data:`ENVELOPE`), P SPD and bounded, switches at least
+        ``dwell`` apart, memory flat (< 20 MB growth)."""
         return (
             self.exceptions == 0
             and self.non_finite_inputs == 0
             and self.outside_box == 0
+            and self.outside_envelope == 0
             and self.min_switch_interval >= self.dwell
             and self.min_eig_P > 0
             and self.max_asym_P == 0.0
@@ -87,7 +90,8 @@ class SoakReport:
         """One Markdown table row (with :data:`MARKDOWN_HEAD`)."""
         return (
             f"| {self.loop} | {self.steps:,} | {self.seconds:.0f} | {self.exceptions} "
-            f"| {self.non_finite_inputs} | {self.outside_box} | {self.switches} "
+            f"| {self.non_finite_inputs} | {self.outside_box} | {self.outside_envelope} "
+            f"| {self.switches} "
             f"| {self.min_switch_interval:g} (dwell {self.dwell}) | {self.min_eig_P:.2e} "
             f"| {self.max_trace_P:.3g} / {self.trace_max:.3g} | {self.memory_growth_mb:+.1f} "
             f"| {'yes' if self.ok else 'NO'} |"
@@ -95,10 +99,19 @@ class SoakReport:
 
 
 MARKDOWN_HEAD = (
-    "| loop | steps | s | exceptions | non-finite inputs | outside box | switches "
-    "| min switch interval | min eig P | max tr P / bound | RSS growth MB | ok |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+    "| loop | steps | s | exceptions | non-finite inputs | outside box | outside envelope "
+    "| switches | min switch interval | min eig P | max tr P / bound | RSS growth MB | ok |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
+
+
+#: The altitudes (m) the quadrotor soak must stay within: set-points are drawn in [0, 3] m.
+ENVELOPE = (-1.0, 4.0)
+
+
+#: |y| bound of the ARX soak: the plant (DC gain 1, at most 1.6 after a gain change) driven by
+#: |u| <= 1.2 and |d| <= 0.6 cannot leave it while it is controlled.
+ARX_ENVELOPE = 5.0
 
 
 def _switch_intervals(switches: list[tuple[int, str]]) -> float:
@@ -177,6 +190,8 @@ def soak_adaptive(
             report.outside_box += 1
         y_next = -a1 * y1 - a2 * y2 + b1 * gain * (u + d)
         y2, y1 = y1, y_next
+        if not abs(y_next) <= ARX_ENVELOPE:  # the plant's true output (NaN counts)
+            report.outside_envelope += 1
         u_prev = u
         if k % 1000 == 0:
             P = ctl.rls.P
@@ -234,10 +249,12 @@ def soak_closed_loop(
     for k in range(steps):
         if rng.random() < 2e-3:
             sp = float(rng.uniform(0.0, 3.0))
+        # events kept within what the rotors can hold (max thrust = 2x hover): a payload up to
+        # +30 %, 15 % rotor efficiency lost, ±1 N: at worst 1.3/0.85 + 0.19 = 1.7x hover
         if rng.random() < 1e-3:
-            force = float(rng.choice([0.0, 0.0, -1.0, 1.0, -2.0]))
+            force = float(rng.choice([0.0, 0.0, -1.0, 1.0, -0.5, 0.5]))
         if rng.random() < 2e-4:
-            plant.set_mass(nominal_mass * float(rng.uniform(1.0, 1.5)))
+            plant.set_mass(nominal_mass * float(rng.uniform(1.0, 1.3)))
         if rng.random() < 2e-4:
             plant.set_thrust_efficiency(float(rng.uniform(0.85, 1.0)))
         h = plant.altitude()
@@ -258,6 +275,8 @@ def soak_closed_loop(
         ctl.record_applied(float(plant.last_applied[0]))
         thrust_prev = thrust
         lowest, highest = min(lowest, h), max(highest, h)
+        if not (ENVELOPE[0] <= h <= ENVELOPE[1]):
+            report.outside_envelope += 1
         if k == steps // 10:
             gc.collect()
             report.rss_after_warmup_mb = _rss_mb()

@@ -17,6 +17,7 @@ def test_adaptive_soak_keeps_the_contract() -> None:
     report = soak_adaptive(10_000, seed=3, history_length=500)
     assert report.exceptions == 0, report.first_exception
     assert report.non_finite_inputs == 0 and report.outside_box == 0
+    assert report.outside_envelope == 0
     assert report.min_eig_P > 0 and report.max_asym_P == 0.0
     assert report.max_trace_P <= report.trace_max
     assert report.min_switch_interval >= report.dwell
@@ -29,6 +30,7 @@ def test_closed_loop_soak_keeps_the_contract() -> None:
     report = soak_closed_loop(3_000, seed=5, history_length=200)
     assert report.exceptions == 0, report.first_exception
     assert report.non_finite_inputs == 0 and report.outside_box == 0
+    assert report.outside_envelope == 0  # altitude within [-1, 4] m: the vehicle held
     assert report.min_switch_interval >= report.dwell
     assert np.isfinite(report.notes["highest_altitude"])
     assert report.ok
