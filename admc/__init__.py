@@ -17,7 +17,7 @@ from . import metrics
 from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
 from .arx import ARXModel, step_response_function
 from .controller import DMC
-from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
+from .exceptions import AdmcError, InputTypeError, ProblemError, SolverError, SolverNotFound
 from .identification import fit_percent, identify_arx, identify_plant, select_order
 from .loops import Cascade, admc_loop, dmc_loop, pid_loop
 from .pid import PID, PIDGains, tune_altitude_pid
@@ -53,6 +53,7 @@ __all__ = [
     "Constraints",
     "DMCProblem",
     "DMCSolution",
+    "InputTypeError",
     "OutputConstraint",
     "PIDGains",
     "ProblemError",

@@ -23,8 +23,10 @@ from scipy.linalg import toeplitz
 import solvers
 from solvers import Status
 
+from ._validate import boolean, instance, integer, optional, real, settings, vector
 from .exceptions import ProblemError, SolverError
 from .problem import (
+    MAX_HORIZON,
     Constraints,
     DMCProblem,
     OutputConstraint,
@@ -131,21 +133,20 @@ class DMC:
         disturbance_output_response: np.ndarray | None = None,
     ) -> None:
         constraints = Constraints() if constraints is None else constraints
-        if output_constraint is not None and not isinstance(output_constraint, OutputConstraint):
-            raise ProblemError(
-                f"output_constraint: expected admc.OutputConstraint, got "
-                f"{type(output_constraint).__name__}"
-            )
-        try:
-            u0 = float(u0)
-        except (TypeError, ValueError) as err:
-            raise ProblemError(f"u0: not a number ({u0!r})") from err
-        if not math.isfinite(u0):
-            raise ProblemError(f"u0: must be finite, got {u0!r}")
-        s_full = np.asarray(step_response, dtype=np.float64)
+        instance("constraints", constraints, Constraints, "admc.Constraints or None")
+        if output_constraint is not None:
+            instance("output_constraint", output_constraint, OutputConstraint, "OutputConstraint")
+        u0 = real("u0", u0, max_abs=MAX_MAGNITUDE)
+        p = integer("p", p, high=MAX_HORIZON)  # before any array is sized by them
+        c = integer("c", c, high=MAX_HORIZON)
+        s_full = vector("step_response", step_response, min_length=1, max_abs=MAX_MAGNITUDE)
+        instance("solver", solver, str, "a solver name (str)")
+        fast_path = boolean("fast_path", fast_path)
+        solver_settings = settings("solver_settings", solver_settings)
+        if p < 1:
+            raise ProblemError(f"p, c: need 1 <= c <= p <= len(step_response); got p={p}")
         if n_model is not None:
-            if isinstance(n_model, bool) or not isinstance(n_model, int | np.integer):
-                raise ProblemError(f"n_model: must be an integer, got {n_model!r}")
+            n_model = integer("n_model", n_model)
             if not p <= n_model <= s_full.size:
                 raise ProblemError(
                     f"n_model: need p <= n_model <= len(step_response); got n_model={n_model}, "
@@ -154,8 +155,6 @@ class DMC:
             s_full = s_full[: int(n_model)]
         # DMCProblem validates every field once; the loop then only checks finiteness.
         proto = DMCProblem(s_full, p, c, r, 0.0, np.zeros(p), 0.0, u0, alpha, constraints)
-        if not isinstance(solver, str):
-            raise ProblemError(f"solver: expected a name, got {solver!r}")
         check_solver_name(solver)
         self.p, self.c, self.r, self.alpha = proto.p, proto.c, proto.r, proto.alpha
         self.constraints = constraints
@@ -204,19 +203,14 @@ class DMC:
                 lower, upper = np.r_[lower, self._zl], np.r_[upper, self._zu]
                 self._output_bounds(lower, upper)
             with translate_errors():
-                self._backend = solvers.get_solver(solver, **(solver_settings or {}))
+                self._backend = solvers.get_solver(solver, **solver_settings)
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
         self.reset(u=self._u0)
 
     # -- auxiliary output (e.g. thrust) ------------------------------------------------------
     def _setup_output_constraint(self, oc: OutputConstraint, z0: float) -> None:
-        try:
-            z0 = float(z0)
-        except (TypeError, ValueError) as err:
-            raise ProblemError(f"z0: not a number ({z0!r})") from err
-        if not math.isfinite(z0):
-            raise ProblemError(f"z0: must be finite, got {z0!r}")
+        z0 = real("z0", z0, max_abs=MAX_MAGNITUDE)
         h = oc.horizon or self.c
         g = oc.step_response
         m = max(g.size, h + 1)
@@ -285,12 +279,7 @@ class DMC:
     def _disturbance_vector(name: str, value: np.ndarray | None, m: int) -> np.ndarray | None:
         if value is None:
             return None
-        try:
-            v = np.array(value, dtype=np.float64).ravel()
-        except (TypeError, ValueError, OverflowError) as err:
-            raise ProblemError(f"{name}: not a sequence of numbers ({err})") from err
-        if v.size < 1 or not np.isfinite(v).all() or np.abs(v).max() >= MAX_MAGNITUDE:
-            raise ProblemError(f"{name}: need at least one finite value below {MAX_MAGNITUDE:g}")
+        v = vector(name, value, min_length=1, max_abs=MAX_MAGNITUDE)
         # sd(1..) lands on y0[1..]: y0[i] += sd(i) Δd; y0[0] (now) is not changed
         out = np.zeros(m)
         n = min(v.size, m - 1)
@@ -301,12 +290,7 @@ class DMC:
     def set_alpha(self, alpha: float) -> None:
         """Change eq. (16)'s reference-trajectory factor, ``0 <= alpha < 1`` (no QP data
         depends on it)."""
-        try:
-            a = float(alpha)
-        except (TypeError, ValueError, OverflowError) as err:
-            raise ProblemError(f"alpha: must be a real number, got {alpha!r}") from err
-        if not 0.0 <= a < 1.0:
-            raise ProblemError(f"alpha: must lie in [0, 1), got {alpha!r}")
+        a = real("alpha", alpha, low=0.0, high=1.0, high_open=True)
         self.alpha = a
         self._alpha_pow = a ** np.arange(1, self.p + 1)
 
@@ -382,12 +366,8 @@ class DMC:
         ProblemError
             Wrong length, non-finite values, or :math:`G^\\top G + rI` not positive definite.
         """
-        s = np.array(step_response, dtype=np.float64).ravel()
-        if s.size < self._n:
-            raise ProblemError(f"step_response: expected at least {self._n} values, got {s.size}")
-        s = s[: self._n]
-        if not np.isfinite(s).all():
-            raise ProblemError("step_response: contains non-finite values")
+        s = vector("step_response", step_response, min_length=self._n, max_abs=MAX_MAGNITUDE)
+        s = np.array(s[: self._n])
         names = ("step_response_", "_s_ext", "_G", "_Gt", "_neg_Gt", "_H", "_P")
         old = {name: getattr(self, name) for name in names}
         s_old = self._s_ext
@@ -467,12 +447,9 @@ class DMC:
     def reset(self, y: float | None = None, u: float | None = None) -> None:
         """Forget the past: the plant is taken at rest at output ``y`` (default: the next
         measurement) with input ``u`` (default: ``u0``)."""
-        for name, value in (("y", y), ("u", u)):
-            if value is not None and not (
-                isinstance(value, int | float | np.floating) and math.isfinite(value)
-            ):
-                raise ProblemError(f"{name}: must be a finite number, got {value!r}")
-        self.u_prev = self._u0 if u is None else float(u)
+        y = optional(real, "y", y, max_abs=MAX_MAGNITUDE)
+        u = optional(real, "u", u, max_abs=MAX_MAGNITUDE)
+        self.u_prev = self._u0 if u is None else u
         self._y0 = np.zeros(self._s_ext.size)
         self._started = y is not None
         if y is not None:

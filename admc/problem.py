@@ -21,38 +21,41 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 from scipy.signal import lfilter
 
+from ._validate import MAX_MAGNITUDE, instance, integer, real, vector
 from .exceptions import ProblemError
 
-
-def _number(name: str, value: object) -> float:
-    try:
-        out = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: not a number ({value!r})") from err
-    if math.isnan(out):
-        raise ProblemError(f"{name}: is NaN")
-    return out
+#: :math:`G^\top G + rI` whose condition number exceeds this is rejected as numerically singular:
+#: the gain :math:`H` of eq. (20) would lose all but ~4 of its 16 digits (and with a
+#: rank-deficient :math:`G` and a tiny ``r`` it reaches ~1e300).
+MAX_CONDITION = 1e12
+#: The longest horizon accepted (samples): the dense p x c matrices must fit in memory.
+MAX_HORIZON = 10**6
 
 
-def _finite_vector(name: str, value: object, length: int | None = None) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: not an array of numbers ({err})") from err
-    if arr.ndim != 1:
-        raise ProblemError(f"{name}: expected a 1-d array, got shape {arr.shape}")
-    if length is not None and arr.size != length:
-        raise ProblemError(f"{name}: expected length {length}, got {arr.size}")
-    if not np.isfinite(arr).all():
-        raise ProblemError(f"{name}: contains non-finite values")
-    arr.setflags(write=False)
-    return arr
+def _bound(name: str, value: object) -> float:
+    """A bound: ``±inf`` (none) or a finite real number below :data:`MAX_MAGNITUDE`."""
+    return real(name, value, allow_inf=True, max_abs=MAX_MAGNITUDE)
 
 
-def _horizon(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ProblemError(f"{name}: must be an integer, got {value!r}")
-    return int(value)
+def _model(name: str, value: object, length: int | None = None) -> np.ndarray:
+    """Model or signal data: finite real entries below :data:`MAX_MAGNITUDE`, read-only."""
+    return vector(name, value, length=length, min_length=1, max_abs=MAX_MAGNITUDE)
+
+
+def _check_hessian(G: np.ndarray, r: float) -> np.ndarray:
+    """:math:`G^\top G + rI`, or :class:`ProblemError` on ``r`` if it is numerically singular."""
+    c = G.shape[1]
+    hessian = G.T @ G + r * np.eye(c)
+    eig = np.linalg.eigvalsh(hessian)
+    top = float(eig[-1])
+    if not (np.isfinite(eig).all() and eig[0] > 0 and eig[0] * MAX_CONDITION >= top):
+        cond = top / float(eig[0]) if eig[0] > 0 else math.inf
+        raise ProblemError(
+            f"r: G'G + rI is numerically singular (condition number {cond:.3g} > "
+            f"{MAX_CONDITION:g}; r = {r!r}, largest eigenvalue of G'G {top:.3g}): increase r "
+            "(r = 0 needs G of full column rank)"
+        )
+    return hessian
 
 
 @dataclass(frozen=True)
@@ -80,7 +83,7 @@ class Constraints:
 
     def __post_init__(self) -> None:
         for name in ("u_min", "u_max", "du_min", "du_max"):
-            object.__setattr__(self, name, _number(name, getattr(self, name)))
+            object.__setattr__(self, name, _bound(name, getattr(self, name)))
         if self.u_min == math.inf:
             raise ProblemError("u_min: +inf is not a lower bound")
         if self.u_max == -math.inf:
@@ -145,12 +148,11 @@ class OutputConstraint:
     name: str = "z"
 
     def __post_init__(self) -> None:
-        g = _finite_vector("step_response", self.step_response)
-        if g.size < 1:
-            raise ProblemError("step_response: needs at least one value")
+        g = _model("step_response", self.step_response)
         object.__setattr__(self, "step_response", g)
         for field_name in ("lower", "upper", "rate_lower", "rate_upper"):
-            object.__setattr__(self, field_name, _number(field_name, getattr(self, field_name)))
+            object.__setattr__(self, field_name, _bound(field_name, getattr(self, field_name)))
+        instance("name", self.name, str, "a str")
         if self.lower > self.upper or self.lower == math.inf or self.upper == -math.inf:
             raise ProblemError(
                 f"lower, upper: need -inf <= lower <= upper <= inf, got {self.lower}, {self.upper}"
@@ -161,9 +163,7 @@ class OutputConstraint:
                 f"{self.rate_lower}, {self.rate_upper}"
             )
         if self.horizon is not None:
-            h = _horizon("horizon", self.horizon)
-            if h < 1:
-                raise ProblemError(f"horizon: must be >= 1, got {h}")
+            object.__setattr__(self, "horizon", integer("horizon", self.horizon, low=1))
 
     @property
     def n_rows(self) -> int:
@@ -177,7 +177,9 @@ def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
     :math:`G_{ij} = s(i - j + 1)` for :math:`i \\ge j` and 0 above the diagonal, where
     ``step_response[0]`` is :math:`s(1)`.
     """
-    s = np.asarray(step_response, dtype=np.float64).ravel()
+    s = _model("step_response", step_response)
+    p = integer("p", p, high=MAX_HORIZON)
+    c = integer("c", c, high=MAX_HORIZON)
     if not 1 <= c <= p <= s.size:
         raise ProblemError(
             f"need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
@@ -188,10 +190,8 @@ def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
 def gain_matrix(step_response: np.ndarray, p: int, c: int, r: float) -> np.ndarray:
     """The closed-form DMC gain :math:`H = (G^\\top G + rI)^{-1} G^\\top` of eq. (20), ``c x p``."""
     G = dynamic_matrix(step_response, p, c)
-    r = _number("r", r)
-    if r < 0:
-        raise ProblemError(f"r: must be >= 0, got {r}")
-    hessian = G.T @ G + r * np.eye(c)
+    r = real("r", r, low=0.0, max_abs=MAX_MAGNITUDE)
+    hessian = _check_hessian(G, r)
     try:
         factor = cho_factor(hessian)
     except np.linalg.LinAlgError as err:
@@ -256,41 +256,26 @@ class DMCProblem:
     constraints: Constraints = field(default_factory=Constraints)
 
     def __post_init__(self) -> None:
-        s = _finite_vector("step_response", self.step_response)
-        p = _horizon("p", self.p)
-        c = _horizon("c", self.c)
+        s = _model("step_response", self.step_response)
+        p = integer("p", self.p, high=MAX_HORIZON)
+        c = integer("c", self.c, high=MAX_HORIZON)
         if not 1 <= c <= p <= s.size:
             raise ProblemError(
                 f"p, c: need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
             )
-        r = _number("r", self.r)
-        if not (math.isfinite(r) and r >= 0):
-            raise ProblemError(f"r: must be finite and >= 0, got {self.r!r}")
-        if r == 0 and np.linalg.matrix_rank(dynamic_matrix(s, p, c)) < c:
-            raise ProblemError("r: r = 0 needs a dynamic matrix G of full column rank (s(1) = 0?)")
-        alpha = _number("alpha", self.alpha)
-        if not 0 <= alpha < 1:
-            raise ProblemError(f"alpha: must satisfy 0 <= alpha < 1, got {self.alpha!r}")
-        y = _number("y", self.y)
-        if not math.isfinite(y):
-            raise ProblemError(f"y: must be finite, got {self.y!r}")
-        u_prev = _number("u_prev", self.u_prev)
-        if not math.isfinite(u_prev):
-            raise ProblemError(f"u_prev: must be finite, got {self.u_prev!r}")
-        f = _finite_vector("free_response", self.free_response, p)
-        sp_raw = np.asarray(self.setpoint, dtype=np.float64) if np.ndim(self.setpoint) else None
-        if sp_raw is None:
-            sp_val = _number("setpoint", self.setpoint)
-            if not math.isfinite(sp_val):
-                raise ProblemError(f"setpoint: must be finite, got {self.setpoint!r}")
-            sp = np.full(p, sp_val)
-            sp.setflags(write=False)
+        r = real("r", self.r, low=0.0, max_abs=MAX_MAGNITUDE)
+        _check_hessian(dynamic_matrix(s, p, c), r)
+        alpha = real("alpha", self.alpha, low=0.0, high=1.0, high_open=True)
+        y = real("y", self.y, max_abs=MAX_MAGNITUDE)
+        u_prev = real("u_prev", self.u_prev, max_abs=MAX_MAGNITUDE)
+        f = _model("free_response", self.free_response, p)
+        raw_sp = self.setpoint
+        if isinstance(raw_sp, list | tuple) or (isinstance(raw_sp, np.ndarray) and raw_sp.ndim):
+            sp = _model("setpoint", raw_sp, p)
         else:
-            sp = _finite_vector("setpoint", sp_raw, p)
-        if not isinstance(self.constraints, Constraints):
-            raise ProblemError(
-                f"constraints: expected admc.Constraints, got {type(self.constraints).__name__}"
-            )
+            sp = np.full(p, real("setpoint", raw_sp, max_abs=MAX_MAGNITUDE))
+            sp.setflags(write=False)
+        instance("constraints", self.constraints, Constraints, "admc.Constraints")
         for name, value in (
             ("step_response", s),
             ("p", p),

@@ -28,6 +28,8 @@ import numpy as np
 
 import solvers
 
+from ._validate import instance
+from .exceptions import ProblemError
 from .problem import Constraints, DMCProblem
 
 
@@ -54,13 +56,23 @@ def build_qp(problem: DMCProblem) -> solvers.QP:
 
     Pure: builds :class:`solvers.QP` data and calls no solver. Its objective relates to eq. (15)
     as :math:`J = 2\\,\\mathrm{obj} + \\mathbf e^\\top\\mathbf e`.
+
+    Raises
+    ------
+    ProblemError
+        ``problem`` is not an :class:`admc.DMCProblem`, or the QP layer rejects the data (its
+        message kept, the error chained).
     """
+    instance("problem", problem, DMCProblem, "an admc.DMCProblem")
     G = problem.G
     P = G.T @ G + problem.r * np.eye(problem.c)
     P = 0.5 * (P + P.T)
     q = -G.T @ problem.error
     lower, upper = constraint_bounds(problem.constraints, problem.u_prev, problem.c)
-    return solvers.QP(P=P, q=q, A=constraint_matrix(problem.c), l=lower, u=upper)
+    try:
+        return solvers.QP(P=P, q=q, A=constraint_matrix(problem.c), l=lower, u=upper)
+    except solvers.ProblemError as err:  # admc's callers see admc's exceptions only
+        raise ProblemError(str(err)) from err
 
 
 def violation(du: np.ndarray, constraints: Constraints, u_prev: float) -> float:

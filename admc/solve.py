@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -14,6 +15,7 @@ import numpy as np
 import solvers
 from solvers import Status
 
+from ._validate import boolean, instance
 from .exceptions import ProblemError, SolverError, SolverNotFound
 from .problem import DMCProblem
 from .qp import active_set, build_qp, clip_moves, violation
@@ -28,7 +30,8 @@ CLOSED_FORM_TOL = 1e-9
 
 
 class ClosedFormStatus(str, Enum):  # noqa: UP042 - str mix-in, as solvers.Status
-    """Statuses of the closed forms when :math:`H\\mathbf e` breaks a bound.
+    """Statuses of the closed forms when :math:`H\\mathbf e` breaks a bound, and admc's
+    ``non_finite`` guard.
 
     Kept in admc, not in :class:`solvers.Status`: they describe DMC's closed form, which the
     QP layer does not know. Like :class:`solvers.Status` they are ``str`` enums compared by
@@ -42,6 +45,9 @@ class ClosedFormStatus(str, Enum):  # noqa: UP042 - str mix-in, as solvers.Statu
     #: ``"closed-form-clipped"``: clipping changed the moves; feasible, but in general not the
     #: QP optimum (its cost is at or above the QP's).
     INFEASIBLE_CLIPPED = "infeasible_clipped"
+    #: Any solver: the result claimed optimal but its ``du``, ``u``, ``y_pred`` or cost is not
+    #: finite (the last guard; a validated problem is bounded so that it should not happen).
+    NON_FINITE = "non_finite"
 
     @property
     def is_optimal(self) -> bool:
@@ -155,12 +161,21 @@ def _solution(
 ) -> DMCSolution:
     cons = problem.constraints
     has = bool(np.isfinite(du).all())
+    with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+        u = problem.u_prev + np.cumsum(du)
+        y_pred = problem.free_response + problem.G @ du
+        cost = problem.cost(du) if has else float("nan")
+    if status.is_optimal and not (
+        has and np.isfinite(u).all() and np.isfinite(y_pred).all() and math.isfinite(cost)
+    ):
+        # the last guard: a result that cannot be represented is never reported optimal
+        status = ClosedFormStatus.NON_FINITE
     return DMCSolution(
         du=du,
-        u=problem.u_prev + np.cumsum(du),
-        y_pred=problem.free_response + problem.G @ du,
+        u=u,
+        y_pred=y_pred,
         y_ref=problem.y_ref,
-        cost=problem.cost(du) if has else float("nan"),
+        cost=cost,
         status=status,
         solver=solver,
         build_time=build,
@@ -203,10 +218,14 @@ def solve(
     SolverNotFound
         Unknown or uninstalled backend.
     """
+    instance("problem", problem, DMCProblem, "an admc.DMCProblem")
+    instance("solver", solver, str, "a solver name (str)")
+    fast_path = boolean("fast_path", fast_path)
     t0 = time.perf_counter()
     e = problem.error
     H = problem.H
-    du_unc = H @ e
+    with np.errstate(over="ignore", invalid="ignore"):  # a non-finite result is a status
+        du_unc = H @ e
     t_cf = time.perf_counter() - t0
     if solver in CLOSED_FORMS:
         feasible = violation(du_unc, problem.constraints, problem.u_prev) <= CLOSED_FORM_TOL
@@ -224,7 +243,7 @@ def solve(
         if fast_path and violation(du_unc, problem.constraints, problem.u_prev) == 0.0:
             return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0, fast=True)
         t1 = time.perf_counter()
-        qp = build_qp(problem)
+        qp = build_qp(problem)  # translates the QP layer's errors itself
         build = time.perf_counter() - t1
         backend.setup(qp)
         sol = backend.solve()
