@@ -28,11 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from .arx import ARXModel, step_response_function
+from ._validate import MAX_MAGNITUDE, boolean, instance, integer, optional, real
+from .arx import MAX_STEP_SAMPLES, ARXModel, step_response_function
 from .controller import DMC
 from .exceptions import AdmcError, ProblemError
 from .identification import excitation
-from .problem import Constraints
+from .problem import MAX_HORIZON, Constraints
 from .rls import RLS, ARXRegressor
 
 NOMINAL = "nominal"
@@ -100,28 +101,23 @@ class SupervisorConfig:
 
     def __post_init__(self) -> None:
         for name in ("on_threshold", "off_threshold"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0):
-                raise ProblemError(f"{name}: must be finite and > 0, got {v!r}")
+            v = real(name, getattr(self, name), low=0.0, low_open=True)
+            object.__setattr__(self, name, v)
         if self.off_threshold >= self.on_threshold:
             raise ProblemError(
                 f"off_threshold: must be < on_threshold ({self.on_threshold}), "
                 f"got {self.off_threshold}"
             )
         for name in ("gain_on", "gain_off"):
-            v = float(getattr(self, name))
-            if math.isnan(v) or v <= 0:
-                raise ProblemError(f"{name}: must be > 0 (inf disables), got {v!r}")
+            v = real(name, getattr(self, name), low=0.0, low_open=True, allow_inf=True)
+            object.__setattr__(self, name, v)
         if self.gain_off > self.gain_on or (
             math.isfinite(self.gain_on) and self.gain_off == self.gain_on
         ):
             raise ProblemError(f"gain_off: must be < gain_on ({self.gain_on}), got {self.gain_off}")
         for name in ("confirm", "dwell", "warmup"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "confirm" else 0):
-                raise ProblemError(
-                    f"{name}: must be an integer >= {1 if name == 'confirm' else 0}, got {v!r}"
-                )
+            low = 1 if name == "confirm" else 0
+            object.__setattr__(self, name, integer(name, getattr(self, name), low=low))
 
 
 #: The rule our measurements support: poles as the paper, plus the DC-gain signature.
@@ -168,8 +164,11 @@ class Supervisor(_ModeSwitch):
         nominal_gain: float = 1.0,
     ) -> None:
         self.nominal_poles = np.asarray(nominal_poles, dtype=complex)
-        self.nominal_gain = float(nominal_gain)
-        self.config = config or SupervisorConfig()
+        if self.nominal_poles.ndim != 1 or not np.isfinite(self.nominal_poles).all():
+            raise ProblemError("nominal_poles: must be a 1-d sequence of finite poles")
+        self.nominal_gain = real("nominal_gain", nominal_gain, max_abs=MAX_MAGNITUDE)
+        self.config = SupervisorConfig() if config is None else config
+        instance("config", self.config, SupervisorConfig, "admc.SupervisorConfig or None")
         self.reset()
 
     def reset(self) -> None:
@@ -306,10 +305,28 @@ class AdaptiveDMC(_SupervisedDMC):
         disturbance_model: ARXModel | None = None,
         **dmc_kwargs: Any,
     ) -> None:
-        self.nominal = nominal or ARXModel.paper()
+        self.nominal = ARXModel.paper() if nominal is None else nominal
+        instance("nominal", self.nominal, ARXModel, "an admc.ARXModel or None")
         if not self.nominal.is_stable:
             raise ProblemError("nominal: the nominal model must be stable")
+        p = integer("p", p, low=1, high=MAX_HORIZON)
+        n_model = optional(integer, "n_model", n_model, low=p, high=MAX_STEP_SAMPLES)
         n = n_model or max(p + 1, 300)
+        if rls is not None:
+            instance("rls", rls, RLS, "an admc.RLS or None")
+        if supervisor is not None:
+            instance("supervisor", supervisor, SupervisorConfig, "an admc.SupervisorConfig")
+        for name, model in (("reference", reference), ("disturbance_model", disturbance_model)):
+            if model is not None:
+                instance(name, model, ARXModel, "an admc.ARXModel or None")
+        u0 = real("u0", u0, max_abs=MAX_MAGNITUDE)
+        dither = real("dither", dither, low=0.0, max_abs=MAX_MAGNITUDE)
+        dither_hold = integer("dither_hold", dither_hold, low=1)
+        dither_seed = integer("dither_seed", dither_seed, low=0)
+        gain_bound = real("gain_bound", gain_bound, low=0.0, allow_inf=True)
+        min_excitation = real("min_excitation", min_excitation, low=0.0, allow_inf=True)
+        refresh = integer("refresh", refresh, low=1)
+        adapt = boolean("adapt", adapt)
         self._s_nominal = self.nominal.step_response(n)
         self.dmc = DMC(
             self._s_nominal,
@@ -336,24 +353,14 @@ class AdaptiveDMC(_SupervisedDMC):
         ref = reference or self.nominal
         self.reference = ref
         self.supervisor = Supervisor(ref.poles, supervisor, nominal_gain=ref.dc_gain)
-        dither = float(dither)
-        if not (math.isfinite(dither) and dither >= 0):
-            raise ProblemError(f"dither: must be finite and >= 0, got {dither!r}")
         self.dither = dither
-        for name, value in (("gain_bound", gain_bound), ("min_excitation", min_excitation)):
-            try:
-                v = float(value)
-            except (TypeError, ValueError, OverflowError) as err:
-                raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
-            if not (v >= 0):
-                raise ProblemError(f"{name}: must be >= 0, got {value!r}")
         self.gain_bound = float(gain_bound)
         self.min_excitation = float(min_excitation)
         self.n_unexcited = 0
         self._phi_prev: np.ndarray | None = None
         self._s_disturbance: np.ndarray | None = None
         if disturbance_model is not None:
-            if not isinstance(disturbance_model, ARXModel) or not disturbance_model.is_stable:
+            if not disturbance_model.is_stable:
                 raise ProblemError("disturbance_model: expected a stable admc.ARXModel")
             self._s_disturbance = disturbance_model.step_response(n)
         self.disturbance_model = disturbance_model
@@ -366,8 +373,6 @@ class AdaptiveDMC(_SupervisedDMC):
             if dither
             else None
         )
-        if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
-            raise ProblemError(f"refresh: must be an integer >= 1, got {refresh!r}")
         self.refresh = refresh
         self.adapt = bool(adapt)
         self.p = self.dmc.p
@@ -554,20 +559,12 @@ class ForceSupervisorConfig:
 
     def __post_init__(self) -> None:
         for name in ("z_on", "z_off", "min_force"):
-            try:
-                v = float(getattr(self, name))
-            except (TypeError, ValueError, OverflowError) as err:
-                raise ProblemError(f"{name}: must be a real number") from err
-            if not (math.isfinite(v) and v >= 0):
-                raise ProblemError(f"{name}: must be finite and >= 0, got {v!r}")
-            object.__setattr__(self, name, v)
+            object.__setattr__(self, name, real(name, getattr(self, name), low=0.0))
         if not self.z_off < self.z_on:
             raise ProblemError(f"z_off: must be < z_on ({self.z_on}), got {self.z_off}")
         for name in ("confirm", "dwell", "warmup"):
-            v = getattr(self, name)
             low = 1 if name == "confirm" else 0
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise ProblemError(f"{name}: must be an integer >= {low}, got {v!r}")
+            object.__setattr__(self, name, integer(name, getattr(self, name), low=low))
 
 
 class ForceSupervisor(_ModeSwitch):
@@ -575,13 +572,9 @@ class ForceSupervisor(_ModeSwitch):
     (:class:`ForceSupervisorConfig`)."""
 
     def __init__(self, force_std: float, config: ForceSupervisorConfig | None = None) -> None:
-        force_std = float(force_std)
-        if not (math.isfinite(force_std) and force_std > 0):
-            raise ProblemError(f"force_std: must be finite and > 0, got {force_std!r}")
-        self.force_std = force_std
-        self.config = config or ForceSupervisorConfig()
-        if not isinstance(self.config, ForceSupervisorConfig):
-            raise ProblemError("supervisor: expected admc.ForceSupervisorConfig")
+        self.force_std = real("force_std", force_std, low=0.0, low_open=True)
+        self.config = ForceSupervisorConfig() if config is None else config
+        instance("supervisor", self.config, ForceSupervisorConfig, "ForceSupervisorConfig or None")
         self.reset()
 
     def reset(self) -> None:
@@ -685,19 +678,17 @@ class ForceAdaptiveDMC(_SupervisedDMC):
         )
         self.observer = observer
         self.alpha_nominal = self.dmc.alpha
-        self.alpha_disturbance = self.dmc.alpha if alpha_disturbance is None else alpha_disturbance
-        self.dmc.set_alpha(self.alpha_disturbance)  # validates it
+        self.alpha_disturbance = (
+            self.dmc.alpha
+            if alpha_disturbance is None
+            else real("alpha_disturbance", alpha_disturbance, low=0.0, high=1.0, high_open=True)
+        )
+        self.dmc.set_alpha(self.alpha_disturbance)
         self.dmc.set_alpha(self.alpha_nominal)
         self.supervisor = ForceSupervisor(observer.force_std, supervisor)
-        try:
-            band = float(deadband)
-        except (TypeError, ValueError, OverflowError) as err:
-            raise ProblemError(f"deadband: must be a real number, got {deadband!r}") from err
-        if not (math.isfinite(band) and band >= 0):
-            raise ProblemError(f"deadband: must be finite and >= 0, got {deadband!r}")
-        self.deadband = band
-        self.adapt = bool(adapt)
-        self.always = bool(always)
+        self.deadband = real("deadband", deadband, low=0.0, max_abs=MAX_MAGNITUDE)
+        self.adapt = boolean("adapt", adapt)
+        self.always = boolean("always", always)
         self.p = self.dmc.p
         self.mode = NOMINAL
         self.history: dict[str, list[Any]] = {k: [] for k in ("mode", "force", "statistic")}
@@ -759,7 +750,7 @@ def paper_disturbance_model(dt: float = 0.025) -> ARXModel:
     4-10 s of all runs (the estimate after the transient, while the force lasts). Cached per
     ``dt``; docs/adaptive.md gives the model it produced.
     """
-    return _paper_disturbance_model(float(dt))
+    return _paper_disturbance_model(real("dt", dt, low=0.0, low_open=True))
 
 
 @lru_cache(maxsize=4)

@@ -13,7 +13,6 @@ parameters change: the adaptive controller hands it the RLS estimate every sampl
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
@@ -24,12 +23,18 @@ import numpy as np
 from scipy.linalg import logm
 from scipy.signal import BadCoefficients, cont2discrete, lfilter, ss2tf, tf2ss
 
+from ._validate import MAX_MAGNITUDE, integer, real, vector
 from .exceptions import ProblemError
 
 #: The paper's identified model, eqs (6)-(7), sampled at 0.025 s (§4).
 PAPER_A = (-1.811, 0.8147)
 PAPER_B = (0.0044,)
 PAPER_DT = 0.025
+#: The longest step response :meth:`ARXModel.step_response` evaluates (it unrolls a CasADi
+#: expression per sample).
+MAX_STEP_SAMPLES = 100_000
+#: The highest polynomial order accepted.
+MAX_ORDER = 1000
 
 
 @lru_cache(maxsize=64)
@@ -47,10 +52,8 @@ def step_response_function(na: int, nb: int, n: int) -> ca.Function:
     n
         Number of samples ``s(1) ... s(n)``.
     """
-    if na < 0 or nb < 1 or n < 1:
-        raise ProblemError(
-            f"step_response_function: need na >= 0, nb >= 1, n >= 1; got {na, nb, n}"
-        )
+    na, nb = _orders(na, nb)
+    n = integer("n", n, low=1, high=MAX_STEP_SAMPLES)
     theta = ca.SX.sym("theta", na + nb)
     a = [theta[i] for i in range(na)]
     b = [theta[na + j] for j in range(nb)]
@@ -68,17 +71,12 @@ def step_response_function(na: int, nb: int, n: int) -> ca.Function:
 
 
 def _vector(name: str, value: object, min_len: int) -> tuple[float, ...]:
-    try:
-        arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: not a sequence of numbers ({err})") from err
-    if arr.ndim != 1 or arr.size < min_len:
-        raise ProblemError(
-            f"{name}: expected a 1-d sequence of length >= {min_len}, got {arr.shape}"
-        )
-    if not np.isfinite(arr).all():
-        raise ProblemError(f"{name}: contains non-finite values")
+    arr = vector(name, value, min_length=min_len, max_abs=MAX_MAGNITUDE)
     return tuple(float(v) for v in arr)
+
+
+def _orders(na: object, nb: object) -> tuple[int, int]:
+    return integer("na", na, low=0, high=MAX_ORDER), integer("nb", nb, low=1, high=MAX_ORDER)
 
 
 @dataclass(frozen=True)
@@ -100,15 +98,13 @@ class ARXModel:
     dt: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "a", _vector("a", self.a, 0) if np.size(self.a) else ())
+        a = self.a
+        empty = isinstance(a, list | tuple) and len(a) == 0
+        object.__setattr__(self, "a", () if empty else _vector("a", a, 0))
         object.__setattr__(self, "b", _vector("b", self.b, 1))
-        try:
-            dt = float(self.dt)
-        except (TypeError, ValueError) as err:
-            raise ProblemError(f"dt: not a number ({self.dt!r})") from err
-        if not (np.isfinite(dt) and dt > 0):
-            raise ProblemError(f"dt: must be finite and > 0, got {self.dt!r}")
-        object.__setattr__(self, "dt", dt)
+        if len(self.a) > MAX_ORDER or len(self.b) > MAX_ORDER:
+            raise ProblemError(f"a, b: orders above {MAX_ORDER} are not supported")
+        object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
 
     @classmethod
     def paper(cls) -> ARXModel:
@@ -120,8 +116,12 @@ class ARXModel:
 
     @classmethod
     def from_theta(cls, theta: np.ndarray, na: int, nb: int, dt: float) -> ARXModel:
-        """Build from :math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` (the RLS order)."""
-        theta = np.asarray(theta, dtype=np.float64).ravel()
+        """Build from :math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` (the RLS order).
+
+        ``theta`` must be a 1-d sequence of exactly ``na + nb`` values.
+        """
+        na, nb = _orders(na, nb)
+        theta = np.array(vector("theta", theta, max_abs=MAX_MAGNITUDE))
         if theta.size != na + nb:
             raise ProblemError(
                 f"theta: expected {na + nb} values for na={na}, nb={nb}, got {theta.size}"
@@ -164,11 +164,25 @@ class ARXModel:
 
         ``s[0]`` is the output one sample after a unit step applied at sample 0. Evaluated by
         the cached CasADi Function :func:`step_response_function` of :attr:`theta`.
+
+        Raises
+        ------
+        ProblemError
+            ``n`` is not an integer in ``1 … MAX_STEP_SAMPLES``, or the response of an unstable
+            model reaches :data:`admc._validate.MAX_MAGNITUDE` (1e100) within ``n`` samples
+            (it would overflow to ``inf`` soon after; no controller can use it).
         """
-        if int(n) != n or n < 1:
-            raise ProblemError(f"n: must be a positive integer, got {n!r}")
-        fun = step_response_function(self.na, self.nb, int(n))
-        return np.asarray(fun(self.theta), dtype=np.float64).ravel()
+        n = integer("n", n, low=1, high=MAX_STEP_SAMPLES)
+        fun = step_response_function(self.na, self.nb, n)
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = np.asarray(fun(self.theta), dtype=np.float64).ravel()
+        if not (np.isfinite(s).all() and float(np.abs(s).max()) < MAX_MAGNITUDE):
+            k = int(np.argmax(~(np.abs(s) < MAX_MAGNITUDE)))
+            raise ProblemError(
+                f"n: the step response of this model (poles {np.round(self.poles, 4).tolist()}) "
+                f"reaches magnitude {MAX_MAGNITUDE:g} at sample {k + 1} of {n}"
+            )
+        return s
 
     def resample(self, dt: float) -> ARXModel:
         """The zero-order-hold equivalent of this model at another sampling time.
@@ -179,12 +193,7 @@ class ARXModel:
         ``dt``. Step responses then agree at every common instant. Needs poles off the
         negative real axis (a real logarithm); the result has ``nb = na``.
         """
-        try:
-            new_dt = float(dt)
-        except (TypeError, ValueError) as err:
-            raise ProblemError(f"dt: not a number ({dt!r})") from err
-        if not (math.isfinite(new_dt) and new_dt > 0):
-            raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
+        new_dt = real("dt", dt, low=0.0, low_open=True)
         if (
             self.na == 0
             or np.any(np.abs(self.poles) == 0)
@@ -193,13 +202,25 @@ class ARXModel:
             raise ProblemError(
                 "dt: cannot resample a model with poles at 0 or on the negative real axis"
             )
+        if np.any(np.abs(self.poles - 1.0) < 1e-9):
+            raise ProblemError(
+                "dt: cannot resample a model with a pole at z = 1 (an integrator: "
+                "A_d - I is singular in the ZOH inversion)"
+            )
         order = max(self.na, self.nb)
         num = np.zeros(order + 1)
         num[1 : self.nb + 1] = self.b
         den = np.r_[1.0, self.a, np.zeros(order - self.na)]
         with warnings.catch_warnings():  # scipy warns on tiny leading coefficients at small dt
             warnings.simplefilter("ignore", BadCoefficients)
-            return self._resample(num, den, order, new_dt)
+            try:
+                with np.errstate(all="ignore"):
+                    return self._resample(num, den, order, new_dt)
+            except (np.linalg.LinAlgError, ValueError, OverflowError) as err:  # ProblemError too
+                raise ProblemError(
+                    f"dt: resampling at dt = {new_dt!r} gives no representable model "
+                    f"({type(err).__name__}: {err})"
+                ) from err
 
     def _resample(self, num: np.ndarray, den: np.ndarray, order: int, new_dt: float) -> ARXModel:
         A_d, B_d, C, D = tf2ss(num, den)
@@ -234,7 +255,5 @@ class ARXModel:
         numpy.ndarray
             Output ``y(0) ... y(N-1)`` (``y(0) = 0``).
         """
-        u = np.asarray(u, dtype=np.float64).ravel()
-        if not np.isfinite(u).all():
-            raise ProblemError("u: contains non-finite values")
+        u = np.array(vector("u", np.ravel(u) if isinstance(u, np.ndarray) else u))
         return np.asarray(lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], u), dtype=np.float64)

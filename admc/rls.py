@@ -52,12 +52,12 @@ Non-finite samples are rejected (counted in :attr:`RLS.n_rejected`) and leave th
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._validate import MAX_MAGNITUDE, integer, real, vector
 from .exceptions import ProblemError
 
 __all__ = [
@@ -88,29 +88,15 @@ FloatArray = NDArray[np.float64]
 
 
 def _positive_int(name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ProblemError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    if int(value) < minimum:
-        raise ProblemError(f"{name}: expected an integer >= {minimum}, got {value!r}")
-    return int(value)
+    return integer(name, value, low=minimum)
 
 
 def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ProblemError(f"{name}: expected a real number, got {value!r}")
-    return float(value)
+    return real(name, value, allow_inf=True)
 
 
 def _vector(name: str, value: ArrayLike, n: int) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: cannot be read as a float64 array ({err})") from err
-    if arr.shape != (n,):
-        raise ProblemError(f"{name}: expected shape ({n},), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ProblemError(f"{name}: contains non-finite values")
-    return arr
+    return np.array(vector(name, value, length=n, max_abs=MAX_MAGNITUDE))
 
 
 class RLS:
@@ -126,7 +112,10 @@ class RLS:
     rho
         :math:`\\rho > 0` of eq. (14), :math:`P(0) = \\rho I`; the paper tunes :math:`10^6`.
     theta0
-        :math:`\\hat\\theta(0)`, shape ``(n,)``; zeros by default, eq. (13).
+        :math:`\\hat\\theta(0)`, shape ``(n,)``; zeros by default, eq. (13). Entries must have
+        magnitude below :data:`admc._validate.MAX_MAGNITUDE` (1e100), and an update whose
+        estimate would leave that bound is rejected (:attr:`n_rejected`), so that no sum or
+        product of the estimate can overflow downstream (pole and gain computations).
     trace_max
         Bound :math:`T_{\\max}` on :math:`\\operatorname{tr} P`, at least
         :math:`\\operatorname{tr}P(0) = n\\rho`. The default,
@@ -176,9 +165,7 @@ class RLS:
         lam_f = _real("lam", lam)
         if not (0.0 < lam_f <= 1.0):
             raise ProblemError(f"lam: forgetting factor must lie in (0, 1], got {lam!r}")
-        rho_f = _real("rho", rho)
-        if not (math.isfinite(rho_f) and rho_f > 0.0):
-            raise ProblemError(f"rho: P(0) = rho*I needs a finite rho > 0, got {rho!r}")
+        rho_f = real("rho", rho, low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
         theta = np.zeros(n) if theta0 is None else _vector("theta0", theta0, n)
         trace0 = n * rho_f
         if not math.isfinite(trace0):
@@ -374,7 +361,8 @@ class RLS:
                 u_ij = U[i * n + j]
                 col += u_ij * u_ij
             trace += d[j] * col
-        if not math.isfinite(alpha + trace + sum(theta_new)):
+        if not (math.isfinite(alpha + trace) and all(abs(t) < MAX_MAGNITUDE for t in theta_new)):
+            # NaN/inf, or an estimate beyond MAX_MAGNITUDE whose sums could overflow later
             self._n_rejected += 1
             return self._theta
         out = np.array(theta_new)
@@ -494,18 +482,10 @@ def arx_regressors(
     nb_i = _positive_int("nb", nb, 0)
     if na_i + nb_i < 1:
         raise ProblemError("na, nb: na + nb must be >= 1")
-    u_a = np.asarray(u, dtype=np.float64)
-    y_a = np.asarray(y, dtype=np.float64)
-    if u_a.ndim != 1:
-        raise ProblemError(f"u: expected a 1-d array, got shape {u_a.shape}")
-    if y_a.ndim != 1:
-        raise ProblemError(f"y: expected a 1-d array, got shape {y_a.shape}")
+    u_a = np.array(vector("u", u, max_abs=MAX_MAGNITUDE))
+    y_a = np.array(vector("y", y, max_abs=MAX_MAGNITUDE))
     if u_a.shape != y_a.shape:
         raise ProblemError(f"u, y: lengths differ ({u_a.size} != {y_a.size})")
-    if not np.isfinite(u_a).all():
-        raise ProblemError("u: contains non-finite values")
-    if not np.isfinite(y_a).all():
-        raise ProblemError("y: contains non-finite values")
     m = max(na_i, nb_i)
     n_rows = y_a.size - m
     if n_rows < 1:
