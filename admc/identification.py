@@ -10,6 +10,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.signal import max_len_seq
 
+from ._validate import MAX_MAGNITUDE, choice, integer, real
 from .arx import ARXModel
 from .exceptions import ProblemError
 from .pid import PID, altitude_pid
@@ -27,12 +28,18 @@ def identify_arx(u: np.ndarray, y: np.ndarray, na: int, nb: int, dt: float) -> A
     paper's eqs (6)-(7). Solved with ``numpy.linalg.lstsq`` (an orthogonal factorisation, not the
     normal equations).
     """
-    Phi, Y = arx_regressors(u, y, na, nb)
-    if not (np.isfinite(Phi).all() and np.isfinite(Y).all()):
-        raise ProblemError("u, y: contain non-finite values")
+    integer("na", na, low=0)
+    integer("nb", nb, low=1)  # an ARX model needs b_1
+    dt = real("dt", dt, low=0.0, low_open=True)
+    Phi, Y = arx_regressors(u, y, na, nb)  # validates u, y (finite, below 1e100)
     if Phi.shape[0] < Phi.shape[1]:
         raise ProblemError(f"u, y: need at least {Phi.shape[1] + max(na, nb)} samples")
-    theta, *_ = np.linalg.lstsq(Phi, Y, rcond=None)
+    try:
+        theta, *_ = np.linalg.lstsq(Phi, Y, rcond=None)
+    except np.linalg.LinAlgError as err:  # SVD did not converge
+        raise ProblemError(f"u, y: the least-squares fit failed ({err})") from err
+    if not (np.isfinite(theta).all() and np.abs(theta).max() < MAX_MAGNITUDE):
+        raise ProblemError("u, y: the fitted parameters are not representable (degenerate data)")
     return ARXModel.from_theta(theta, na, nb, dt)
 
 
@@ -107,6 +114,11 @@ def excitation(
 ) -> np.ndarray:
     """A step (from sample 10) or a PRBS (``scipy.signal.max_len_seq``, each bit held ``hold``
     samples, random start from ``seed``) of the given amplitude."""
+    choice("kind", kind, ("step", "prbs"))
+    n = integer("n", n, low=0, high=10**9)
+    amplitude = real("amplitude", amplitude, max_abs=MAX_MAGNITUDE)
+    hold = integer("hold", hold, low=1)
+    seed = integer("seed", seed, low=0)
     if kind == "step":
         u = np.zeros(n)
         u[10:] = amplitude

@@ -36,18 +36,13 @@ import math
 import numpy as np
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 
+from ._validate import MAX_MAGNITUDE, real
 from .exceptions import ProblemError
 from .quadrotor import QuadrotorParams
 
 
 def _positive(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError, OverflowError) as err:
-        raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
-    if not (math.isfinite(v) and v > 0):
-        raise ProblemError(f"{name}: must be finite and > 0, got {value!r}")
-    return v
+    return real(name, value, low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
 
 
 def force_model(mass: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

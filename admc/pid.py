@@ -38,6 +38,7 @@ import control
 import numpy as np
 import numpy.typing as npt
 
+from ._validate import boolean, instance, real
 from .exceptions import ProblemError
 from .quadrotor import QuadrotorParams
 
@@ -45,15 +46,7 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def _real(name: str, value: float, *, lo: float = -math.inf, strict: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
-    if math.isnan(v):
-        raise ProblemError(f"{name}: must not be NaN")
-    if (strict and v <= lo) or v < lo:
-        raise ProblemError(f"{name}: must be {'>' if strict else '>='} {lo}, got {v!r}")
-    return v
+    return real(name, value, low=lo, low_open=strict, allow_inf=True)
 
 
 @dataclass(frozen=True)
@@ -130,8 +123,7 @@ class PIDGains:
         if beta > 1.0:
             raise ProblemError(f"setpoint_weight: must lie in [0, 1], got {beta!r}")
         object.__setattr__(self, "setpoint_weight", beta)
-        if not isinstance(self.anti_windup, bool):
-            raise ProblemError(f"anti_windup: must be a bool, got {self.anti_windup!r}")
+        object.__setattr__(self, "anti_windup", boolean("anti_windup", self.anti_windup))
 
     @property
     def tracking_time(self) -> float:
@@ -254,6 +246,7 @@ def tune_altitude_pid(
     feed-forward :math:`m g` (nominal mass).
     """
     p = QuadrotorParams() if params is None else params
+    instance("params", p, QuadrotorParams, "admc.QuadrotorParams or None")
     for name, v in (
         ("dt", dt),
         ("omega", omega),

@@ -46,6 +46,7 @@ import control
 import numpy as np
 import numpy.typing as npt
 
+from ._validate import MAX_MAGNITUDE, choice, integer, real, vector
 from .exceptions import ProblemError, SolverError
 
 FloatArray = npt.NDArray[np.float64]
@@ -80,14 +81,7 @@ DEFAULT_INERTIA: tuple[float, float, float] = (5.4e-3, 5.4e-3, 1.08e-2)
 
 
 def _positive(name: str, value: float, *, allow_inf: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"{name}: must be a real number, got {value!r}") from err
-    if math.isnan(v) or v <= 0.0 or (math.isinf(v) and not allow_inf):
-        allowed = "(0, inf]" if allow_inf else "(0, inf)"
-        raise ProblemError(f"{name}: must lie in {allowed}, got {v!r}")
-    return v
+    return real(name, value, low=0.0, low_open=True, allow_inf=allow_inf, max_abs=MAX_MAGNITUDE)
 
 
 @dataclass(frozen=True)
@@ -135,13 +129,8 @@ class QuadrotorParams:
     def __post_init__(self) -> None:
         for name in ("mass", "arm_length", "drag_factor", "thrust_factor", "gravity"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        try:
-            inertia = tuple(self.inertia)
-        except TypeError as err:
-            raise ProblemError(f"inertia: expected (Ixx, Iyy, Izz), got {self.inertia!r}") from err
-        if len(inertia) != 3:
-            raise ProblemError(f"inertia: expected 3 values (Ixx, Iyy, Izz), got {len(inertia)}")
-        ixx, iyy, izz = (_positive(f"inertia[{i}]", v) for i, v in enumerate(inertia))
+        inertia = vector("inertia", self.inertia, length=3, max_abs=MAX_MAGNITUDE)
+        ixx, iyy, izz = (_positive(f"inertia[{i}]", float(v)) for i, v in enumerate(inertia))
         tol = 1e-12 * (ixx + iyy + izz)
         for a, b, c, name in (
             (ixx, iyy, izz, "Izz"),
@@ -578,6 +567,8 @@ class Quadrotor:
         self.params = QuadrotorParams() if params is None else params
         if not isinstance(self.params, QuadrotorParams):
             raise ProblemError(f"params: expected QuadrotorParams, got {type(params).__name__}")
+        choice("integrator", integrator, ("rk4", "cvodes"))
+        substeps = integer("substeps", substeps, low=1, high=10**6)
         if integrator == "rk4":
             self._step_fn = rk4_step_function(self.params, substeps)
         elif integrator == "cvodes":

@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from ._validate import MAX_MAGNITUDE, choice, instance, integer, real
 from .exceptions import ProblemError
 
 Reference = Literal["hold", "step", "ramp", "sinusoid"]
@@ -84,10 +85,8 @@ class Scenario:
     t_end: float = 20.0
 
     def __post_init__(self) -> None:
-        if self.reference not in ("hold", "step", "ramp", "sinusoid"):
-            raise ProblemError(
-                f"reference: must be hold, step, ramp or sinusoid, got {self.reference!r}"
-            )
+        instance("name", self.name, str, "a str")
+        choice("reference", self.reference, ("hold", "step", "ramp", "sinusoid"))
         for name in (
             "amplitude",
             "t_ref",
@@ -103,14 +102,10 @@ class Scenario:
             "h0",
             "t_end",
         ):
-            v = float(getattr(self, name))
-            if not math.isfinite(v):
-                raise ProblemError(f"{name}: must be finite, got {v!r}")
+            v = real(name, getattr(self, name), max_abs=MAX_MAGNITUDE)
             object.__setattr__(self, name, v)
         for name in ("ramp_duration", "dist_duration", "gust_duration"):
-            v = float(getattr(self, name))
-            if math.isnan(v) or v < 0:
-                raise ProblemError(f"{name}: must be >= 0, got {v!r}")
+            v = real(name, getattr(self, name), low=0.0, allow_inf=True, max_abs=MAX_MAGNITUDE)
             object.__setattr__(self, name, v)
         if self.t_end <= 0:
             raise ProblemError(f"t_end: must be > 0, got {self.t_end}")
@@ -123,22 +118,12 @@ class Scenario:
         if self.gust_tau <= 0:
             raise ProblemError(f"gust_tau: must be > 0, got {self.gust_tau}")
         if self.mass_change is not None:
-            m = float(self.mass_change)
-            if not (math.isfinite(m) and m > 0):
-                raise ProblemError(
-                    f"mass_change: must be a positive mass, got {self.mass_change!r}"
-                )
+            m = real("mass_change", self.mass_change, low=0.0, low_open=True, max_abs=1e100)
             object.__setattr__(self, "mass_change", m)
         if self.thrust_efficiency is not None:
-            try:
-                eta = float(self.thrust_efficiency)
-            except (TypeError, ValueError) as err:
-                raise ProblemError(
-                    f"thrust_efficiency: must be a real number in (0, 1], "
-                    f"got {self.thrust_efficiency!r}"
-                ) from err
-            if not 0.0 < eta <= 1.0:  # False for NaN too
-                raise ProblemError(f"thrust_efficiency: must lie in (0, 1], got {eta!r}")
+            eta = real(
+                "thrust_efficiency", self.thrust_efficiency, low=0.0, low_open=True, high=1.0
+            )
             object.__setattr__(self, "thrust_efficiency", eta)
 
     @property
@@ -218,12 +203,9 @@ class Scenario:
         rng
             Source of the innovations :math:`w_j`.
         """
-        if isinstance(n, bool) or int(n) != n or n < 0:
-            raise ProblemError(f"n: must be an integer >= 0, got {n!r}")
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt > 0):
-            raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
-        out = np.zeros(int(n))
+        n = integer("n", n, low=0)
+        dt = real("dt", dt, low=0.0, low_open=True)
+        out = np.zeros(n)
         if self.gust_std == 0.0:
             return out
         t = np.arange(int(n)) * dt

@@ -8,7 +8,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .exceptions import ProblemError
+from ._validate import boolean, choice, instance, real
+from .exceptions import InputTypeError, ProblemError
 from .quadrotor import Quadrotor
 from .scenarios import Scenario
 from .trace import Trace
@@ -64,23 +65,20 @@ def simulate(
         real-time loop whose output register still holds the last value); the late command
         itself is superseded by the next sample's unless that one is late too.
     """
-    if not isinstance(scenario, Scenario):
-        raise ProblemError(f"scenario: expected admc.Scenario, got {type(scenario).__name__}")
-    dt = float(dt)
-    if not (math.isfinite(dt) and dt > 0):
-        raise ProblemError(f"dt: must be finite and > 0, got {dt!r}")
-    duration = scenario.t_end if t_end is None else float(t_end)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ProblemError(f"t_end: must be finite and > 0, got {t_end!r}")
-    if deadline not in ("flag", "hold"):
-        raise ProblemError(f"deadline: must be 'flag' or 'hold', got {deadline!r}")
+    instance("plant", plant, Quadrotor, "an admc.Quadrotor")
+    instance("scenario", scenario, Scenario, "an admc.Scenario")
+    dt = real("dt", dt, low=0.0, low_open=True)
+    duration = scenario.t_end if t_end is None else real("t_end", t_end, low=0.0, low_open=True)
+    choice("deadline", deadline, ("flag", "hold"))
+    preview = boolean("preview", preview)
+    if name is not None:
+        instance("name", name, str, "a str or None")
     if not callable(getattr(controller, "step", None)):
-        raise ProblemError("controller: needs a step(y, setpoint) method")
-    n = round(duration / dt)
-    if not 1 <= n <= MAX_SAMPLES:
-        raise ProblemError(
-            f"dt: t_end / dt = {duration / dt:.3g} samples; need 1 to {MAX_SAMPLES:.0e}"
-        )
+        raise InputTypeError("controller: needs a step(y, setpoint) method")
+    ratio = duration / dt  # both finite and > 0; the ratio may still overflow
+    if not (math.isfinite(ratio) and 0.5 <= ratio < MAX_SAMPLES + 0.5):
+        raise ProblemError(f"dt: t_end / dt = {ratio:.3g} samples; need 1 to {MAX_SAMPLES:.0e}")
+    n = round(ratio)
     if seed is not None and (
         isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
     ):
