@@ -182,7 +182,7 @@ def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
     c = integer("c", c, high=MAX_HORIZON)
     if not 1 <= c <= p <= s.size:
         raise ProblemError(
-            f"need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
+            f"p, c: need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
         )
     return np.asarray(toeplitz(s[:p], np.zeros(c)), dtype=np.float64)
 

@@ -6,9 +6,25 @@ code under test, so that a test compares two independent derivations.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 from scipy.signal import lfilter
+
+# Hypothesis profiles (docs/reliability.md, "Fuzz suite"): "ci", the default, is derandomized so
+# that a run is reproducible; "long" (HYPOTHESIS_PROFILE=long) is random and runs the fuzz
+# suite's tests with 20 times their examples (tests/fuzz_strategies.py: ``examples``).
+settings.register_profile("ci", derandomize=True, deadline=None)
+settings.register_profile(
+    "long",
+    derandomize=False,
+    deadline=None,
+    max_examples=2000,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def arx_step_response(a: list[float], b: list[float], n: int) -> np.ndarray:
