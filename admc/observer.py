@@ -95,6 +95,23 @@ class ForceObserver:
         self.hover_thrust = self.params.hover_thrust
         A, B, C = force_model(self.params.mass, self.dt)
         self.A, self.B, self.C = A, B, C
+        try:
+            with np.errstate(all="ignore"):  # checked below
+                self._design(A, C)
+        except (np.linalg.LinAlgError, ValueError) as err:
+            raise ProblemError(
+                f"noise_std, force_rate: no observer can be designed for noise_std = "
+                f"{self.noise_std!r}, force_rate = {self.force_rate!r} ({err})"
+            ) from err
+        if not (np.isfinite(self.K).all() and math.isfinite(self.force_std) and self.force_std > 0):
+            raise ProblemError(
+                f"noise_std, force_rate: the observer design is numerically singular for "
+                f"noise_std = {self.noise_std!r}, force_rate = {self.force_rate!r}"
+            )
+        self.reset()
+
+    def _design(self, A: np.ndarray, C: np.ndarray) -> None:
+        """The steady-state Kalman gain and the estimate's noise covariance."""
         Q = np.diag([0.0, 0.0, self.force_rate**2])
         R = np.array([[self.noise_std**2]])
         P = solve_discrete_are(A.T, C[:, None], Q, R)
@@ -106,8 +123,7 @@ class ForceObserver:
         F = (np.eye(3) - np.outer(self.K, C)) @ A
         S = solve_discrete_lyapunov(F, np.outer(self.K, self.K) * self.noise_std**2)
         self.noise_covariance = 0.5 * (S + S.T)
-        self.force_std = math.sqrt(float(self.noise_covariance[2, 2]))
-        self.reset()
+        self.force_std = math.sqrt(max(float(self.noise_covariance[2, 2]), 0.0))
 
     def reset(self, y: float | None = None) -> None:
         """Start at rest at altitude ``y`` (default: the first measurement), no force."""

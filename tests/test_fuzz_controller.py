@@ -276,7 +276,7 @@ def test_adaptive_step_never_raises(theta0: list[float], dither: float, samples:
             "disturbance_response",
             "none",
         ]
-    ),  # fmt: skip
+    ),
     data=st.data(),
 )
 def test_force_adaptive_constructor_fuzz(name: str, data: st.DataObject) -> None:
