@@ -203,7 +203,10 @@ class DMC:
                 lower, upper = np.r_[lower, self._zl], np.r_[upper, self._zu]
                 self._output_bounds(lower, upper)
             with translate_errors():
-                self._backend = solvers.get_solver(solver, **solver_settings)
+                try:
+                    self._backend = solvers.get_solver(solver, **solver_settings)
+                except solvers.ProblemError as err:  # name the field: solver_settings
+                    raise ProblemError(f"solver_settings: {err}") from err
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
         self.reset(u=self._u0)

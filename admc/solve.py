@@ -240,6 +240,8 @@ def solve(
             backend = solvers.get_solver(solver, **settings)
         except solvers.SolverNotFound as err:  # the closed forms are valid names too
             raise SolverNotFound(_unknown_solver(solver)) from err
+        except solvers.ProblemError as err:  # a bad setting: the field is ``settings``
+            raise ProblemError(f"settings: {err}") from err
         if fast_path and violation(du_unc, problem.constraints, problem.u_prev) == 0.0:
             return _solution(problem, du_unc, Status.OPTIMAL, solver, t_cf, 0.0, fast=True)
         t1 = time.perf_counter()

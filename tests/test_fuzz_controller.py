@@ -90,11 +90,9 @@ def dmc_kwargs(draw: st.DrawFn, awkward: bool = True) -> dict[str, Any]:
 @settings(max_examples=examples(120))
 @given(kw=dmc_kwargs())
 def test_dmc_constructor_fuzz(kw: dict[str, Any]) -> None:
-    extra = kw.get("solver_settings")
-    fields = (*DMC_FIELDS, *(extra if isinstance(extra, dict) else ()))
-    ctl = check_contract(fields, lambda: admc.DMC(**kw))
+    ctl = check_contract(DMC_FIELDS, lambda: admc.DMC(**kw))
     if ctl is not None:
-        assert np.isfinite(ctl.H).all() and ctl.u_prev == 0.0
+        assert np.isfinite(ctl.H).all() and ctl.u_prev == float(kw.get("u0", 0.0))
 
 
 def _check_inputs(us: list[float], cons: admc.Constraints, u0: float) -> None:

@@ -183,7 +183,7 @@ def solve_args(draw: st.DrawFn) -> tuple:
 @given(args=solve_args())
 def test_solve_fuzz(args: tuple) -> None:
     target, solver, fast, settings_ = args
-    fields = ("problem", "solver", "fast_path", *settings_)
+    fields = ("problem", "solver", "fast_path", "settings")
     sol = check_contract(fields, lambda: admc.solve(target, solver, fast_path=fast, **settings_))
     if sol is not None:
         _check_solution(target, sol)
