@@ -40,6 +40,7 @@ from .exceptions import InputTypeError, ProblemError
 
 __all__ = [
     "MAX_MAGNITUDE",
+    "MIN_POSITIVE",
     "boolean",
     "choice",
     "describe",
@@ -57,6 +58,10 @@ __all__ = [
 #: values, finite bounds, RLS estimates): squares and products of a few hundred such values stay
 #: far below float64's 1.8e308. The same value as :data:`admc.controller.MAX_MAGNITUDE`.
 MAX_MAGNITUDE = 1e100
+#: The least magnitude of a physical parameter that must be > 0 (a mass, a time, a noise
+#: level): below it products underflow towards the subnormals (gravity = 5e-324 made the
+#: maximum thrust equal to the hover thrust).
+MIN_POSITIVE = 1e-100
 
 T = TypeVar("T")
 

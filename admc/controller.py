@@ -207,7 +207,14 @@ class DMC:
                     self._backend = solvers.get_solver(solver, **solver_settings)
                 except solvers.ProblemError as err:  # name the field: solver_settings
                     raise ProblemError(f"solver_settings: {err}") from err
-                self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
+                try:
+                    qp = solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper)
+                    self._backend.setup(qp)
+                except solvers.ProblemError as err:  # validated data the backend refuses
+                    raise ProblemError(
+                        f"solver: {solver!r} refuses this model ({err}); try another backend "
+                        "or rescale the step response"
+                    ) from err
             self._lower, self._upper = lower, upper
         self.reset(u=self._u0)
 

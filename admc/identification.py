@@ -117,7 +117,7 @@ def excitation(
     choice("kind", kind, ("step", "prbs"))
     n = integer("n", n, low=0, high=10**9)
     amplitude = real("amplitude", amplitude, max_abs=MAX_MAGNITUDE)
-    hold = integer("hold", hold, low=1)
+    hold = integer("hold", hold, low=1, high=10**9)
     seed = integer("seed", seed, low=0)
     if kind == "step":
         u = np.zeros(n)

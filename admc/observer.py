@@ -36,13 +36,13 @@ import math
 import numpy as np
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 
-from ._validate import MAX_MAGNITUDE, real
+from ._validate import MAX_MAGNITUDE, MIN_POSITIVE, real
 from .exceptions import ProblemError
 from .quadrotor import QuadrotorParams
 
 
 def _positive(name: str, value: object) -> float:
-    return real(name, value, low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
+    return real(name, value, low=MIN_POSITIVE, max_abs=MAX_MAGNITUDE)
 
 
 def force_model(mass: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

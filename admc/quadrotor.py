@@ -46,7 +46,7 @@ import control
 import numpy as np
 import numpy.typing as npt
 
-from ._validate import MAX_MAGNITUDE, choice, integer, real, vector
+from ._validate import MAX_MAGNITUDE, MIN_POSITIVE, choice, integer, real, vector
 from .exceptions import ProblemError, SolverError
 
 FloatArray = npt.NDArray[np.float64]
@@ -81,7 +81,7 @@ DEFAULT_INERTIA: tuple[float, float, float] = (5.4e-3, 5.4e-3, 1.08e-2)
 
 
 def _positive(name: str, value: float, *, allow_inf: bool = False) -> float:
-    return real(name, value, low=0.0, low_open=True, allow_inf=allow_inf, max_abs=MAX_MAGNITUDE)
+    return real(name, value, low=MIN_POSITIVE, allow_inf=allow_inf, max_abs=MAX_MAGNITUDE)
 
 
 @dataclass(frozen=True)

@@ -87,8 +87,12 @@ TRACE_MAX_FLOOR = 10.0 * PAPER_RHO
 FloatArray = NDArray[np.float64]
 
 
+#: The largest number of parameters (or ARX order) accepted: the update is O(n²) Python.
+MAX_PARAMS = 10_000
+
+
 def _positive_int(name: str, value: object, minimum: int) -> int:
-    return integer(name, value, low=minimum)
+    return integer(name, value, low=minimum, high=MAX_PARAMS)
 
 
 def _real(name: str, value: object) -> float:

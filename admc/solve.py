@@ -211,10 +211,17 @@ def solve(
     **settings
         Backend settings (for example ``eps_abs`` for OSQP).
 
+    Returns
+    -------
+    DMCSolution
+        A backend that fails on the (validated) data gives status ``error``, NaN moves and
+        the backend's message in ``extras["error"]``; a result whose moves, inputs,
+        predictions or cost are not finite is never ``optimal`` (``non_finite``).
+
     Raises
     ------
     ProblemError
-        Bad settings or problem data.
+        Bad settings (``settings: …``) or a ``problem`` that is not an :class:`DMCProblem`.
     SolverNotFound
         Unknown or uninstalled backend.
     """
@@ -247,8 +254,21 @@ def solve(
         t1 = time.perf_counter()
         qp = build_qp(problem)  # translates the QP layer's errors itself
         build = time.perf_counter() - t1
-        backend.setup(qp)
-        sol = backend.solve()
+        try:
+            backend.setup(qp)
+            sol = backend.solve()
+        except solvers.QPError as err:
+            # the data passed validation: a backend that refuses it (DAQP's NONCONVEX on a
+            # badly scaled P, a native failure) is a status, not an exception
+            return _solution(
+                problem,
+                np.full(problem.c, np.nan),
+                Status.ERROR,
+                solver,
+                build,
+                0.0,
+                extras={"error": f"{type(err).__name__}: {err}"},
+            )
     du = sol.x if sol.x is not None else np.full(problem.c, np.nan)
     return _solution(
         problem,

@@ -83,7 +83,8 @@ def problem_json(draw: st.DrawFn) -> str:
         key = draw(st.sampled_from([*data, "extra", "constraints.u_min", "constraints.bad"]))
         value = draw(JSON_VALUE)
         if key.startswith("constraints."):
-            data["constraints"] = {**data["constraints"], key.split(".")[1]: value}
+            old = data.get("constraints")
+            data["constraints"] = {**(old if isinstance(old, dict) else {}), key[12:]: value}
         elif draw(st.integers(0, 5)) == 0:
             data.pop(key, None)
         else:

@@ -352,3 +352,19 @@ def test_issue11_adaptive_step_with_a_large_estimate_does_not_overflow() -> None
         u = ctl.step(y, 1.0)
         assert math.isfinite(u) and BOX.u_min <= u <= BOX.u_max
     assert np.abs(ctl.rls.theta).max() < MAX_MAGNITUDE
+
+
+def test_rls_huge_n_params_is_a_problem_error() -> None:
+    # found by the long fuzz profile: ValueError "Maximum allowed dimension exceeded"
+    with pytest.raises(admc.ProblemError, match=r"^n_params: "):
+        admc.RLS(10**400)
+
+
+def test_dmc_backend_refusing_the_model_names_the_solver() -> None:
+    # found by the long fuzz profile (AdaptiveDMC with r = 1e41 on daqp): the backend's
+    # setup error reached the caller naming no field
+    with pytest.raises(admc.ProblemError, match=r"^solver: 'daqp' refuses this model .*NONCONVEX"):
+        admc.DMC(S30 * 1e48, 5, 2, 0.0, constraints=BOX, solver="daqp")
+    # the same model is fine for another backend (the data is valid)
+    ctl = admc.DMC(S30 * 1e48, 5, 2, 0.0, constraints=BOX, solver="closed-form-clipped")
+    assert math.isfinite(ctl.step(0.0, 1.0))

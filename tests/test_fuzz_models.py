@@ -319,3 +319,16 @@ def test_issue11_scenario_big_int() -> None:
     # was: OverflowError
     with pytest.raises(admc.ProblemError, match=r"^amplitude: "):
         admc.Scenario("x", amplitude=10**400)
+
+
+@pytest.mark.parametrize("name", ["gravity", "mass", "thrust_factor"])
+def test_subnormal_physical_parameters_are_rejected(name: str) -> None:
+    # found by the long fuzz profile: gravity = 5e-324 made max_thrust == hover_thrust
+    with pytest.raises(admc.ProblemError, match=rf"^{name}: .*>= 1e-100"):
+        admc.QuadrotorParams(**{name: 5e-324})
+
+
+def test_excitation_huge_hold_is_a_problem_error() -> None:
+    # found by the long fuzz profile: OverflowError from np.repeat
+    with pytest.raises(admc.ProblemError, match=r"^hold: "):
+        excitation("prbs", 10, 0.1, 10**400)

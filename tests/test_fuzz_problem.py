@@ -305,3 +305,17 @@ def test_non_finite_guard_names_its_status() -> None:
     assert not math.isfinite(problem.cost(sol.du)) or math.isfinite(sol.cost)
     if not math.isfinite(sol.cost):
         assert sol.status is ClosedFormStatus.NON_FINITE and not sol.status.is_optimal
+
+
+def test_backend_refusing_validated_data_is_a_status_not_an_exception() -> None:
+    # found by the long fuzz profile: DAQP reports NONCONVEX at setup for P ~ 1e97
+    # (s ~ 1e48, r = 0), which reached the caller as a ProblemError naming no field
+    problem = admc.DMCProblem(
+        **_base(
+            step_response=S20 * 1e50, p=2, c=2, r=0.0, free_response=[1e50, 1e50],
+            setpoint=1e-300, constraints=admc.Constraints(-1.0, 1.0, -0.2, 0.2),
+        )
+    )  # fmt: skip
+    sol = admc.solve(problem, "daqp", fast_path=False)
+    assert sol.status is solvers.Status.ERROR and not sol.status.is_optimal
+    assert np.isnan(sol.du).all() and "NONCONVEX" in sol.extras["error"]
