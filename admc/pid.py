@@ -38,7 +38,7 @@ import control
 import numpy as np
 import numpy.typing as npt
 
-from ._validate import boolean, instance, real
+from ._validate import MAX_MAGNITUDE, boolean, instance, real
 from .exceptions import ProblemError
 from .quadrotor import QuadrotorParams
 
@@ -99,8 +99,8 @@ class PIDGains:
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd", "tf", "u_offset"):
             v = _real(name, getattr(self, name), lo=-math.inf if name == "u_offset" else 0.0)
-            if not math.isfinite(v):
-                raise ProblemError(f"{name}: must be finite, got {v!r}")
+            if not abs(v) < MAX_MAGNITUDE:
+                raise ProblemError(f"{name}: must be finite, of magnitude < 1e100, got {v!r}")
             object.__setattr__(self, name, v)
         object.__setattr__(self, "dt", _real("dt", self.dt, lo=0.0, strict=True))
         if not math.isfinite(self.dt):
@@ -156,8 +156,9 @@ class PID:
     Notes
     -----
     The first sample initialises :math:`y_{k-1} = y_k`, so starting never kicks. A non-finite
-    ``y`` or ``setpoint`` does not raise inside the loop: the last output is held and the
-    state is left unchanged (``last_held`` says so).
+    ``y`` or ``setpoint``, or one of magnitude at least ``MAX_MAGNITUDE`` (1e100), does not
+    raise inside the loop: the last output is held and the state is left unchanged
+    (``last_held`` says so).
     """
 
     def __init__(self, gains: PIDGains) -> None:
@@ -183,7 +184,8 @@ class PID:
         """One sample: measurement ``y`` and ``setpoint`` in, clamped output ``u`` out."""
         g = self.gains
         y, r = float(y), float(setpoint)
-        if not (math.isfinite(y) and math.isfinite(r)):
+        if not (abs(y) < MAX_MAGNITUDE and abs(r) < MAX_MAGNITUDE):  # NaN fails too
+            # y = 1e308 made v = -inf and the back-calculated integral NaN for ever after
             self.last_held = True
             return self.last_output
         self.last_held = False

@@ -332,3 +332,17 @@ def test_excitation_huge_hold_is_a_problem_error() -> None:
     # found by the long fuzz profile: OverflowError from np.repeat
     with pytest.raises(admc.ProblemError, match=r"^hold: "):
         excitation("prbs", 10, 0.1, 10**400)
+
+
+def test_pid_huge_measurement_is_held_not_nan() -> None:
+    # found by the long fuzz profile: y = 1e308 made v = -inf and the integral NaN, so
+    # every later output was NaN
+    gains = admc.PIDGains(kp=2.0, ki=72.0, u_min=0.0, u_max=10.0, setpoint_weight=0.0)
+    pid = admc.PID(gains)
+    ref = admc.PID(gains)
+    for y in (0.0, 1e308, -1e200, 0.5):
+        u = pid.step(y, 1.0)
+        assert 0.0 <= u <= 10.0
+    # the huge samples were held: the state is that of a PID that saw 0.0 then 0.5
+    ref.step(0.0, 1.0)
+    assert pid.last_output == ref.step(0.5, 1.0) and pid.integral == ref.integral
