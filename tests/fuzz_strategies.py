@@ -16,6 +16,7 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
+from hypothesis import event
 from hypothesis import strategies as st
 
 import admc
@@ -197,11 +198,17 @@ def named_fields(message: str) -> list[str]:
 
 def check_contract(fields: Iterable[str], call: Callable[[], Any]) -> Any:
     """Call ``call()``; if it raises, the error must be admc's own, a ``ValueError``, and its
-    message must start with one of ``fields``. Returns the result or ``None``."""
+    message must start with one of ``fields``. Returns the result or ``None``.
+
+    Records the outcome as a hypothesis event (``valid`` or ``rejected: <type>``), which
+    ``--hypothesis-show-statistics`` reports per test."""
     allowed = set(fields)
     try:
-        return call()
+        out = call()
+        event("valid")
+        return out
     except admc.AdmcError as err:
+        event(f"rejected: {type(err).__name__}")
         # SolverNotFound (a LookupError) is the one non-ValueError: an unknown solver name
         ok = isinstance(err, ValueError) or (
             isinstance(err, admc.SolverNotFound) and "solver" in allowed

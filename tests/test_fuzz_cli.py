@@ -17,7 +17,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from typing import Any
 from unittest import mock
 
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from admc import cli
@@ -40,6 +40,7 @@ def run(argv: list[str], stdin: str | bytes = "") -> tuple[int, str, str]:
 
 
 def check(rc: int, err: str) -> None:
+    event(f"exit code {rc}")
     assert rc in (0, 2), f"exit code {rc}: {err}"
     assert "Traceback" not in err and "internal error" not in err, err
     if rc == 2:
