@@ -39,8 +39,9 @@ def run(argv: list[str], stdin: str | bytes = "") -> tuple[int, str, str]:
     return rc, out.getvalue(), err.getvalue()
 
 
-def check(rc: int, err: str) -> None:
-    event(f"exit code {rc}")
+def check(rc: int, err: str, record: bool = True) -> None:
+    if record:  # a hypothesis event, reported by --hypothesis-show-statistics
+        event(f"exit code {rc}")
     assert rc in (0, 2), f"exit code {rc}: {err}"
     assert "Traceback" not in err and "internal error" not in err, err
     if rc == 2:
@@ -115,7 +116,7 @@ def test_cli_solve_fuzz(text: str, solver: str, fast: bool) -> None:
 
 def test_cli_solve_non_utf8_stdin() -> None:
     rc, _, err = run(["solve", "-"], b"\xff\xfe{\x00")
-    check(rc, err)
+    check(rc, err, record=False)
     assert rc == 2
 
 
