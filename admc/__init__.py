@@ -24,7 +24,7 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
+from .exceptions import AdmcError, InputTypeError, ProblemError, SolverError, SolverNotFound
 
 if TYPE_CHECKING:
     from . import metrics
@@ -127,6 +127,7 @@ __all__ = [
     "Constraints",
     "DMCProblem",
     "DMCSolution",
+    "InputTypeError",
     "OutputConstraint",
     "PIDGains",
     "ProblemError",
