@@ -22,11 +22,15 @@ from __future__ import annotations
 import importlib
 import sys
 import types
-from typing import TYPE_CHECKING, Any
 
 from .exceptions import AdmcError, ProblemError, SolverError, SolverNotFound
 
+# not `from typing import TYPE_CHECKING`: typing alone is most of this module's import time,
+# and a Ctrl-C there would escape the CLI's handler (type checkers know the name)
+TYPE_CHECKING = False
 if TYPE_CHECKING:
+    from typing import Any
+
     from . import metrics
     from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
     from .arx import ARXModel, step_response_function

@@ -8,9 +8,9 @@ the guard below covers the few milliseconds before ``main`` runs.
 import sys
 
 try:
-    from .cli import main
+    from .cli import console
 except KeyboardInterrupt:
     print("admc: interrupted", file=sys.stderr)
     raise SystemExit(130) from None
 
-raise SystemExit(main())
+console()

@@ -889,6 +889,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
+def console() -> NoReturn:
+    """The ``admc`` console script and ``python -m admc``: :func:`main`, then exit.
+
+    After a Ctrl-C the process ends with ``os._exit(130)`` once the streams are flushed:
+    CPython kills itself with SIGINT at exit (exit status -2, not 130) when a
+    ``KeyboardInterrupt`` once escaped code that an extension module ran through
+    ``PyRun_*`` while it was being imported, even though :func:`main` caught it.
+    """
+    code = main()
+    if code == EXIT_INTERRUPTED:
+        import os
+
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    raise SystemExit(code)
+
+
 #: Exit code when the reader of our output went away (128 + SIGPIPE, as a shell reports it).
 EXIT_BROKEN_PIPE = 141
 
@@ -911,4 +932,4 @@ def _describe(err: BaseException) -> str:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console()

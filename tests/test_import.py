@@ -83,16 +83,20 @@ def test_unknown_names_are_attribute_errors_and_dir_lists_the_public_names() -> 
 
 
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
-def test_ctrl_c_while_a_command_imports_is_one_line() -> None:
-    """SIGINT half a second in (the command is importing CasADi, python-control, the solvers or
-    already simulating): exit 130 and one line on stderr, no traceback."""
+@pytest.mark.parametrize("delay", [0.5, 1.8])
+def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
+    """SIGINT while the command imports CasADi, python-control and the solvers, or simulates:
+    exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
+    once crossed an extension's import) and one line on stderr, no traceback."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "admc", "simulate", "--controller", "admc", "--scenario", "step"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        # a runner started in the background ignores SIGINT, and its children inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    time.sleep(0.5)
+    time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
