@@ -8,9 +8,9 @@ the guard below covers the few milliseconds before ``main`` runs.
 import sys
 
 try:
-    from .cli import console
+    from .cli import main
 except KeyboardInterrupt:
     print("admc: interrupted", file=sys.stderr)
     raise SystemExit(130) from None
 
-console()
+raise SystemExit(main())

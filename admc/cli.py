@@ -861,6 +861,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as stop:  # --help, --version and usage errors
         return stop.code if isinstance(stop.code, int) else EXIT_USAGE
     except KeyboardInterrupt:
+        _forget_interrupt()
         print("admc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     prog = f"admc {args.command}"
@@ -868,6 +869,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
+        _forget_interrupt()
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # `admc ... | head`: the reader left; say nothing more
@@ -889,25 +891,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
-def console() -> NoReturn:
-    """The ``admc`` console script and ``python -m admc``: :func:`main`, then exit.
+def _forget_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" flag after :func:`main` handled one.
 
-    After a Ctrl-C the process ends with ``os._exit(130)`` once the streams are flushed:
-    CPython kills itself with SIGINT at exit (exit status -2, not 130) when a
-    ``KeyboardInterrupt`` once escaped code that an extension module ran through
-    ``PyRun_*`` while it was being imported, even though :func:`main` caught it.
+    CPython sets the flag when a ``KeyboardInterrupt`` leaves code run through ``PyRun_*`` —
+    which some extension modules do while they are imported — and, at exit, kills the
+    process with SIGINT when it is set, even though the interrupt was caught: exit status -2
+    instead of 130. Each ``PyRun_*`` call resets it first, so an empty one clears it.
     """
-    code = main()
-    if code == EXIT_INTERRUPTED:
-        import os
+    try:
+        import ctypes
 
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):
-                pass
-        os._exit(code)
-    raise SystemExit(code)
+        ctypes.pythonapi.PyRun_SimpleString(b"")
+    except (ImportError, AttributeError, OSError):  # not CPython: no such flag
+        pass
 
 
 #: Exit code when the reader of our output went away (128 + SIGPIPE, as a shell reports it).
@@ -932,4 +929,4 @@ def _describe(err: BaseException) -> str:
 
 
 if __name__ == "__main__":
-    console()
+    raise SystemExit(main())

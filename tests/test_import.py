@@ -87,7 +87,7 @@ def test_unknown_names_are_attribute_errors_and_dir_lists_the_public_names() -> 
 def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
     """SIGINT while the command imports CasADi, python-control and the solvers, or simulates:
     exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
-    once crossed an extension's import) and one line on stderr, no traceback."""
+    crossed an extension's import; cli._forget_interrupt) and one line on stderr."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "admc", "simulate", "--controller", "admc", "--scenario", "step"],
         stdout=subprocess.DEVNULL,
