@@ -200,6 +200,8 @@ class LoopRow:
     ``simulate`` call. The shares come from a second run of each repeat whose plant times its
     own ``step`` calls: medians of controller time (``Trace.compute_time``), plant time and
     the rest (the loop itself, the scenario profiles, the trace) over that run's wall time.
+    ``steps_per_cpu_s`` divides by the process's CPU time instead (``time.process_time``),
+    which other programs on a shared machine disturb less than the wall time.
     """
 
     loop: str
@@ -209,6 +211,7 @@ class LoopRow:
     steps_per_s: float
     steps_per_s_min: float
     steps_per_s_max: float
+    steps_per_cpu_s: float
     controller_share: float
     plant_share: float
     loop_share: float
@@ -263,7 +266,7 @@ def simulate_throughput(
     for which in loops:
         for case in scenarios:
             scenario = SCENARIOS[case].with_(t_end=t_end)
-            rates, ctl, plant_share = [], [], []
+            rates, cpu_rates, ctl, plant_share = [], [], [], []
             backend = ""
             for rep in range(repeats):
                 # one plain run for the rate, one with the plant's steps timed for the shares
@@ -274,9 +277,10 @@ def simulate_throughput(
                     gc.collect()
                     gc.disable()
                     try:
-                        t0 = time.perf_counter()
+                        t0, c0 = time.perf_counter(), time.process_time()
                         tr = simulate(plant, controller, scenario, seed=rep + 1)
                         wall = time.perf_counter() - t0
+                        cpu = time.process_time() - c0
                     finally:
                         gc.enable()
                     if timed:
@@ -284,6 +288,7 @@ def simulate_throughput(
                         plant_share.append(plant.elapsed_ns * 1e-9 / wall)
                     else:
                         rates.append(len(tr) / wall)
+                        cpu_rates.append(len(tr) / max(cpu, 1e-9))
             c_share, p_share = float(np.median(ctl)), float(np.median(plant_share))
             rows.append(
                 LoopRow(
@@ -294,6 +299,7 @@ def simulate_throughput(
                     float(np.median(rates)),
                     float(np.min(rates)),
                     float(np.max(rates)),
+                    float(np.median(cpu_rates)),
                     c_share,
                     p_share,
                     max(0.0, 1.0 - c_share - p_share),
@@ -307,8 +313,9 @@ def simulate_throughput(
 
 #: The Markdown table of ``admc bench simulate`` (two lines).
 LOOP_MARKDOWN_HEAD = (
-    "| loop | scenario | steps | steps/s (median) | min – max | controller | plant | loop |\n"
-    "|---|---|---|---|---|---|---|---|"
+    "| loop | scenario | steps | steps/s (median) | min – max | steps/CPU-s | controller "
+    "| plant | loop |\n"
+    "|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -316,7 +323,8 @@ def loop_markdown_row(r: LoopRow) -> str:
     """One row of the ``bench simulate`` table."""
     return (
         f"| {r.loop} | {r.scenario} | {r.steps} | {r.steps_per_s:,.0f} | "
-        f"{r.steps_per_s_min:,.0f} – {r.steps_per_s_max:,.0f} | {r.controller_share:.0%} | "
+        f"{r.steps_per_s_min:,.0f} – {r.steps_per_s_max:,.0f} | {r.steps_per_cpu_s:,.0f} | "
+        f"{r.controller_share:.0%} | "
         f"{r.plant_share:.0%} | {r.loop_share:.0%} |"
     )
 
