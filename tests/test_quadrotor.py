@@ -581,3 +581,40 @@ def test_codegen_caches_the_library_by_source(tmp_path, monkeypatch) -> None:
     )
     x, w = hover_state(1.0), np.array([M * G, 0, 0, 0, M * G, M, 0.0, 1.0, 0.025])
     assert_allclose(np.asarray(lib(x, w)[0]).ravel(), hover_state(1.0), rtol=0, atol=1e-15)
+
+
+finite = {"allow_nan": False, "allow_infinity": False}
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    thrust=st.floats(-2.0, 1.3 * P.max_thrust, **finite),
+    torques=st.lists(st.floats(-0.5, 0.5, **finite), min_size=3, max_size=3),
+    previous=st.floats(0.0, P.max_thrust, **finite),
+    dt=st.floats(1e-4, 0.1, **finite),
+    force=st.floats(-3.0, 3.0, **finite),
+    mass=st.floats(0.3, 1.0, **finite),
+    eta=st.floats(0.1, 1.0, **finite),
+    attitude=st.lists(st.floats(-0.6, 0.6, **finite), min_size=9, max_size=9),
+)
+def test_plant_step_function_is_the_textbook_step(
+    thrust, torques, previous, dt, force, mass, eta, attitude
+) -> None:
+    """plant_step_function, on CasADi's evaluator and compiled, against limit-then-RK4 written
+    out with np.linalg.solve and the RK4 Function (to 1e-12)."""
+    from admc import codegen
+    from admc.quadrotor import plant_step_function
+
+    x = hover_state(1.0)
+    x[3:12] = attitude  # angles, velocities and body rates
+    u = [thrust, *torques]
+    x_ref, applied_ref, w2_ref = reference_step(x, u, dt, force, mass, eta, previous)
+    w = np.array([*u, previous, mass, force, eta, dt])
+    f = plant_step_function(P)
+    for fn in (f, codegen.compiled(f)):
+        if fn is None:  # no compiler here: the evaluator's answer is checked alone
+            continue
+        x_next, aux = (np.asarray(v).ravel() for v in fn(x, w))
+        assert_allclose(x_next, x_ref, rtol=1e-12, atol=1e-12)
+        assert_allclose(aux[:4], applied_ref, rtol=1e-12, atol=1e-14)
+        assert_allclose(aux[4:], w2_ref, rtol=1e-12, atol=1e-9)
