@@ -106,8 +106,10 @@ class DMC:
     constraints
         Thrust and slew :class:`Constraints`.
     solver
-        A :mod:`solvers` backend name, ``"auto"`` (default: DAQP if installed, else OSQP —
-        :func:`admc.solve.resolve_solver`) or ``"closed-form"`` / ``"closed-form-clipped"``.
+        A :mod:`solvers` backend name (default OSQP), ``"auto"`` (DAQP if installed, else
+        OSQP — :func:`admc.solve.resolve_solver`; what :func:`admc.dmc_loop` uses: an active-set
+        method is 2-100x faster on this dense QP) or ``"closed-form"`` /
+        ``"closed-form-clipped"``.
     n_model
         Length of the truncated step-response model used for the free response (default: all
         of ``step_response``); beyond it the response is taken as settled at :math:`s(N)`.
@@ -150,7 +152,7 @@ class DMC:
         r: float,
         alpha: float = 0.0,
         constraints: Constraints | None = None,
-        solver: str = "auto",
+        solver: str = "osqp",
         n_model: int | None = None,
         *,
         u0: float = 0.0,
@@ -240,6 +242,11 @@ class DMC:
                 self._backend.setup(solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper))
             self._lower, self._upper = lower, upper
             self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
+            self._t = np.empty(lower.size)
+            if self._oc is not None:
+                self._bind_output_views()
+        self._all_rows = self._backend is not None and self._oc is not None
+        self._bounds_step = -1
         self.reset(u=self._u0)
 
     # -- auxiliary output (e.g. thrust) ------------------------------------------------------
@@ -268,6 +275,7 @@ class DMC:
         self._zl = np.empty(self._Az.shape[0])
         self._zu = np.empty(self._Az.shape[0])
         self._z0 = np.full(m, z0)
+        self._ztmp = np.empty(m)
         self._z_meas: float | None = None
 
     def _z_free(self) -> tuple[np.ndarray, float]:
@@ -290,6 +298,37 @@ class DMC:
             dz = _first_difference(zf, z_prev)
             lower[k + h : k + 2 * h] = oc.rate_lower - dz
             upper[k + h : k + 2 * h] = oc.rate_upper - dz
+
+    def _bind_output_views(self) -> None:
+        """Views into the QP bounds and the auxiliary free response, so that the per-sample
+        bounds are written by a few ufuncs with ``out=`` and no temporaries."""
+        h, k = self._zh, 2 * self.c
+        self._zv = self._z0[1 : h + 1]  # z0 is only ever changed in place
+        self._zf_buf = np.empty(h)
+        self._dz_buf = np.empty(h)
+        self._lz, self._uz = self._lower[k : k + h], self._upper[k : k + h]
+        self._lr, self._ur = self._lower[k + h : k + 2 * h], self._upper[k + h : k + 2 * h]
+
+    def _output_bounds_fast(self) -> None:
+        """:meth:`_output_bounds` into ``self._lower``/``self._upper`` (same values)."""
+        oc = self._oc
+        assert oc is not None
+        zf = self._zf_buf
+        z0 = self._z0
+        if self._z_meas is None:
+            np.copyto(zf, self._zv)
+            z_prev = float(z0[0])
+        else:
+            np.add(self._zv, self._z_meas - z0[0], out=zf)
+            z_prev = self._z_meas
+        np.subtract(oc.lower, zf, out=self._lz)
+        np.subtract(oc.upper, zf, out=self._uz)
+        if self._z_rate:
+            dz = self._dz_buf
+            np.subtract(zf[1:], zf[:-1], out=dz[1:])
+            dz[0] = zf[0] - z_prev
+            np.subtract(oc.rate_lower, dz, out=self._lr)
+            np.subtract(oc.rate_upper, dz, out=self._ur)
 
     def _output_violation(self, du: np.ndarray) -> float:
         oc = self._oc
@@ -523,6 +562,17 @@ class DMC:
         """
         if not math.isfinite(du.dot(du)) and not np.isfinite(du).all():
             return math.inf  # NaN would compare as feasible below (max(0.0, nan) == 0.0)
+        if self._all_rows:
+            # with an auxiliary output every row of the QP is tested at once: l <= A du <= u
+            # with this sample's bounds (which the QP then reuses)
+            if self._bounds_step != self.n_steps:
+                self._step_bounds()
+            w = self._A @ du
+            t = self._t
+            np.subtract(self._lower, w, out=t)
+            worst = float(t.max())
+            np.subtract(w, self._upper, out=t)
+            return max(0.0, worst, float(t.max()))
         if self._py_check:
             cons = self.constraints
             u_min, u_max, du_min, du_max = cons.u_min, cons.u_max, cons.du_min, cons.du_max
@@ -565,6 +615,7 @@ class DMC:
                 raise ProblemError(f"{name}: must be a finite number, got {value!r}")
         self.u_prev = self._u0 if u is None else float(u)
         self._y0 = np.zeros(self._s_ext.size)
+        self._y0_ahead = self._y0[1 : self.p + 1]  # y0(k+1 … k+p), a view (y0 changes in place)
         self._tmp = np.empty(self._s_ext.size)
         self._started = y is not None
         if y is not None:
@@ -582,6 +633,7 @@ class DMC:
         self.last_fast_path = False
         self.last_iterations = 0
         self.n_steps = 0
+        self._bounds_step = -1  # the sample whose QP bounds are in self._lower/_upper
         self.n_solves = 0
         self.n_fast_path = 0
         self.n_fallbacks = 0
@@ -659,11 +711,11 @@ class DMC:
                 self._start(y)
             shift = setpoint - (y - y0[0])
             if self.alpha == 0.0:
-                np.subtract(shift, y0[1 : self.p + 1], out=e)
+                np.subtract(shift, self._y0_ahead, out=e)
             else:
                 np.multiply(self._alpha_pow, y - setpoint, out=e)
                 e += shift
-                e -= y0[1 : self.p + 1]
+                e -= self._y0_ahead
         else:
             y_ref = self._reference(y, setpoint) if abs(y) < MAX_MAGNITUDE else None
             if y_ref is None:
@@ -675,7 +727,7 @@ class DMC:
             if not self._started:
                 self._start(y)
             with np.errstate(over="ignore", invalid="ignore"):  # checked just below
-                np.subtract(y_ref, y0[1 : self.p + 1], out=e)
+                np.subtract(y_ref, self._y0_ahead, out=e)
                 e -= y - y0[0]
             if not np.isfinite(e).all():  # overflow (|y - sp| ~ 1e308): nothing to act on
                 self.n_invalid += 1
@@ -726,14 +778,21 @@ class DMC:
         self._apply(float(move))
         return self.u_prev
 
-    def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
-        backend = self._backend
-        assert backend is not None  # closed forms never reach here
+    def _step_bounds(self) -> None:
+        """This sample's QP bounds: the thrust rows from u(k-1), the auxiliary rows from the
+        auxiliary free response."""
         cons = self.constraints
         self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
         self._upper_u.fill(cons.u_max - self.u_prev)
         if self._oc is not None:
-            self._output_bounds(self._lower, self._upper)
+            self._output_bounds_fast()
+        self._bounds_step = self.n_steps
+
+    def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
+        backend = self._backend
+        assert backend is not None  # closed forms never reach here
+        if self._bounds_step != self.n_steps:
+            self._step_bounds()
         self.last_fast_path = False
         self.n_solves += 1
         q = self._neg_Gt @ e
@@ -795,7 +854,9 @@ class DMC:
                 self._z_meas = None
             z0[:-1] = z0[1:]
             if move:
-                z0 += self._zg * move
+                ztmp = self._ztmp
+                np.multiply(self._zg, move, out=ztmp)
+                z0 += ztmp
         self.u_prev += move
 
     @property

@@ -9,7 +9,9 @@ native solver up again (that is how qpsolvers works: ~10 µs for DAQP, ~300-600 
 fine for studies, not for a control loop.
 
 ``solve_problem`` keeps the raw iterate in ``Solution.x`` whatever happened (OSQP's 2.14e9
-"no solution" value included), so ``x`` is returned only when ``Solution.found``; the status
+"no solution" value included), so ``x`` is returned only when ``Solution.found``, or as
+``optimal_inaccurate`` when the native status says "almost solved" (and the residual check
+passes: never an optimal status without an ``x``); the status
 of a failure is read from the native status the backend leaves in ``Solution.extras``
 (OSQP, Clarabel, SCS) and is ``error`` where qpsolvers keeps none (DAQP, HiGHS).
 Warnings are silenced, and C-level output (HiGHS prints a banner per solve) too unless
@@ -28,10 +30,10 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from ._settings import check_options, kind_of
+from ._settings import check_options, kind_of, loosest_feasibility_option
 from ._status import classify
 from .base import Solver, quiet, without_sentinel
-from .exceptions import ProblemError, SolverError
+from .exceptions import ProblemError, QPError, SolverError
 from .solution import QPSolution, Status
 
 PREFIX = "qpsolvers:"
@@ -190,9 +192,38 @@ class QPSolversSolver(Solver):
             raise ProblemError(f"{name}: not a qpsolvers backend here ({names()})")
         self._solver = name[len(PREFIX) :]
         given = check_options(name, settings, option_spec(self._solver))
+        self._given = {k: v for k, v in given.items() if k != "verbose"}
         self.settings = {**DEFAULTS.get(self._solver, {}), **given}
         self._verbose = bool(self.settings.pop("verbose", False))
         self._sparse = self._solver in qpsolvers.sparse_solvers
+
+    def _translate(self, err: Exception) -> QPError:
+        """A native exception as the layer's own: bad input is a :class:`ProblemError`.
+
+        The data reached the native solver validated, so a native complaint about input is
+        about the settings: OSQP's ``OSQPException`` is read by its code's name, as the
+        ``osqp`` backend does (data or settings validation, non-convexity -> ProblemError);
+        a ``ValueError``, ``TypeError`` or ``OverflowError`` while settings were given names
+        them. Anything else is a :class:`SolverError`.
+        """
+        text = f"{type(err).__name__}: {err}"
+        if type(err).__name__ == "OSQPException":
+            from .osqp_ import _BAD_INPUT_ERRORS, _error_name
+
+            name = _error_name(err)
+            if name in _BAD_INPUT_ERRORS:
+                return ProblemError(f"{self.name}: osqp rejected the input: {name}")
+            return SolverError(f"{self.name}: osqp failed: {name}")
+        if self._given and isinstance(err, ValueError | TypeError | OverflowError):
+            return ProblemError(
+                f"{self.name}: a setting was rejected ({sorted(self._given)}): {text}"
+            )
+        return SolverError(f"{self.name}: {text}")
+
+    def _feasibility_tolerance(self) -> float:
+        """The registry's, or ten times the loosest feasibility option the user gave."""
+        given = 10.0 * loosest_feasibility_option(self._given)
+        return max(super()._feasibility_tolerance(), given)
 
     def _setup_native(self) -> None:
         pass  # qpsolvers sets the native solver up inside every solve
@@ -263,16 +294,23 @@ class QPSolversSolver(Solver):
         except qpsolvers.ParamError as err:
             raise ProblemError(f"{self.name}: rejected a setting: {err}") from err
         except Exception as err:  # native errors of any backend: never leak them
-            raise SolverError(f"{self.name}: {type(err).__name__}: {err}") from err
+            raise self._translate(err) from err
         elapsed = perf_counter() - t0
         extras = dict(sol.extras or {})
         status, native, iterations = _native_status(self._solver, extras)
         x = y = None
+        raw = None if sol.x is None else np.asarray(sol.x, dtype=np.float64)
         if sol.found:
-            x = without_sentinel(None if sol.x is None else np.asarray(sol.x, dtype=np.float64))
+            x = without_sentinel(raw)
             status = Status.OPTIMAL if x is not None else Status.ERROR
             if x is not None:
                 y = self._dual(sol, upper, lower, eq)
+        elif status.is_optimal:
+            # the native solver says "almost solved" (Clarabel, SCS) and qpsolvers does not
+            # accept it: never an optimal status without an x. Its iterate is returned as
+            # optimal_inaccurate, and the residual check of every solution judges it.
+            x = without_sentinel(raw)
+            status = Status.OPTIMAL_INACCURATE if x is not None else Status.ERROR
         extras.update(
             native_status=native,
             found=bool(sol.found),
