@@ -861,6 +861,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as stop:  # --help, --version and usage errors
         return stop.code if isinstance(stop.code, int) else EXIT_USAGE
     except KeyboardInterrupt:
+        _forget_interrupt()
         print("admc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     prog = f"admc {args.command}"
@@ -868,6 +869,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
+        _forget_interrupt()
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # `admc ... | head`: the reader left; say nothing more
@@ -887,6 +889,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
+
+
+def _forget_interrupt() -> None:
+    """Clear CPython's "unhandled KeyboardInterrupt" flag after :func:`main` handled one.
+
+    CPython sets the flag when a ``KeyboardInterrupt`` leaves code run through ``PyRun_*`` —
+    which some extension modules do while they are imported — and, at exit, kills the
+    process with SIGINT when it is set, even though the interrupt was caught: exit status -2
+    instead of 130. Each ``PyRun_*`` call resets it first, so an empty one clears it.
+    """
+    try:
+        import ctypes
+
+        ctypes.pythonapi.PyRun_SimpleString(b"")
+    except (ImportError, AttributeError, OSError):  # not CPython: no such flag
+        pass
 
 
 #: Exit code when the reader of our output went away (128 + SIGPIPE, as a shell reports it).
