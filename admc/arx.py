@@ -16,12 +16,14 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import casadi as ca
-import control
+
+if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
+    import control
 import numpy as np
 from scipy.linalg import logm
-from scipy.signal import BadCoefficients, cont2discrete, lfilter, ss2tf, tf2ss
 
 from ._validate import MAX_MAGNITUDE, integer, real, vector
 from .exceptions import ProblemError
@@ -193,6 +195,8 @@ class ARXModel:
         ``dt``. Step responses then agree at every common instant. Needs poles off the
         negative real axis (a real logarithm); the result has ``nb = na``.
         """
+        from scipy.signal import BadCoefficients
+
         new_dt = real("dt", dt, low=0.0, low_open=True)
         if (
             self.na == 0
@@ -223,6 +227,8 @@ class ARXModel:
                 ) from err
 
     def _resample(self, num: np.ndarray, den: np.ndarray, order: int, new_dt: float) -> ARXModel:
+        from scipy.signal import cont2discrete, ss2tf, tf2ss
+
         A_d, B_d, C, D = tf2ss(num, den)
         A_c = np.real(logm(A_d)) / self.dt
         B_c = np.linalg.solve(A_d - np.eye(order), A_c @ B_d)
@@ -234,6 +240,8 @@ class ARXModel:
 
     def to_tf(self) -> control.TransferFunction:
         """:math:`B(z)/A(z)` as a discrete ``control.TransferFunction`` with ``dt``."""
+        import control
+
         order = max(self.na, self.nb)
         num = np.zeros(order + 1)
         num[1 : self.nb + 1] = self.b
@@ -255,5 +263,7 @@ class ARXModel:
         numpy.ndarray
             Output ``y(0) ... y(N-1)`` (``y(0) = 0``).
         """
+        from scipy.signal import lfilter
+
         u = np.array(vector("u", np.ravel(u) if isinstance(u, np.ndarray) else u))
         return np.asarray(lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], u), dtype=np.float64)

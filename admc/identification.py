@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.signal import max_len_seq
 
 from ._validate import MAX_MAGNITUDE, choice, integer, real
 from .arx import ARXModel
@@ -114,6 +113,8 @@ def excitation(
 ) -> np.ndarray:
     """A step (from sample 10) or a PRBS (``scipy.signal.max_len_seq``, each bit held ``hold``
     samples, random start from ``seed``) of the given amplitude."""
+    from scipy.signal import max_len_seq
+
     choice("kind", kind, ("step", "prbs"))
     n = integer("n", n, low=0, high=10**9)
     amplitude = real("amplitude", amplitude, max_abs=MAX_MAGNITUDE)

@@ -24,9 +24,10 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
+if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
+    import control
 import numpy as np
 
 from .arx import ARXModel
@@ -65,6 +66,8 @@ def force_transfer_functions(
 ) -> tuple[control.TransferFunction, control.TransferFunction]:
     r"""A vertical force :math:`F` (N, up) into the PID loop with the command held: to altitude
     :math:`G/(1 + C_y G)` and to thrust :math:`-C_y G/(1 + C_y G)` (deviation from hover)."""
+    import control
+
     params = params or QuadrotorParams()
     _, num_y, den_c, num_g, _, den = _closed_loop_polynomials(gains, params)
     to_h = control.tf(np.polymul(den_c, num_g), den, gains.dt)
@@ -79,6 +82,8 @@ def force_responses(
     :class:`admc.DMC`'s ``disturbance_response`` and ``disturbance_output_response``:
     ``s_d[i-1]`` is the altitude :math:`i` samples after the step (:math:`i \ge 1`),
     ``s_dz[j]`` the thrust :math:`j` samples after it (:math:`j \ge 0`, ``s_dz[0] = 0``)."""
+    import control
+
     if isinstance(n, bool) or not isinstance(n, int) or n < 2:
         raise ProblemError(f"n: must be an integer >= 2, got {n!r}")
     to_h, to_u = force_transfer_functions(gains, params)
@@ -112,6 +117,8 @@ def dmc_state_space(
     :math:`\boldsymbol\alpha_i = \alpha^i` (eq. 16 with a constant set-point); ``alpha``
     overrides the DMC's own :math:`\alpha` (e.g. the one of an ADMC mode it is not in).
     """
+    import control
+
     s = dmc._s_ext
     m, p = s.size, dmc.p
     h1 = dmc.H[0]
@@ -151,6 +158,8 @@ def observer_state_space(observer: Any) -> control.StateSpace:
     r"""The :class:`admc.observer.ForceObserver` as a state-space system: inputs ``[y, u1]``
     (altitude, applied thrust deviation), output :math:`\hat F(k)`; state
     :math:`[\hat x(k-1), u_1(k-1)]`."""
+    import control
+
     A, B, K = observer.A, observer.B, observer.K
     IKC = np.eye(3) - np.outer(K, observer.C)
     Ao = np.zeros((4, 4))
@@ -205,6 +214,8 @@ class CascadeMargins:
 
 
 def _margins(loop: control.StateSpace, dt: float, n_freq: int) -> Margins:
+    import control
+
     w = np.logspace(-3, math.log10(math.pi / dt * 0.999), n_freq)
     resp = control.frequency_response(loop, w)
     frd = control.frd(np.ravel(resp.complex), w)
@@ -248,6 +259,8 @@ def cascade_margins(
         forward on every sample, with that mode's α, ``True``) or the nominal mode (``False``);
         default: the state it is in. Ignored for a plain DMC.
     """
+    import control
+
     from .pid import pid_transfer_functions
 
     params = params or QuadrotorParams()

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-import control
+if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
+    pass
 import numpy as np
 
 from .arx import ARXModel
@@ -146,6 +147,8 @@ def thrust_constraint(
     the plant's own, :math:`0 \le u_1 \le T_{max}` and :math:`|\Delta u_1| \le` slew rate
     · dt, so the QP's thrust and slew constraints mean physical thrust and thrust rate.
     """
+    import control
+
     params = params or QuadrotorParams()
     dt = pid.gains.dt
     n = n or max(horizon + 1, 400)

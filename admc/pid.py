@@ -33,8 +33,10 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
+if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
+    import control
 import numpy as np
 import numpy.typing as npt
 
@@ -279,18 +281,24 @@ def pid_transfer_functions(
     gains: PIDGains,
 ) -> tuple[control.TransferFunction, control.TransferFunction]:
     r"""The unsaturated PID as :math:`(C_r(z), C_y(z))`, :math:`U = C_r R - C_y Y` (no offset)."""
+    import control
+
     num_r, num_y, den = _pid_polynomials(gains)
     return control.tf(num_r, den, gains.dt), control.tf(num_y, den, gains.dt)
 
 
 def altitude_plant_tf(params: QuadrotorParams, dt: float) -> control.TransferFunction:
     r"""ZOH altitude channel :math:`G(z) = \frac{\Delta t^2}{2m}\frac{z + 1}{(z - 1)^2}`."""
+    import control
+
     num, den = _plant_polynomials(params, dt)
     return control.tf(num, den, dt)
 
 
 def altitude_loop(gains: PIDGains, params: QuadrotorParams) -> control.TransferFunction:
     r"""Loop transfer function :math:`L(z) = C_y(z) G(z)` of the altitude loop at hover."""
+    import control
+
     _, num_y, den_c = _pid_polynomials(gains)
     num_g, den_g = _plant_polynomials(params, gains.dt)
     return control.tf(np.polymul(num_y, num_g), np.polymul(den_c, den_g), gains.dt)
@@ -301,6 +309,8 @@ def altitude_closed_loop(gains: PIDGains, params: QuadrotorParams) -> control.Tr
 
     Built from the polynomials directly, so no pole-zero pair needs cancelling.
     """
+    import control
+
     num_r, _, _, num_g, _, den = _closed_loop_polynomials(gains, params)
     return control.tf(np.polymul(num_r, num_g), den, gains.dt)
 
@@ -309,6 +319,8 @@ def command_to_thrust(gains: PIDGains, params: QuadrotorParams) -> control.Trans
     r""":math:`h_{ref} \to u_1`: :math:`C_r / (1 + C_y G)`, unsaturated, at hover (thrust
     deviation from the hover thrust). Its step response is what a DMC on the altitude command
     needs to predict the thrust the PID will ask for."""
+    import control
+
     num_r, _, _, _, den_g, den = _closed_loop_polynomials(gains, params)
     return control.tf(np.polymul(num_r, den_g), den, gains.dt)
 
@@ -355,6 +367,8 @@ def altitude_loop_margins(gains: PIDGains, params: QuadrotorParams) -> LoopMargi
     Crossings that the polynomial root finder reports at loop gains above 1e6 (frequencies
     where :math:`(z-1)^3` is below rounding) are numerical artefacts and are dropped.
     """
+    import control
+
     loop = altitude_loop(gains, params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)

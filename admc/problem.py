@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
-from scipy.signal import lfilter
 
 from ._validate import MAX_MAGNITUDE, instance, integer, real, vector
 from .exceptions import ProblemError
@@ -208,6 +207,8 @@ def reference_trajectory(y: float, setpoint: np.ndarray, alpha: float) -> np.nda
 
     Returns :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)` for ``setpoint`` of length ``p``.
     """
+    from scipy.signal import lfilter
+
     sp = np.asarray(setpoint, dtype=np.float64)
     if alpha == 0.0:
         return sp.copy()

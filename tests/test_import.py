@@ -42,6 +42,23 @@ def test_the_cli_module_is_light_too() -> None:
     assert loaded == []
 
 
+def test_the_controllers_and_models_do_not_need_python_control() -> None:
+    """Building the DMC, the models and the loops' modules loads neither python-control nor
+    scipy.signal (each function that needs them imports them)."""
+    loaded = json.loads(
+        _python(
+            "import sys, json, numpy as np\n"
+            "from admc import DMC, ARXModel, Constraints, Quadrotor, dmc_loop, admc_loop\n"
+            "import admc.linear, admc.identification, admc.pid, admc.loops\n"
+            "s = np.linspace(0.1, 1.0, 30)\n"
+            "DMC(s, 5, 2, 0.1, constraints=Constraints(-1, 1, -0.1, 0.1), solver='daqp')\n"
+            "ARXModel.from_theta([-1.5, 0.56, 0.06], 2, 1, 0.025).step_response(20)\n"
+            "print(json.dumps([m for m in ('control', 'scipy.signal') if m in sys.modules]))"
+        )
+    )
+    assert loaded == []
+
+
 def test_every_public_name_resolves_to_the_object_of_its_module() -> None:
     """In a fresh interpreter, after importing the modules ``admc.simulate`` and ``admc.solve``
     first (Python then sets ``admc.simulate`` to the module unless the package keeps the
