@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from typing import Any, Literal
@@ -64,6 +65,13 @@ def simulate(
         the plant keep, for a late sample, the command computed at the sample before (as a
         real-time loop whose output register still holds the last value); the late command
         itself is superseded by the next sample's unless that one is late too.
+
+    Notes
+    -----
+    The loop runs with Python's cyclic garbage collector paused (re-enabled after), as a
+    real-time loop would: a collection pause is not the controller's compute time, and the
+    deadline statistics of the sampling-time case would otherwise measure the collector.
+    Reference counting still frees every per-sample object.
     """
     instance("plant", plant, Quadrotor, "an admc.Quadrotor")
     instance("scenario", scenario, Scenario, "an admc.Scenario")
@@ -116,37 +124,47 @@ def simulate(
     hold = deadline == "hold"
     thrust_prev = plant.last_thrust
     mass, eta = plant.mass, plant.thrust_efficiency
-    for k in range(n):
-        if masses[k] != mass:
-            mass = masses[k]
-            plant.set_mass(mass)
-        if efficiencies[k] != eta:
-            eta = efficiencies[k]
-            plant.set_thrust_efficiency(eta)
-        h = plant.altitude()
-        y = h + noise_k[k]
-        sp: Any = setpoint[k]
-        if horizon:
-            tk = times[k]
-            sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
-        t0 = clock()
-        thrust = float(control_step(y, sp))
-        elapsed = clock() - t0
-        # "hold": a late sample leaves the previous command on the motors
-        plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
-        applied = plant.last_thrust
-        if record is not None:
-            record(applied)
-        thrust_prev = thrust
-        altitude[k] = h
-        command[k] = getattr(controller, "last_command", thrust)
-        thrust_cmd[k] = thrust
-        thrust_applied[k] = applied
-        compute_time[k] = elapsed
-        status.append(str(getattr(controller, "last_status", "ok")))
-        if fields is not None:
-            for key, value in fields().items():
-                extra.setdefault(key, []).append(value)
+    # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
+    # its pauses (up to milliseconds once the trace holds many objects) are not the
+    # controller's compute time; reference counting frees everything meanwhile
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(n):
+            if masses[k] != mass:
+                mass = masses[k]
+                plant.set_mass(mass)
+            if efficiencies[k] != eta:
+                eta = efficiencies[k]
+                plant.set_thrust_efficiency(eta)
+            h = plant.altitude()
+            y = h + noise_k[k]
+            sp: Any = setpoint[k]
+            if horizon:
+                tk = times[k]
+                sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
+            t0 = clock()
+            thrust = float(control_step(y, sp))
+            elapsed = clock() - t0
+            # "hold": a late sample leaves the previous command on the motors
+            plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
+            applied = plant.last_thrust
+            if record is not None:
+                record(applied)
+            thrust_prev = thrust
+            altitude[k] = h
+            command[k] = getattr(controller, "last_command", thrust)
+            thrust_cmd[k] = thrust
+            thrust_applied[k] = applied
+            compute_time[k] = elapsed
+            status.append(str(getattr(controller, "last_status", "ok")))
+            if fields is not None:
+                for key, value in fields().items():
+                    extra.setdefault(key, []).append(value)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+
     cols = {
         "altitude": altitude,
         "measured": altitude + noise,  # elementwise the y the controller saw
