@@ -276,6 +276,12 @@ def admc_loop(
     (:func:`admc.adaptive.paper_disturbance_model`). For both, ``model`` defaults to the paper's
     ARX (the RLS order) and ``reference="identified"`` gives the supervisor the ARX(2,1)
     identified from this loop. ``pid_tuning`` as :func:`dmc_loop`.
+
+    From a study file (TOML has no objects): ``supervisor`` may be a mapping of the fields of
+    the variant's config (:class:`admc.adaptive.ForceSupervisorConfig` for ``"force"``,
+    :class:`admc.adaptive.SupervisorConfig` for the others, over the variant's default rule),
+    and for ``"rls"``/``"paper"`` ``rls`` a mapping of :class:`admc.RLS` keyword arguments
+    (``lam``, ``rho``, ``trace_max``), sized for the model with the default initial estimate.
     """
     from .adaptive import AdaptiveDMC, ForceAdaptiveDMC
 
@@ -290,6 +296,7 @@ def admc_loop(
             _add_thrust_limits(adaptive_kwargs, pid, params, p)
         sd, sdz = force_responses(pid.gains, params, n=max(n, 400))
         adaptive_kwargs.setdefault("observer", ForceObserver(params, dt))
+        _config_from_mapping(adaptive_kwargs, "force", None)
         if thrust_limits:
             adaptive_kwargs.setdefault("disturbance_output_response", sdz)
         ctl: Any = ForceAdaptiveDMC(
@@ -320,6 +327,7 @@ def admc_loop(
         adaptive_kwargs.setdefault("supervisor", MEASURED_RULE)
         adaptive_kwargs.setdefault("dither", 0.02)
         adaptive_kwargs.setdefault("gain_bound", math.inf)  # the paper bounds no estimate
+    _config_from_mapping(adaptive_kwargs, variant, model)
     n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
     if thrust_limits:
         _add_thrust_limits(adaptive_kwargs, pid, params, p)
@@ -337,6 +345,38 @@ def admc_loop(
         **adaptive_kwargs,
     )
     return Cascade(ctl, pid, name=f"ADMC-{variant}({solver})")
+
+
+def _config_from_mapping(kwargs: dict[str, Any], variant: str, model: ARXModel | None) -> None:
+    """Turn a ``supervisor`` or ``rls`` mapping (a study file's table) into its object."""
+    import dataclasses
+    from collections.abc import Mapping
+
+    from .adaptive import ForceSupervisorConfig, SupervisorConfig
+
+    sup = kwargs.get("supervisor")
+    if isinstance(sup, Mapping):
+        base: Any = ForceSupervisorConfig() if variant == "force" else SupervisorConfig()
+        if variant == "paper":
+            from .adaptive import MEASURED_RULE
+
+            base = MEASURED_RULE
+        names = {f.name for f in dataclasses.fields(base)}
+        unknown = sorted(set(sup) - names)
+        if unknown:
+            raise ProblemError(f"supervisor.{unknown[0]}: not a field (valid: {sorted(names)})")
+        kwargs["supervisor"] = dataclasses.replace(base, **sup)
+    est = kwargs.get("rls")
+    if isinstance(est, Mapping):
+        if model is None:
+            raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
+        from .rls import RLS
+
+        theta0 = np.r_[np.ones(model.na), np.zeros(model.nb)]
+        try:
+            kwargs["rls"] = RLS(model.na + model.nb, theta0=theta0, **est)
+        except TypeError as err:
+            raise ProblemError(f"rls: {err} (valid: lam, rho, trace_max)") from err
 
 
 @lru_cache(maxsize=8)
