@@ -1,8 +1,9 @@
 """The ``admc`` command line (docs/cli.md).
 
 Subcommands: ``demo``, ``solve``, ``simulate``, ``bench solve``, ``paper``, ``report``,
-``study run``, ``solvers``. The command line never shows a traceback: a bad file, an unknown
-name or an out-of-range option is one line on stderr naming what is wrong and exit code 2;
+``study run|check|plot|report|bench``, ``solvers``. The command line never shows a traceback:
+a bad file, an unknown name or an out-of-range option is one line on stderr naming what is
+wrong and exit code 2;
 Ctrl-C is one line and exit code 130; an unexpected internal error is one line (type and
 message, exit code 1) unless ``--debug`` asks for the traceback.
 """
@@ -534,27 +535,6 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _study(args: argparse.Namespace) -> int:
-    from .study import check_settings, load_study, run_study
-
-    study = load_study(args.file)
-    check_settings(study)
-    out = Path(args.out) if args.out else Path("results") / f"{study.name}.csv"
-    if out.is_dir():
-        raise CliError(f"--out: {out} is a folder, expected a CSV file name")
-    n = sum(1 for _ in study.points())
-    print(f"study {study.name}: {n} runs -> {out}", flush=True)
-    df = run_study(
-        study,
-        out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=_Progress("rows", every=10),
-    )
-    print(f"{len(df)} rows in {out}")
-    return 0
-
-
 def _solvers(args: argparse.Namespace) -> int:
     from . import available_solvers
 
@@ -670,18 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for index.html")
     rep.add_argument("--seeds", type=_positive_int, default=16, help="seeds (default 16)")
 
-    std = _sub(
-        sub,
-        "study",
-        "run a study declared in a TOML file (studies/), resumable",
-        "admc study run studies/dmc_tuning.toml --workers 2",
-        _study,
-    )
-    std.add_argument("action", choices=["run"])
-    std.add_argument("file", help="the study's TOML file")
-    std.add_argument("--out", help="CSV file (default results/<name>.csv)")
-    std.add_argument("--workers", type=_positive_int, help="processes (default: one per core)")
-    std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786)")
+    from .study.cli import add_parser as add_study
+
+    add_study(sub, _sub, _positive_int)
 
     _sub(sub, "solvers", "list the solver names that work here", "admc solvers", _solvers)
     return parser
