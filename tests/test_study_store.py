@@ -1,0 +1,193 @@
+"""The result file after crashes: partial last lines, corrupt lines, kill -9 of the runner
+(issue 9, item 2)."""
+
+from __future__ import annotations
+
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import admc
+from admc.study import ResultFile, Study, columns, load, load_study, run_study
+from admc.study.store import read
+
+
+def _study() -> Study:
+    return Study(
+        "crash",
+        "dmc",
+        ("step",),
+        grid={"r": (0.01, 1.0, 10.0)},
+        fixed={"solver": "daqp", "thrust_limits": False},
+        t_end=2.0,
+    )
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bytes]:
+    """A complete result file of :func:`_study` (3 rows)."""
+    path = tmp_path_factory.mktemp("whole") / "whole.csv"
+    run_study(_study(), path, workers=1)
+    return path, path.read_bytes()
+
+
+def _lines(data: bytes) -> list[bytes]:
+    return data.split(b"\n")[:-1]
+
+
+@pytest.mark.parametrize("cut", ["mid-line", "no-newline", "short-row"])
+def test_a_partial_last_row_is_dropped_and_run_again(whole, tmp_path: Path, cut: str) -> None:
+    """What a kill during a write leaves: the last row cut anywhere. The resume truncates
+    it, runs that run again, and the file ends with each key exactly once."""
+    _, data = whole
+    lines = _lines(data)
+    last = lines[-1]
+    partial = {
+        "mid-line": last[: len(last) // 2],
+        "no-newline": last,  # the whole row but its newline
+        "short-row": b",".join(last.split(b",")[:5]) + b"\n",  # a newline, too few fields
+    }[cut]
+    path = tmp_path / "r.csv"
+    path.write_bytes(b"\n".join(lines[:-1]) + b"\n" + partial)
+    found = read(path)
+    assert len(found.rows) == 2 and found.dropped == 1
+    assert len(load(path)) == 2  # a reader leaves the partial row out
+    df = run_study(_study(), path, workers=1)
+    assert len(df) == 3 and df["key"].is_unique
+    after = path.read_bytes()
+    assert after.startswith(b"\n".join(lines[:-1]) + b"\n")  # the good rows kept as they were
+    assert len(_lines(after)) == 4 and after.endswith(b"\n")
+    keys = set(pd.read_csv(path)["key"])
+    assert keys == {r.key for r in _study().runs()}
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda ln: ln[:20], "line 2: "),  # a short row that is not the last
+        (lambda ln: b"\xff\xfe" + ln, "line 2: not UTF-8"),
+        (lambda ln: b"x" * 64 + ln[64:], "line 2: bad key"),
+        (lambda ln: ln.replace(b",", b',"', 1), "line 2: "),  # an unclosed quote
+    ],
+    ids=["short", "not-utf8", "bad-key", "quote"],
+)
+def test_a_corrupt_line_in_the_middle_is_reported_with_its_number(
+    whole, tmp_path: Path, damage, message: str
+) -> None:
+    _, data = whole
+    lines = _lines(data)
+    lines[1] = damage(lines[1])
+    path = tmp_path / "c.csv"
+    path.write_bytes(b"\n".join(lines) + b"\n")
+    before = path.read_bytes()
+    with pytest.raises(admc.ProblemError, match=message):
+        run_study(_study(), path, workers=1)
+    with pytest.raises(admc.ProblemError, match=message):
+        load(path)
+    assert path.read_bytes() == before  # nothing glued on, nothing cut
+
+
+def test_a_file_of_other_columns_is_refused(whole, tmp_path: Path) -> None:
+    _, data = whole
+    path = tmp_path / "o.csv"
+    path.write_bytes(data)
+    other = Study("crash", "dmc", ("step",), grid={"p": (10,)}, t_end=2.0)
+    with pytest.raises(admc.ProblemError, match=r"^out: .*only there: \['r', 'solver'"):
+        run_study(other, path, workers=1)
+    (tmp_path / "x.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(admc.ProblemError, match="line 1: not an admc study file"):
+        run_study(_study(), tmp_path / "x.csv", workers=1)
+
+
+def test_values_round_trip_exactly(tmp_path: Path) -> None:
+    """Floats by repr, text with commas, quotes and newlines kept on one line."""
+    study = _study()
+    path = tmp_path / "v.csv"
+    run = study.runs()[0]
+    row = {**run.identity(), "status": "error", "error": 'a, "b"\nc', "iae": 0.1 + 0.2}
+    with ResultFile(path, columns(study)) as store:
+        store.append(row)
+    assert path.read_bytes().count(b"\n") == 2
+    back = load(path).iloc[0]
+    assert back["iae"] == 0.1 + 0.2 and back["error"] == 'a, "b" c' and back["r"] == 0.01
+
+
+# --- kill -9 of the runner ------------------------------------------------------------------
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
+    tmp_path: Path,
+) -> None:
+    """The runner (2 worker processes) is killed with SIGKILL after a random number of rows
+    plus a random delay; its workers are gone within a few seconds; a resume keeps every
+    row written, cuts a partial one, and ends with each run exactly once."""
+    rng = random.Random()
+    toml = tmp_path / "k.toml"
+    toml.write_text(
+        'name = "k"\ncontroller = "dmc"\nscenarios = ["step", "noise"]\nt_end = 3.0\n'
+        'replicates = 2\n[fixed]\nsolver = "daqp"\nthrust_limits = false\n'
+        "[grid]\nr = [0.01, 1.0]\n"
+    )
+    out = tmp_path / "k.csv"
+    argv = ["study", "run", str(toml), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "admc", *argv],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        wanted = rng.randint(1, 5)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.exists() and out.read_bytes().count(b"\n") >= 1 + wanted:
+                break
+            time.sleep(0.01)
+        time.sleep(rng.uniform(0.0, 0.3))
+        workers = _children(proc.pid)
+        assert proc.poll() is None, "the study ended before the kill: make it longer"
+        assert workers, "no worker processes found"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    gone_by = time.monotonic() + 5.0
+    while time.monotonic() < gone_by and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not [w for w in workers if _alive(w)], "workers outlived the runner"
+    written = read(out)
+    kept = out.read_bytes()[: written.good_bytes]
+    study = load_study(toml)
+    df = run_study(study, out, workers=2)
+    assert out.read_bytes().startswith(kept)
+    assert len(df) == study.n_runs == 8 and df["key"].is_unique
+    assert set(df["key"]) == {r.key for r in study.runs()}
+    assert len(pd.read_csv(out)) == 8 and set(df["status"]) == {"ok"}
