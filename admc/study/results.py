@@ -152,10 +152,14 @@ def heatmap(frame: Any, x: str | None = None, y: str | None = None, metric: str 
         im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, float) else str(v) for v in xs])
         ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, float) else str(v) for v in ys])
+        mid = np.nanmean([np.nanmin(grid), np.nanmax(grid)]) if np.isfinite(grid).any() else 0
         for i in range(len(ys)):
             for j in range(len(xs)):
                 if np.isfinite(grid[i, j]):
-                    ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7)
+                    color = "w" if grid[i, j] < mid else "k"  # readable on viridis
+                    ax.text(
+                        j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7, color=color
+                    )
         ax.set_xlabel(x or "")
         ax.set_ylabel(y or "")
         ax.set_title(f"{scen}: median {metric}")
