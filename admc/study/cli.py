@@ -57,7 +57,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out(study)
     if out.is_dir():
         raise ProblemError(f"--out: {out} is a folder, expected a CSV file name")
-    print(f"study {study.name}: {study.n_runs} runs -> {out}", flush=True)
+    print(f"study {study.name}: {study.n_runs} runs -> {out}{_left(study, out)}", flush=True)
     df = run_study(
         study,
         out,
@@ -70,6 +70,18 @@ def _run(args: argparse.Namespace) -> int:
     text = ", ".join(f"{k} {v}" for k, v in counts.items())
     print(f"{len(df)} rows in {out} ({text})")
     return 0
+
+
+def _left(study: Any, out: Path) -> str:
+    """``, 60 in the file, 12 to run`` when resuming (the runner re-checks the file)."""
+    from .store import read
+
+    try:
+        statuses = read(out).statuses()
+    except (ProblemError, OSError):
+        return ""  # run_study reports it
+    there = sum(1 for r in study.runs() if r.key in statuses)
+    return f", {there} in the file, {study.n_runs - there} to run" if there else ""
 
 
 def _frame(args: argparse.Namespace) -> Any:

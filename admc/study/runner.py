@@ -165,6 +165,17 @@ def _worker_init(parent: int) -> None:
     from .. import loops, simulate  # noqa: F401
 
 
+def _pool_context() -> Any:
+    """``fork`` where there is one: the workers are then the runner's own children, which is
+    what the parent watcher checks (under ``forkserver``, Python 3.14's default on Linux, their
+    parent would be the fork server). Elsewhere the default (``spawn``: children too)."""
+    import multiprocessing
+
+    if "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context()
+
+
 # --- the runner ---------------------------------------------------------------------------
 
 
@@ -249,7 +260,10 @@ def run_study(
                 write(run_point(r))
         else:
             pool = ProcessPoolExecutor(
-                max_workers=min(n, len(todo)), initializer=_worker_init, initargs=(os.getpid(),)
+                max_workers=min(n, len(todo)),
+                mp_context=_pool_context(),
+                initializer=_worker_init,
+                initargs=(os.getpid(),),
             )
             try:
                 _drain(pool, todo, chunk, write)
