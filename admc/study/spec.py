@@ -63,6 +63,8 @@ def _check_value(where: str, value: Any) -> Any:
     """A setting's value: a TOML scalar (int within 64 bits, float, string, bool)."""
     if isinstance(value, bool | str):
         return value
+    if isinstance(value, np.integer | np.floating) and not isinstance(value, np.bool_):
+        value = value.item()  # numpy scalars from Python callers: plain int / float
     if isinstance(value, int):
         if abs(value) > INT_LIMIT:
             raise ProblemError(f"{where}: integer {_short(value)} is outside ±(2**63 - 1)")
