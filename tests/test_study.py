@@ -195,6 +195,13 @@ def test_the_cli_reports_the_fault_count(tmp_path: Path, capsys) -> None:
     captured = capsys.readouterr()
     assert "2 rows" in captured.out and "ok 0, error 0, diverged 2, timeout 0" in captured.out
     assert "rows 2/2 (failed 2, left 0, ETA" in captured.err
+    # a second call: nothing left (failed rows are results too) unless asked to retry
+    assert main(["study", "run", str(toml), "--out", str(out), "--workers", "1"]) == 0
+    assert ", 2 in the file, 0 to run" in capsys.readouterr().out
+    before = out.read_bytes()
+    assert main(["study", "run", str(toml), "--out", str(out), "--retry-failed"]) == 0
+    assert out.read_bytes().startswith(before) and len(pd.read_csv(out)) == 4
+    assert len(admc.study.load(out)) == 2  # the last row of each key
 
 
 # --- 5. progress ----------------------------------------------------------------------------
