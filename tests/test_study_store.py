@@ -152,9 +152,9 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
     rng = random.Random()
     toml = tmp_path / "k.toml"
     toml.write_text(
-        'name = "k"\ncontroller = "dmc"\nscenarios = ["step", "noise"]\nt_end = 3.0\n'
-        'replicates = 2\n[fixed]\nsolver = "daqp"\nthrust_limits = false\n'
-        "[grid]\nr = [0.01, 1.0]\n"
+        'name = "k"\ncontroller = "dmc"\nscenarios = ["step", "noise"]\nt_end = 5.0\n'
+        'replicates = 4\n[fixed]\nsolver = "daqp"\nthrust_limits = false\n'
+        "[grid]\nr = [0.01, 0.1, 1.0]\n"
     )
     out = tmp_path / "k.csv"
     argv = ["study", "run", str(toml), "--out", str(out), "--workers", "2"]
@@ -164,13 +164,13 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
         stderr=subprocess.DEVNULL,
     )
     try:
-        wanted = rng.randint(1, 5)
+        wanted = rng.randint(1, 8)  # of 24 runs: most are left
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
             if out.exists() and out.read_bytes().count(b"\n") >= 1 + wanted:
                 break
             time.sleep(0.01)
-        time.sleep(rng.uniform(0.0, 0.3))
+        time.sleep(rng.uniform(0.0, 0.1))
         workers = _children(proc.pid)
         assert proc.poll() is None, "the study ended before the kill: make it longer"
         assert workers, "no worker processes found"
@@ -188,6 +188,6 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
     study = load_study(toml)
     df = run_study(study, out, workers=2)
     assert out.read_bytes().startswith(kept)
-    assert len(df) == study.n_runs == 8 and df["key"].is_unique
+    assert len(df) == study.n_runs == 24 and df["key"].is_unique
     assert set(df["key"]) == {r.key for r in study.runs()}
-    assert len(pd.read_csv(out)) == 8 and set(df["status"]) == {"ok"}
+    assert len(pd.read_csv(out)) == 24 and set(df["status"]) == {"ok"}
