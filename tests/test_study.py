@@ -265,9 +265,11 @@ def test_margins_column_matches_cascade_margins(tmp_path: Path) -> None:
     from admc.linear import cascade_margins
     from admc.loops import dmc_loop
 
-    study = _tiny(grid={"r": (0.01,)}, fixed={"solver": "daqp"}, margins=True)
+    # a 60-sample model: the margins of the default 288-sample one cost ~15 s of CPU here
+    fixed = {"solver": "daqp", "p": 10, "n_model": 60}
+    study = _tiny(grid={"r": (0.01,)}, fixed=fixed, margins=True)
     rows = run_study(study, tmp_path / "m.csv", workers=1)
-    ref = cascade_margins(dmc_loop(solver="daqp", r=0.01), n_freq=200)
+    ref = cascade_margins(dmc_loop(solver="daqp", r=0.01, p=10, n_model=60), n_freq=200)
     assert rows.loc[0, "outer_pm_deg"] == pytest.approx(ref.outer.phase_margin, abs=1e-6)
     assert rows.loc[0, "outer_gm_db"] == pytest.approx(ref.outer.gain_margin_db, abs=1e-6)
     assert rows.loc[0, "outer_pm_deg"] >= 45.0 and rows.loc[0, "spectral_radius"] < 1.0
