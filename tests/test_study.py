@@ -273,3 +273,30 @@ def test_margins_column_matches_cascade_margins(tmp_path: Path) -> None:
     assert rows.loc[0, "outer_pm_deg"] == pytest.approx(ref.outer.phase_margin, abs=1e-6)
     assert rows.loc[0, "outer_gm_db"] == pytest.approx(ref.outer.gain_margin_db, abs=1e-6)
     assert rows.loc[0, "outer_pm_deg"] >= 45.0 and rows.loc[0, "spectral_radius"] < 1.0
+
+
+def test_study_tables_become_the_factory_objects() -> None:
+    """`supervisor.*` and `rls.*` (TOML has no objects) give the same objects as built by hand:
+    the variant's config with those fields replaced, an RLS sized for the ARX(2,1) with the
+    default initial estimate (poles 1, gain 0)."""
+    import dataclasses
+
+    from admc.adaptive import MEASURED_RULE, ForceSupervisorConfig, SupervisorConfig
+    from admc.study import build_controller
+
+    ctl = build_controller(
+        "admc",
+        {"variant": "rls", "rls.lam": 0.99, "rls.rho": 1e3, "supervisor.on_threshold": 0.1},
+        0.025,
+    )
+    assert ctl.outer.supervisor.config == dataclasses.replace(SupervisorConfig(), on_threshold=0.1)
+    est = ctl.outer.rls
+    assert (est.lam, est.rho) == (0.99, 1e3)
+    np.testing.assert_array_equal(est.theta, [1.0, 1.0, 0.0])
+    np.testing.assert_array_equal(est.P, 1e3 * np.eye(3))
+    ctl = build_controller("admc", {"variant": "paper", "supervisor.dwell": 7}, 0.025)
+    assert ctl.outer.supervisor.config == dataclasses.replace(MEASURED_RULE, dwell=7)
+    ctl = build_controller("admc", {"supervisor.z_on": 5.0}, 0.025)  # the force variant
+    assert ctl.outer.supervisor.config == dataclasses.replace(ForceSupervisorConfig(), z_on=5.0)
+    with pytest.raises(admc.ProblemError, match=r"^rls: only the 'rls' and 'paper'"):
+        build_controller("admc", {"rls.lam": 0.9}, 0.025)
