@@ -162,20 +162,22 @@ def test_replicates_have_their_own_seed_sequence_children(tmp_path: Path) -> Non
 
 def test_faults_become_rows_and_the_study_goes_on(tmp_path: Path, monkeypatch) -> None:
     """An exception, a divergence and a time limit each give their row; the rest run."""
-    import admc.quadrotor
+    from admc.scenarios import SCENARIOS, Scenario
 
-    class Breaks(admc.quadrotor.Quadrotor):
-        def set_mass(self, mass: float) -> None:  # only the payload scenario changes the mass
-            raise RuntimeError("motor\nfailure")
+    class Breaks(Scenario):
+        def disturbance_force(self, t: float) -> float:
+            if t > 0.5:
+                raise RuntimeError("motor\nfailure")
+            return super().disturbance_force(t)
 
-    monkeypatch.setattr(admc.quadrotor, "Quadrotor", Breaks)
-    study = _tiny(scenarios=("step", "payload"), grid={"r": (0.01,)})
+    monkeypatch.setitem(SCENARIOS, "breaks", Breaks("breaks", t_end=3.0))
+    study = _tiny(scenarios=("step", "breaks"), grid={"r": (0.01,)})
     df = run_study(study, tmp_path / "f.csv", workers=1)
     by = df.set_index("scenario")
     assert by.loc["step", "status"] == "ok"
-    assert by.loc["payload", "status"] == "error"
-    assert by.loc["payload", "error"] == "RuntimeError: motor failure"  # one line
-    assert math.isnan(by.loc["payload", "iae"])
+    assert by.loc["breaks", "status"] == "error"
+    assert by.loc["breaks", "error"] == "RuntimeError: motor failure"  # one line
+    assert math.isnan(by.loc["breaks", "iae"])
     monkeypatch.undo()
     # the step takes the altitude from 1 m to 2 m: an envelope of 1.5 m is left
     df = run_study(_tiny(envelope=1.5), tmp_path / "d.csv", workers=1)
