@@ -44,6 +44,8 @@ def load(path: str | Path, keys: Collection[str] | None = None) -> Any:
     text = path.read_bytes()[: found.good_bytes].decode("utf-8")
     frame = pd.read_csv(io.StringIO(text), keep_default_na=True)
     frame = frame.drop_duplicates("key", keep="last")
+    if "error" in frame:
+        frame["error"] = frame["error"].astype(object).fillna("").astype(str)  # "" not NaN
     if keys is not None:
         frame = frame[frame["key"].isin(set(keys))]
     return frame.reset_index(drop=True)
