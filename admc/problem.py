@@ -191,7 +191,12 @@ def gain_matrix(step_response: np.ndarray, p: int, c: int, r: float) -> np.ndarr
     """The closed-form DMC gain :math:`H = (G^\\top G + rI)^{-1} G^\\top` of eq. (20), ``c x p``."""
     G = dynamic_matrix(step_response, p, c)
     r = real("r", r, low=0.0, max_abs=MAX_MAGNITUDE)
-    hessian = _check_hessian(G, r)
+    return _gain(G, _check_hessian(G, r))
+
+
+def _gain(G: np.ndarray, hessian: np.ndarray) -> np.ndarray:
+    """:math:`(G^\top G + rI)^{-1} G^\top` from a Hessian already checked by
+    :func:`_check_hessian`."""
     try:
         factor = cho_factor(hessian)
     except np.linalg.LinAlgError as err:
@@ -296,8 +301,9 @@ class DMCProblem:
 
     @property
     def H(self) -> np.ndarray:
-        """The closed-form gain of eq. (20), :func:`gain_matrix`."""
-        return gain_matrix(self.step_response, self.p, self.c, self.r)
+        """The closed-form gain of eq. (20), :func:`gain_matrix` (checked at construction)."""
+        G = self.G
+        return _gain(G, G.T @ G + self.r * np.eye(self.c))
 
     @property
     def y_ref(self) -> np.ndarray:
