@@ -129,16 +129,24 @@ def real(
     ProblemError
         NaN, an infinity not allowed, outside the range, or too large.
     """
-    want = _range_text(low, high, low_open, high_open, allow_inf)
-    if not _is_real_scalar(value):
-        raise InputTypeError(f"{name}: must be {want}, got {describe(value)}")
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except OverflowError as err:  # an int beyond float64
-        raise ProblemError(f"{name}: must be {want}, got an integer too large for a float") from err
-    except (TypeError, ValueError) as err:  # an odd numbers.Real subclass
-        raise InputTypeError(f"{name}: must be {want}, got {describe(value)}") from err
+    if type(value) is float:  # the common case first: no conversion, no message built
+        v = value
+    else:
+        if not _is_real_scalar(value):
+            want = _range_text(low, high, low_open, high_open, allow_inf)
+            raise InputTypeError(f"{name}: must be {want}, got {describe(value)}")
+        try:
+            v = float(value)  # type: ignore[arg-type]
+        except OverflowError as err:  # an int beyond float64
+            want = _range_text(low, high, low_open, high_open, allow_inf)
+            raise ProblemError(
+                f"{name}: must be {want}, got an integer too large for a float"
+            ) from err
+        except (TypeError, ValueError) as err:  # an odd numbers.Real subclass
+            want = _range_text(low, high, low_open, high_open, allow_inf)
+            raise InputTypeError(f"{name}: must be {want}, got {describe(value)}") from err
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        want = _range_text(low, high, low_open, high_open, allow_inf)
         raise ProblemError(f"{name}: must be {want}, got {v!r}")
     if (
         v < low
@@ -147,6 +155,7 @@ def real(
         or (high_open and v == high)
         or (math.isfinite(v) and abs(v) >= max_abs)
     ):
+        want = _range_text(low, high, low_open, high_open, allow_inf)
         bound = f" of magnitude < {max_abs:g}" if math.isfinite(max_abs) else ""
         raise ProblemError(f"{name}: must be {want}{bound}, got {v!r}")
     return v

@@ -85,6 +85,8 @@ TRACE_MAX_FACTOR = 10.0
 TRACE_MAX_FLOOR = 10.0 * PAPER_RHO
 
 FloatArray = NDArray[np.float64]
+#: An accepted estimate has :math:`\lVert\hat\theta\rVert_2 <` ``MAX_MAGNITUDE``.
+_MAX_NORM2 = MAX_MAGNITUDE * MAX_MAGNITUDE
 
 
 #: The largest number of parameters (or ARX order) accepted: the update is O(n²) Python.
@@ -118,7 +120,7 @@ class RLS:
     theta0
         :math:`\\hat\\theta(0)`, shape ``(n,)``; zeros by default, eq. (13). Entries must have
         magnitude below :data:`admc._validate.MAX_MAGNITUDE` (1e100), and an update whose
-        estimate would leave that bound is rejected (:attr:`n_rejected`), so that no sum or
+        estimate's norm would reach that bound is rejected (:attr:`n_rejected`), so that no sum or
         product of the estimate can overflow downstream (pole and gain computations).
     trace_max
         Bound :math:`T_{\\max}` on :math:`\\operatorname{tr} P`, at least
@@ -365,7 +367,10 @@ class RLS:
                 u_ij = U[i * n + j]
                 col += u_ij * u_ij
             trace += d[j] * col
-        if not (math.isfinite(alpha + trace) and all(abs(t) < MAX_MAGNITUDE for t in theta_new)):
+        norm2 = 0.0
+        for t in theta_new:
+            norm2 += t * t
+        if not (math.isfinite(alpha + trace) and norm2 < _MAX_NORM2):
             # NaN/inf, or an estimate beyond MAX_MAGNITUDE whose sums could overflow later
             self._n_rejected += 1
             return self._theta
