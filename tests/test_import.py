@@ -106,7 +106,19 @@ def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
     exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
     crossed an extension's import; cli._forget_interrupt) and one line on stderr."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "admc", "simulate", "--controller", "admc", "--scenario", "step"],
+        # 600 s of flight: several seconds of work, so the signal lands before it ends
+        [
+            sys.executable,
+            "-m",
+            "admc",
+            "simulate",
+            "--controller",
+            "admc",
+            "--scenario",
+            "step",
+            "--t-end",
+            "600",
+        ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -118,4 +130,6 @@ def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    assert err.strip().splitlines() == ["admc simulate: interrupted"]
+    lines = err.strip().splitlines()  # a long run first says what it simulates
+    assert lines[-1] == "admc simulate: interrupted"
+    assert all(line.startswith("simulating ") for line in lines[:-1]), lines
