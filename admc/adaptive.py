@@ -551,12 +551,15 @@ class AdaptiveDMC(_SupervisedDMC):
             a_sum += v
         self._gain = b_sum / a_sum if a_sum else math.inf
         ref_gain = self.supervisor.nominal_gain
-        self.last_estimate_ok = ok = bool(
-            a_sum != 0
-            and self._gain > 0
-            and all(abs(z) < 1.0 for z in poles)
-            and (not ref_gain or abs(self._gain / ref_gain - 1.0) <= self.gain_bound)
-        )
+        ok = a_sum != 0 and self._gain > 0
+        if ok:
+            for z in poles:
+                if not abs(z) < 1.0:
+                    ok = False
+                    break
+        if ok and ref_gain:
+            ok = abs(self._gain / ref_gain - 1.0) <= self.gain_bound
+        self.last_estimate_ok = ok
         return poles if ok else None
 
     def _swap(self, model: PreparedModel | np.ndarray) -> None:

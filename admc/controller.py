@@ -410,9 +410,13 @@ class DMC:
         delta = float(delta)
         if not (abs(delta) < MAX_MAGNITUDE) or not delta:
             return
-        self._y0 += self._s_ext * delta
+        tmp = self._tmp
+        np.multiply(self._s_ext, delta, out=tmp)
+        self._y0 += tmp
         if self._oc is not None:
-            self._z0 += self._zg * delta
+            ztmp = self._ztmp
+            np.multiply(self._zg, delta, out=ztmp)
+            self._z0 += ztmp
         self._hist[self._hpos] += delta
 
     # -- model -----------------------------------------------------------------------------
