@@ -227,7 +227,7 @@ class _Cvxpy:
         self.u_prev.value = u_prev
         with quiet():
             self.prob.solve(
-                solver=self.cp.OSQP, warm_start=True, eps_abs=1e-6, eps_rel=1e-6, polish=True
+                solver=self.cp.OSQP, warm_start=True, eps_abs=1e-6, eps_rel=1e-6, polishing=True
             )
         value = self.du.value
         return float(value[0]) if value is not None else float("nan")

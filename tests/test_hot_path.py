@@ -246,3 +246,42 @@ def test_prepared_model_is_a_frozen_record() -> None:
         m.H = np.zeros(1)  # type: ignore[misc]
     assert not m.s.flags.writeable
     assert ARXModel  # (imported for the reader: the refresh tests use the ARX form)
+
+
+# -- the bench and soak commands -------------------------------------------------------------
+def test_bench_adaptive_reports_every_part(capsys: pytest.CaptureFixture[str]) -> None:
+    from admc.cli import main
+
+    assert main(["bench", "adaptive", "--steps", "400"]) == 0
+    out = capsys.readouterr().out
+    for part in ("rls", "poles", "supervisor", "model", "dmc", "record"):
+        assert f"| {part} |" in out
+
+
+def test_bench_peers_hand_loops_agree_with_admc() -> None:
+    """The hand-written DMC loops on raw DAQP/OSQP and cvxpy's parametrised problem give the
+    first move the exact reference (DAQP) gives, each within its tolerance: an independent check
+    of admc's controller and of the benchmark's formulation."""
+    from admc import bench_peers
+
+    names = ("admc:daqp", "hand:daqp", "admc:osqp", "hand:osqp", "cvxpy:osqp", "qpsolvers:daqp")
+    rows = bench_peers.run(5, 5, 150, names)
+    assert [r.contender for r in rows] == list(names)
+    for r in rows:
+        assert r.calls > 0 and r.agrees, r
+    assert rows[0].max_first_move_error == 0.0  # the driver's own controller
+
+
+def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[str]) -> None:
+    from admc.cli import main
+
+    assert main(["bench", "peers", "--contender", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "--contender" in err and "Traceback" not in err
+
+
+def test_soak_command_reports_the_contract(capsys: pytest.CaptureFixture[str]) -> None:
+    from admc.cli import main
+
+    assert main(["soak", "--loop", "adaptive", "--steps", "500"]) == 0
+    assert "| yes |" in capsys.readouterr().out
