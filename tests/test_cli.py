@@ -415,6 +415,8 @@ def test_real_ctrl_c_leaves_the_study_csv_whole(tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # a runner started in the background ignores SIGINT, and its children inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:
@@ -438,14 +440,19 @@ def test_real_ctrl_c_leaves_the_study_csv_whole(tmp_path: Path) -> None:
 def test_deferred_sigint_finishes_the_block_first() -> None:
     from admc.interrupt import deferred_sigint
 
-    done = []
-    with pytest.raises(KeyboardInterrupt):
-        with deferred_sigint():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.01)
-            done.append("written")
-    assert done == ["written"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # a test runner started in the background inherits SIGINT ignored: install Python's handler
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        done = []
+        with pytest.raises(KeyboardInterrupt):
+            with deferred_sigint():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.01)
+                done.append("written")
+        assert done == ["written"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_closed_pipe_ends_quietly(monkeypatch, capsys) -> None:

@@ -106,7 +106,7 @@ def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
     exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
     crossed an extension's import; cli._forget_interrupt) and one line on stderr."""
     proc = subprocess.Popen(
-        # 600 s of flight: several seconds of work, so the signal lands before it ends
+        # 6000 s of flight: ~10 s of work, so the signal lands before it ends
         [
             sys.executable,
             "-m",
@@ -117,7 +117,7 @@ def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
             "--scenario",
             "step",
             "--t-end",
-            "600",
+            "6000",
         ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

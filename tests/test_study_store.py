@@ -172,6 +172,11 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
             time.sleep(0.01)
         time.sleep(rng.uniform(0.0, 0.1))
         workers = _children(proc.pid)
+        for _ in range(40):  # /proc can lag a process's start by a moment on a busy machine
+            if workers or proc.poll() is not None:
+                break
+            time.sleep(0.05)
+            workers = _children(proc.pid)
         assert proc.poll() is None, "the study ended before the kill: make it longer"
         assert workers, "no worker processes found"
         proc.send_signal(signal.SIGKILL)
