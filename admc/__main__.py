@@ -2,9 +2,11 @@
 
 ``import admc`` and ``admc.cli`` are light (every heavy module is imported by the command
 that needs it, inside :func:`admc.cli.main`, which turns Ctrl-C into one line and exit 130);
-the guard below covers the few milliseconds before ``main`` runs.
+the guard below covers the few milliseconds before ``main`` runs, and SIGINT is ignored once
+``main`` has returned (a second Ctrl-C on the way out would print a traceback).
 """
 
+import signal
 import sys
 
 try:
@@ -13,4 +15,6 @@ except KeyboardInterrupt:
     print("admc: interrupted", file=sys.stderr)
     raise SystemExit(130) from None
 
-raise SystemExit(main())
+code = main()
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+raise SystemExit(code)

@@ -11,11 +11,12 @@ message, exit code 1) unless ``--debug`` asks for the traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -824,6 +825,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The compiled libraries a command imports, loaded with Ctrl-C deferred: a KeyboardInterrupt
+#: that lands inside an extension module's initialisation can leave CPython to abort at exit
+#: ("PyThreadState_Get: ... GIL is released", exit -6) instead of a clean 130.
+_PRELOAD_COMMON = ("numpy", "scipy.linalg", "casadi", "osqp", "daqp")
+_PRELOAD_LOOP = ("scipy.signal", "control", "admc.loops", "admc.simulate", "admc.quadrotor")
+_PRELOAD = {
+    "solve": _PRELOAD_COMMON,
+    "demo": _PRELOAD_COMMON,
+    "simulate": _PRELOAD_COMMON + _PRELOAD_LOOP,
+    "bench": _PRELOAD_COMMON + _PRELOAD_LOOP,
+    "soak": _PRELOAD_COMMON + _PRELOAD_LOOP,
+    "paper": _PRELOAD_COMMON + _PRELOAD_LOOP,
+    "report": _PRELOAD_COMMON + _PRELOAD_LOOP,
+    "study": _PRELOAD_COMMON + _PRELOAD_LOOP,
+}
+
+
+def _preload(command: str) -> None:
+    for name in _PRELOAD.get(command, ()):
+        importlib.import_module(name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``admc`` console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -832,16 +855,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as stop:  # --help, --version and usage errors
         return stop.code if isinstance(stop.code, int) else EXIT_USAGE
     except KeyboardInterrupt:
-        _forget_interrupt()
-        print("admc: interrupted", file=sys.stderr)
+        with _no_second_interrupt():
+            _forget_interrupt()
+            print("admc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     prog = f"admc {args.command}"
     debug = bool(args.debug)
     try:
+        with deferred_sigint():  # an extension interrupted in its import can crash CPython
+            _preload(args.command)
         return int(args.func(args))
     except KeyboardInterrupt:
-        _forget_interrupt()
-        print(f"{prog}: interrupted", file=sys.stderr)
+        with _no_second_interrupt():
+            _forget_interrupt()
+            print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # `admc ... | head`: the reader left; say nothing more
         _silence_stdout()
@@ -860,6 +887,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
+
+
+@contextlib.contextmanager
+def _no_second_interrupt() -> Iterator[None]:
+    """A second Ctrl-C while the first is being reported would print a traceback: SIGINT is
+    ignored for the report, then the previous handler is back (``main`` may run in-process)."""
+    import signal
+
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):  # not the main thread (main() called from a thread)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _forget_interrupt() -> None:

@@ -127,6 +127,14 @@ def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
     )
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
+    # about one run in ten loses the first SIGINT (it lands inside an extension's call, which
+    # swallows it; noted in the issue): a user presses Ctrl-C again
+    for _ in range(5):
+        try:
+            proc.wait(timeout=2.0)
+            break
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
