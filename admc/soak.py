@@ -119,6 +119,29 @@ def _switch_intervals(switches: list[tuple[int, str]]) -> float:
     return float(min(np.diff(ks))) if len(ks) > 1 else math.inf
 
 
+def _checkpoint(
+    report: SoakReport,
+    k: int,
+    steps: int,
+    progress: Callable[[int, int], None] | None,
+    every: int,
+) -> None:
+    """The memory reading after the warm-up (10 % of the steps) and the progress callback."""
+    if k == steps // 10:
+        gc.collect()
+        report.rss_after_warmup_mb = _rss_mb()
+    if progress is not None and k % every == 0:
+        progress(k, steps)
+
+
+def _finish(report: SoakReport, t0: float, switches: list[tuple[int, str]]) -> None:
+    gc.collect()
+    report.rss_end_mb = _rss_mb()
+    report.seconds = time.perf_counter() - t0
+    report.switches = len(switches)
+    report.min_switch_interval = _switch_intervals(switches)
+
+
 def soak_adaptive(
     steps: int = 1_000_000,
     seed: int = 0,
@@ -198,16 +221,8 @@ def soak_adaptive(
             report.min_eig_P = min(report.min_eig_P, float(np.linalg.eigvalsh(P).min()))
             report.max_asym_P = max(report.max_asym_P, float(np.abs(P - P.T).max()))
             report.max_trace_P = max(report.max_trace_P, ctl.rls.trace_P)
-        if k == steps // 10:
-            gc.collect()
-            report.rss_after_warmup_mb = _rss_mb()
-        if progress is not None and k % 50_000 == 0:
-            progress(k, steps)
-    gc.collect()
-    report.rss_end_mb = _rss_mb()
-    report.seconds = time.perf_counter() - t0
-    report.switches = len(ctl.switch_times)
-    report.min_switch_interval = _switch_intervals(ctl.switch_times)
+        _checkpoint(report, k, steps, progress, 50_000)
+    _finish(report, t0, ctl.switch_times)
     report.notes = {
         "rls_rejected": ctl.rls.n_rejected,
         "rls_bounded": ctl.rls.n_bounded,
@@ -277,16 +292,8 @@ def soak_closed_loop(
         lowest, highest = min(lowest, h), max(highest, h)
         if not (ENVELOPE[0] <= h <= ENVELOPE[1]):
             report.outside_envelope += 1
-        if k == steps // 10:
-            gc.collect()
-            report.rss_after_warmup_mb = _rss_mb()
-        if progress is not None and k % 10_000 == 0:
-            progress(k, steps)
-    gc.collect()
-    report.rss_end_mb = _rss_mb()
-    report.seconds = time.perf_counter() - t0
-    report.switches = len(ctl.outer.switch_times)
-    report.min_switch_interval = _switch_intervals(ctl.outer.switch_times)
+        _checkpoint(report, k, steps, progress, 10_000)
+    _finish(report, t0, ctl.outer.switch_times)
     report.notes = {
         "lowest_altitude": lowest,
         "highest_altitude": highest,

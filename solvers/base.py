@@ -297,15 +297,7 @@ class Solver(abc.ABC):
             An = np.array(self._checked_shape(A, self._ashape, "A"), dtype=np.float64)
             if not np.isfinite(An).all():
                 raise ProblemError(f"{self.name}: update: A: contains non-finite values")
-        try:
-            self._update_native(qn, ln, un, Pn, An)
-        except Exception as err:
-            self._ready = False
-            if isinstance(err, QPError):
-                raise
-            raise SolverError(
-                f"{self.name}: native update failed ({err}); call setup() again"
-            ) from err
+        self._native_update(qn, ln, un, Pn, An)
         if qn is not None:
             self._q, self._q_next = qn, self._q
         if ln is not None and un is not None:
@@ -340,8 +332,21 @@ class Solver(abc.ABC):
         if not _isfinite(float(np.abs(P).sum())):
             raise ProblemError(f"{self.name}: update: P: contains non-finite values")
         Pn = 0.5 * (P + P.T)  # exactly symmetric, and a private copy
+        self._native_update(None, None, None, Pn, None)
+        self._P = Pn
+        self._K[: self._n] = Pn
+
+    def _native_update(
+        self,
+        q: np.ndarray | None,
+        l: np.ndarray | None,  # noqa: E741
+        u: np.ndarray | None,
+        P: np.ndarray | None,
+        A: np.ndarray | None,
+    ) -> None:
+        """:meth:`_update_native` with its failures as :class:`SolverError` (not set up)."""
         try:
-            self._update_native(None, None, None, Pn, None)
+            self._update_native(q, l, u, P, A)
         except Exception as err:
             self._ready = False
             if isinstance(err, QPError):
@@ -349,8 +354,6 @@ class Solver(abc.ABC):
             raise SolverError(
                 f"{self.name}: native update failed ({err}); call setup() again"
             ) from err
-        self._P = Pn
-        self._K[: self._n] = Pn
 
     def solve_trusted(
         self,
