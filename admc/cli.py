@@ -655,7 +655,9 @@ def _report(args: argparse.Namespace) -> int:
             shown[stage] = done
             print(f"  {stage} {done}/{total}", file=sys.stderr, flush=True)
 
-    index = report.write_report(args.out, seeds=args.seeds, progress=progress)
+    index = report.write_report(
+        args.out, seeds=args.seeds, progress=progress, studies=args.study or ()
+    )
     print(f"report written to {index}")
     return 0
 
@@ -816,6 +818,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for index.html")
     rep.add_argument("--seeds", type=_positive_int, default=16, help="seeds (default 16)")
+    rep.add_argument(
+        "--study",
+        action="append",
+        metavar="CSV",
+        help="a tuning study's result file to include (repeatable; admc study run)",
+    )
 
     from .study.cli import add_parser as add_study
 

@@ -251,6 +251,7 @@ def write_report(
     margins_n_freq: int = 400,
     margins: bool = True,
     workers: int | None = None,
+    studies: Sequence[str | Path] = (),
 ) -> Path:
     """Build the comparison report in the folder ``out``; returns the path of index.html.
 
@@ -271,6 +272,11 @@ def write_report(
         Compute the margins table (python-control; about 25 s). ``False`` only for tests.
     workers
         Processes of the seed statistics (default: one per CPU).
+    studies
+        Result files of tuning studies (``admc study run``, docs/studies.md) to include: for
+        each, its summary (median and 10-90 % per point over replicates), the best setting per
+        scenario, the heatmap and the Pareto fronts (:func:`admc.study.write_report`) under
+        ``studies/<file stem>/``, in a section of their own.
 
     Raises
     ------
@@ -279,6 +285,9 @@ def write_report(
     """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ProblemError(f"seeds: must be an integer >= 1, got {seeds!r}")
+    from .study import load as load_study_results
+
+    study_frames = [(Path(s), load_study_results(s)) for s in studies]  # read errors first
     root = _prepare(out)
 
     def tick(stage: str, done: int, total: int) -> None:
@@ -477,6 +486,30 @@ def write_report(
     }
     tick("figures", n_figs, n_figs)
 
+    # 9b. tuning studies given by the caller
+    study_parts = []
+    for i, (path, frame) in enumerate(study_frames, start=1):
+        from .study.results import best as study_best
+        from .study.results import write_report as write_study_report
+
+        name = path.stem
+        files = write_study_report(frame, root / "studies" / name)
+        study_parts.append(
+            {
+                "name": name,
+                "rows": len(frame),
+                "best": study_best(frame).to_dict(orient="records"),
+                "figures": {
+                    k: f"studies/{name}/{v.name}" for k, v in files.items() if k != "summary"
+                },
+                "summary": f"studies/{name}/summary.md",
+            }
+        )
+        tick("studies", i, len(study_frames))
+    metrics["studies"] = [
+        {"name": s["name"], "rows": s["rows"], "best": s["best"]} for s in study_parts
+    ]
+
     # 10. verdicts (deterministic numbers only), files
     verdicts = _verdicts(s4_rows, rls_rows, st_rows, cf_rows, mt, summary)
     metrics["verdicts"] = verdicts
@@ -535,6 +568,7 @@ def write_report(
         csvs=sorted(csvs),
         machine=bench.machine(),
         bench_steps=bench_steps,
+        studies=study_parts,
     )
     index = root / "index.html"
     index.write_text(page, encoding="utf-8")
@@ -932,6 +966,21 @@ def _html(**d: Any) -> str:
                 ],
             )
         )
+
+    # tuning studies
+    if d.get("studies"):
+        parts.append("<h2 id='studies'>Tuning studies (admc study, docs/studies.md)</h2>")
+        for s in d["studies"]:
+            parts.append(
+                f"<h3>{html.escape(s['name'])} ({s['rows']} rows)</h3><p>Best setting per "
+                f"scenario (median over replicates); the whole summary: "
+                f"<a href='{html.escape(s['summary'])}'>{html.escape(s['summary'])}</a>.</p>"
+            )
+            if s["best"]:
+                cols = list(s["best"][0])
+                parts.append(_table(s["best"], cols))
+            for key, src in s["figures"].items():
+                parts.append(f"<p><img src='{html.escape(src)}' alt='{html.escape(key)}'></p>")
 
     # traces
     parts.append("<h2 id='traces'>Traces (CSV)</h2>")

@@ -196,3 +196,33 @@ def test_margins_in_a_child_process() -> None:
     side = _SideMargins(n_freq=30).result()
     assert list(side["controller"]) == list(paper.margins_table(n_freq=30)["controller"])
     assert side["outer_pm_deg"].iloc[1] > 45  # DMC at the command (docs/adaptive.md: 79.6°)
+
+
+def test_a_tuning_study_feeds_the_report(tmp_path: Path) -> None:
+    """A study's result file given to the report (``admc report --study CSV``) gets a section:
+    its best setting per scenario — the row with the lowest median IAE over replicates, checked
+    here against pandas on the raw rows — and its figures, every link resolving."""
+    import pandas as pd
+
+    from admc.study import load_study, run_study
+
+    toml = tmp_path / "tiny.toml"
+    toml.write_text(
+        'name = "tiny"\ncontroller = "dmc"\nscenarios = ["step"]\nt_end = 3.0\n'
+        'replicates = 2\n[fixed]\nsolver = "daqp"\n[grid]\nr = [0.01, 1.0]\np = [10, 20]\n'
+    )
+    csv = tmp_path / "tiny.csv"
+    run_study(load_study(toml), csv, workers=1)
+    index = write_report(tmp_path / "report", studies=[csv], **SMALL)
+    refs = _parse(index)
+    assert "studies" in refs.ids
+    for ref in refs.refs:
+        if not ref.startswith("#"):
+            assert (index.parent / ref).is_file(), f"missing file {ref}"
+    assert sum(src.startswith("studies/tiny/") for src in refs.imgs) == 3
+    best = json.loads((index.parent / "metrics.json").read_text())["studies"][0]["best"]
+    raw = pd.read_csv(csv)
+    medians = raw.groupby(["r", "p"])["iae"].median()
+    r_best, p_best = medians.idxmin()
+    assert (best[0]["r"], best[0]["p"]) == (r_best, p_best)
+    assert best[0]["iae_median"] == pytest.approx(medians.min(), rel=1e-5)  # json: 6 digits
