@@ -655,9 +655,8 @@ def _report(args: argparse.Namespace) -> int:
             shown[stage] = done
             print(f"  {stage} {done}/{total}", file=sys.stderr, flush=True)
 
-    index = report.write_report(
-        args.out, seeds=args.seeds, progress=progress, studies=args.study or ()
-    )
+    extra = {"studies": args.study} if args.study else {}
+    index = report.write_report(args.out, seeds=args.seeds, progress=progress, **extra)
     print(f"report written to {index}")
     return 0
 

@@ -472,3 +472,16 @@ def test_a_closed_pipe_ends_quietly(monkeypatch, capsys) -> None:
     monkeypatch.setattr(sys, "stdout", ClosedPipe())
     assert cli.main(["solvers"]) == 141
     assert capsys.readouterr().err == ""
+
+
+def test_report_passes_the_study_files(tmp_path: Path, monkeypatch, capsys) -> None:
+    calls = []
+
+    def write_report(out, *, seeds=16, progress=None, studies=()):
+        calls.append(list(studies))
+        return Path(out) / "index.html"
+
+    _fake_report(monkeypatch, write_report)
+    argv = ["report", "--out", str(tmp_path), "--study", "a.csv", "--study", "b.csv"]
+    assert main(argv) == 0
+    assert calls == [["a.csv", "b.csv"]]
