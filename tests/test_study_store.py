@@ -152,8 +152,8 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
     rng = random.Random()
     toml = tmp_path / "k.toml"
     toml.write_text(
-        'name = "k"\ncontroller = "dmc"\nscenarios = ["step", "noise"]\nt_end = 5.0\n'
-        'replicates = 4\n[fixed]\nsolver = "daqp"\nthrust_limits = false\n'
+        'name = "k"\ncontroller = "dmc"\nscenarios = ["step", "noise"]\nt_end = 20.0\n'
+        'replicates = 8\n[fixed]\nsolver = "daqp"\nthrust_limits = false\n'
         "[grid]\nr = [0.01, 0.1, 1.0]\n"
     )
     out = tmp_path / "k.csv"
@@ -164,7 +164,7 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
         stderr=subprocess.DEVNULL,
     )
     try:
-        wanted = rng.randint(1, 8)  # of 24 runs: most are left
+        wanted = rng.randint(1, 8)  # of 48 runs: most are left
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
             if out.exists() and out.read_bytes().count(b"\n") >= 1 + wanted:
@@ -193,6 +193,6 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
     study = load_study(toml)
     df = run_study(study, out, workers=2)
     assert out.read_bytes().startswith(kept)
-    assert len(df) == study.n_runs == 24 and df["key"].is_unique
+    assert len(df) == study.n_runs == 48 and df["key"].is_unique
     assert set(df["key"]) == {r.key for r in study.runs()}
-    assert len(pd.read_csv(out)) == 24 and set(df["status"]) == {"ok"}
+    assert len(pd.read_csv(out)) == 48 and set(df["status"]) == {"ok"}
