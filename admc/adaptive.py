@@ -47,26 +47,20 @@ def polynomial_roots(a: list[float]) -> np.ndarray:
     Closed form for orders 1 and 2 (the paper's model; ``numpy.roots`` costs ~15 µs a call),
     ``numpy.roots`` above.
     """
-    if len(a) == 0:
-        return np.zeros(0, dtype=complex)
-    if len(a) == 1:
-        return np.array([-a[0]], dtype=complex)
-    if len(a) == 2:
-        half = -0.5 * a[0]
-        root = cmath.sqrt(half * half - a[1])
-        return np.array([half + root, half - root], dtype=complex)
-    return np.roots(np.r_[1.0, a]).astype(complex)
+    return np.array(_roots_list(list(a)), dtype=complex)
 
 
 def _roots_list(a: list[float]) -> list[complex]:
-    """:func:`polynomial_roots` as a list (closed form for orders 1 and 2, no array)."""
+    """:func:`polynomial_roots` as a list (the supervisor's per-sample path: no array)."""
+    if len(a) == 0:
+        return []
     if len(a) == 1:
         return [complex(-a[0])]
     if len(a) == 2:
         half = -0.5 * a[0]
         root = cmath.sqrt(half * half - a[1])
         return [half + root, half - root]
-    return polynomial_roots(a).tolist()
+    return [complex(z) for z in np.roots(np.r_[1.0, a])]
 
 
 def _hausdorff(p: list[complex], q: list[complex]) -> float:
@@ -95,11 +89,7 @@ def pole_distance(poles: np.ndarray, reference: np.ndarray) -> float:
     """
     p = np.asarray(poles, dtype=complex).ravel().tolist()
     q = np.asarray(reference, dtype=complex).ravel().tolist()
-    if not p or not q:
-        return 0.0 if len(p) == len(q) else math.inf
-    forward = max(min(abs(pi - qj) for qj in q) for pi in p)
-    backward = max(min(abs(pi - qj) for pi in p) for qj in q)
-    return float(max(forward, backward))
+    return _hausdorff(p, q)
 
 
 @dataclass(frozen=True)

@@ -521,28 +521,32 @@ def run(
     return rows
 
 
+#: The Markdown table's header (two lines).
+MARKDOWN_HEAD = (
+    "| contender | p | c | calls | median µs | p99 µs | QP-step median µs | QP-step p99 µs "
+    "| × admc:daqp | max first-move error | tolerance | agrees |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def markdown_row(r: PeerRow, base_us: float = float("nan")) -> str:
+    """One row; ``base_us`` is admc:daqp's median at the same (p, c)."""
+    if r.note:
+        return f"| {r.contender} | {r.p} | {r.c} | – | – | – | – | – | – | – | – | {r.note} |"
+    return (
+        f"| {r.contender} | {r.p} | {r.c} | {r.calls} | {r.median_us:.1f} | {r.p99_us:.1f} "
+        f"| {r.qp_median_us:.1f} | {r.qp_p99_us:.1f} "
+        f"| {r.median_us / base_us:.1f} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
+        f"| {'yes' if r.agrees else 'NO'} |"
+    )
+
+
 def to_markdown(rows: list[PeerRow]) -> str:
-    """The table, with each contender's time relative to ``admc:daqp``."""
+    """The table, with each contender's time relative to ``admc:daqp`` at its (p, c)."""
     base = {(r.p, r.c): r.median_us for r in rows if r.contender == "admc:daqp"}
-    lines = [
-        "| contender | p | c | calls | median µs | p99 µs | QP-step median µs | QP-step p99 µs "
-        "| × admc:daqp | max first-move error | tolerance | agrees |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        if r.note:
-            lines.append(
-                f"| {r.contender} | {r.p} | {r.c} | – | – | – | – | – | – | – | – | {r.note} |"
-            )
-            continue
-        ratio = r.median_us / base.get((r.p, r.c), np.nan)
-        lines.append(
-            f"| {r.contender} | {r.p} | {r.c} | {r.calls} | {r.median_us:.1f} | {r.p99_us:.1f} "
-            f"| {r.qp_median_us:.1f} | {r.qp_p99_us:.1f} "
-            f"| {ratio:.1f} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
-            f"| {'yes' if r.agrees else 'NO'} |"
-        )
-    return "\n".join(lines)
+    return "\n".join(
+        [MARKDOWN_HEAD, *(markdown_row(r, base.get((r.p, r.c), np.nan)) for r in rows)]
+    )
 
 
 #: Control horizons of the scaling study (p = 4c) and the contenders it compares.

@@ -374,7 +374,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _bench_adaptive(args: argparse.Namespace) -> int:
     from . import bench, bench_adaptive
 
-    steps = args.steps if args.steps_given else 4000
+    steps = args.steps or 4000
     print(f"admc bench adaptive — {bench.machine()}")
     print(f"AdaptiveDMC (RLS variant) p = c = 5, DAQP, {steps} closed-loop steps\n", flush=True)
     result = bench_adaptive.run(steps=steps)
@@ -392,15 +392,19 @@ def _bench_peers(args: argparse.Namespace) -> int:
             raise ProblemError(
                 f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
             )
+    if args.plot and not Path(args.plot).resolve().parent.is_dir():  # before the sweep
+        raise ProblemError(f"--plot: the folder of {args.plot} does not exist")
     print(f"admc bench peers — {bench.machine()}")
     if args.scaling:
-        steps = args.steps if args.steps_given else 400
+        steps = args.steps or 400
         print(f"p = 4c, c in {bench_peers.SCALING_C}, {steps} steps per point\n", flush=True)
-        print(bench_peers.to_markdown([]).split("\n", 2)[0])
-        print(bench_peers.to_markdown([]).split("\n", 2)[1], flush=True)
+        print(bench_peers.MARKDOWN_HEAD, flush=True)
+        base: dict[tuple[int, int], float] = {}
 
         def on_row(row: bench_peers.PeerRow) -> None:
-            print(bench_peers.to_markdown([row]).split("\n")[-1], flush=True)
+            if row.contender == "admc:daqp":
+                base[(row.p, row.c)] = row.median_us
+            print(bench_peers.markdown_row(row, base.get((row.p, row.c), math.nan)), flush=True)
 
         rows = bench_peers.scaling(
             steps=steps, contenders=names or bench_peers.SCALING_CONTENDERS, on_row=on_row
@@ -412,7 +416,7 @@ def _bench_peers(args: argparse.Namespace) -> int:
             plt.close(fig)
             print(f"\nplot written to {args.plot}")
         return 0
-    steps = args.steps if args.steps_given else 1000
+    steps = args.steps or 1000
     p, c = args.horizons[0] if args.horizons else (5, 5)
     print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
     print(bench_peers.to_markdown(bench_peers.run(p, c, steps, names)))
@@ -454,7 +458,6 @@ def _bench(args: argparse.Namespace) -> int:
         return _bench_plant(args)
     from . import bench
 
-    args.steps_given = args.steps is not None
     if args.what == "adaptive":
         return _bench_adaptive(args)
     if args.what == "peers":

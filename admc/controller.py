@@ -235,7 +235,9 @@ class DMC:
             if self._oc is not None:
                 self._A = np.vstack([self._A, self._Az])
                 lower, upper = np.r_[lower, self._zl], np.r_[upper, self._zu]
-                self._output_bounds(lower, upper)
+                self._lower, self._upper = lower, upper
+                self._bind_output_views()
+                self._output_bounds()
             with translate_errors():
                 try:
                     self._backend = solvers.get_solver(solver, **solver_settings)
@@ -252,8 +254,6 @@ class DMC:
             self._lower, self._upper = lower, upper
             self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
             self._t = np.empty(lower.size)
-            if self._oc is not None:
-                self._bind_output_views()
         self._all_rows = self._backend is not None and self._oc is not None
         self._bounds_step = -1
         self.reset(u=self._u0)
@@ -290,19 +290,6 @@ class DMC:
         corr = self._z_meas - z0[0]
         return z0[1 : self._zh + 1] + corr, self._z_meas
 
-    def _output_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Write the auxiliary rows' bounds (after the 2c box rows) into ``lower``, ``upper``."""
-        oc = self._oc
-        assert oc is not None
-        zf, z_prev = self._z_free()
-        h, k = self._zh, 2 * self.c
-        lower[k : k + h] = oc.lower - zf
-        upper[k : k + h] = oc.upper - zf
-        if self._z_rate:
-            dz = _first_difference(zf, z_prev)
-            lower[k + h : k + 2 * h] = oc.rate_lower - dz
-            upper[k + h : k + 2 * h] = oc.rate_upper - dz
-
     def _bind_output_views(self) -> None:
         """Views into the QP bounds and the auxiliary free response, so that the per-sample
         bounds are written by a few ufuncs with ``out=`` and no temporaries."""
@@ -313,8 +300,9 @@ class DMC:
         self._lz, self._uz = self._lower[k : k + h], self._upper[k : k + h]
         self._lr, self._ur = self._lower[k + h : k + 2 * h], self._upper[k + h : k + 2 * h]
 
-    def _output_bounds_fast(self) -> None:
-        """:meth:`_output_bounds` into ``self._lower``/``self._upper`` (same values)."""
+    def _output_bounds(self) -> None:
+        r"""The auxiliary rows' bounds (after the 2c box rows) in ``self._lower``/``_upper``:
+        :math:`z_{min} - z^{free}` and, with rate rows, the same for its first difference."""
         oc = self._oc
         assert oc is not None
         zf = self._zf_buf
@@ -778,7 +766,7 @@ class DMC:
         self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
         self._upper_u.fill(cons.u_max - self.u_prev)
         if self._oc is not None:
-            self._output_bounds_fast()
+            self._output_bounds()
         self._bounds_step = self.n_steps
 
     def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:

@@ -108,6 +108,11 @@ class ForceObserver:
                 f"noise_std, force_rate: the observer design is numerically singular for "
                 f"noise_std = {self.noise_std!r}, force_rate = {self.force_rate!r}"
             )
+        # the per-sample update is scalar Python arithmetic on these (3 states: faster than
+        # numpy's call overhead)
+        self._A = [[float(v) for v in row] for row in np.asarray(self.A)]
+        self._B = [float(v) for v in np.asarray(self.B).ravel()]
+        self._K = [float(v) for v in np.asarray(self.K).ravel()]
         self.reset()
 
     def _design(self, A: np.ndarray, C: np.ndarray) -> None:
@@ -127,11 +132,6 @@ class ForceObserver:
 
     def reset(self, y: float | None = None) -> None:
         """Start at rest at altitude ``y`` (default: the first measurement), no force."""
-        # the per-sample update is scalar Python arithmetic on these (3 states: faster than
-        # numpy's call overhead)
-        self._A = [[float(v) for v in row] for row in np.asarray(self.A)]
-        self._B = [float(v) for v in np.asarray(self.B).ravel()]
-        self._K = [float(v) for v in np.asarray(self.K).ravel()]
         self._x = [0.0, 0.0, 0.0]
         self._started = False
         if y is not None:

@@ -287,7 +287,12 @@ def write_report(
         raise ProblemError(f"seeds: must be an integer >= 1, got {seeds!r}")
     from .study import load as load_study_results
 
-    study_frames = [(Path(s), load_study_results(s)) for s in studies]  # read errors first
+    study_frames = []
+    for s in studies:  # read errors before any work
+        try:
+            study_frames.append((Path(s), load_study_results(s)))
+        except ProblemError as err:
+            raise ProblemError(f"studies: {s}: {err}") from err
     root = _prepare(out)
 
     def tick(stage: str, done: int, total: int) -> None:

@@ -87,13 +87,17 @@ class SoakReport:
         )
 
     def to_markdown(self) -> str:
-        """One Markdown table row (with :data:`MARKDOWN_HEAD`)."""
+        """One Markdown table row (with :data:`MARKDOWN_HEAD`); "–" where the loop has no
+        covariance to check."""
+        measured = math.isfinite(self.min_eig_P)
+        eig = f"{self.min_eig_P:.2e}" if measured else "–"
+        trace = f"{self.max_trace_P:.3g} / {self.trace_max:.3g}" if measured else "–"
         return (
             f"| {self.loop} | {self.steps:,} | {self.seconds:.0f} | {self.exceptions} "
             f"| {self.non_finite_inputs} | {self.outside_box} | {self.outside_envelope} "
             f"| {self.switches} "
-            f"| {self.min_switch_interval:g} (dwell {self.dwell}) | {self.min_eig_P:.2e} "
-            f"| {self.max_trace_P:.3g} / {self.trace_max:.3g} | {self.memory_growth_mb:+.1f} "
+            f"| {self.min_switch_interval:g} (dwell {self.dwell}) | {eig} | {trace} "
+            f"| {self.memory_growth_mb:+.1f} "
             f"| {'yes' if self.ok else 'NO'} |"
         )
 
@@ -256,7 +260,6 @@ def soak_closed_loop(
     report = SoakReport(
         "ADMC cascade on the quadrotor", steps, 0.0, dwell=ctl.outer.supervisor.config.dwell
     )
-    report.min_eig_P = 1.0  # no RLS in this loop: the covariance checks do not apply
     sp, force = 0.0, 0.0
     thrust_prev = float(plant.last_applied[0])
     lowest, highest = math.inf, -math.inf
