@@ -20,8 +20,6 @@ The solve API (Chikasha & Dube, IFAC 2017, §3.2, eqs 15-20):
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 
 from .exceptions import AdmcError, InputTypeError, ProblemError, SolverError, SolverNotFound
 
@@ -31,14 +29,10 @@ TYPE_CHECKING = False
 if TYPE_CHECKING:
     from typing import Any
 
-    from . import metrics
     from .adaptive import AdaptiveDMC, Supervisor, SupervisorConfig
-    from .arx import ARXModel, step_response_function
-    from .controller import DMC
-    from .identification import fit_percent, identify_arx, identify_plant, select_order
-    from .loops import Cascade, admc_loop, dmc_loop, pid_loop
-    from .pid import PID, PIDGains, tune_altitude_pid
-    from .problem import (
+    from .apps import study
+    from .dmc.controller import DMC
+    from .dmc.problem import (
         Constraints,
         DMCProblem,
         OutputConstraint,
@@ -46,27 +40,35 @@ if TYPE_CHECKING:
         gain_matrix,
         reference_trajectory,
     )
-    from .qp import build_qp
-    from .quadrotor import Quadrotor, QuadrotorParams, linearize
-    from .rls import RLS, ARXRegressor
-    from .scenarios import SAMPLING_TIMES, SCENARIOS, Scenario
-    from .simulate import simulate
-    from .solve import DMCSolution, available_solvers, solve
-    from .trace import Trace
+    from .dmc.qp import build_qp
+    from .dmc.solve import DMCSolution, available_solvers, solve
+    from .estimation.rls import RLS, ARXRegressor
+    from .models import linear
+    from .models.arx import ARXModel, step_response_function
+    from .models.identification import fit_percent, identify_arx, identify_plant, select_order
+    from .models.pid import PID, PIDGains, tune_altitude_pid
+    from .models.quadrotor import Quadrotor, QuadrotorParams, linearize
+    from .sim import metrics
+    from .sim.loops import Cascade, admc_loop, dmc_loop, pid_loop
+    from .sim.scenarios import SAMPLING_TIMES, SCENARIOS, Scenario
+    from .sim.simulate import simulate
+    from .sim.trace import Trace
 
 __version__ = "0.1.0"
 
 #: Where each lazily imported public name lives (a module name maps to itself).
 _LAZY: dict[str, str] = {
-    "metrics": "metrics",
+    "metrics": "sim.metrics",
+    "linear": "models.linear",
+    "study": "apps.study",
     **dict.fromkeys(("AdaptiveDMC", "Supervisor", "SupervisorConfig"), "adaptive"),
-    **dict.fromkeys(("ARXModel", "step_response_function"), "arx"),
-    "DMC": "controller",
+    **dict.fromkeys(("ARXModel", "step_response_function"), "models.arx"),
+    "DMC": "dmc.controller",
     **dict.fromkeys(
-        ("fit_percent", "identify_arx", "identify_plant", "select_order"), "identification"
+        ("fit_percent", "identify_arx", "identify_plant", "select_order"), "models.identification"
     ),
-    **dict.fromkeys(("Cascade", "admc_loop", "dmc_loop", "pid_loop"), "loops"),
-    **dict.fromkeys(("PID", "PIDGains", "tune_altitude_pid"), "pid"),
+    **dict.fromkeys(("Cascade", "admc_loop", "dmc_loop", "pid_loop"), "sim.loops"),
+    **dict.fromkeys(("PID", "PIDGains", "tune_altitude_pid"), "models.pid"),
     **dict.fromkeys(
         (
             "Constraints",
@@ -76,18 +78,18 @@ _LAZY: dict[str, str] = {
             "gain_matrix",
             "reference_trajectory",
         ),
-        "problem",
+        "dmc.problem",
     ),
-    "build_qp": "qp",
-    **dict.fromkeys(("Quadrotor", "QuadrotorParams", "linearize"), "quadrotor"),
-    **dict.fromkeys(("RLS", "ARXRegressor"), "rls"),
-    **dict.fromkeys(("SAMPLING_TIMES", "SCENARIOS", "Scenario"), "scenarios"),
-    "simulate": "simulate",
-    **dict.fromkeys(("DMCSolution", "available_solvers", "solve"), "solve"),
-    "Trace": "trace",
+    "build_qp": "dmc.qp",
+    **dict.fromkeys(("Quadrotor", "QuadrotorParams", "linearize"), "models.quadrotor"),
+    **dict.fromkeys(("RLS", "ARXRegressor"), "estimation.rls"),
+    **dict.fromkeys(("SAMPLING_TIMES", "SCENARIOS", "Scenario"), "sim.scenarios"),
+    "simulate": "sim.simulate",
+    **dict.fromkeys(("DMCSolution", "available_solvers", "solve"), "dmc.solve"),
+    "Trace": "sim.trace",
 }
-#: Functions named like the module that holds them: ``admc.simulate`` is the function.
-_SHADOWED = frozenset(name for name, module in _LAZY.items() if name == module != "metrics")
+#: Public names that are modules: ``admc.metrics``, ``admc.linear``, ``admc.study``.
+_MODULES = frozenset(("metrics", "linear", "study"))
 
 
 def __getattr__(name: str) -> Any:
@@ -95,7 +97,7 @@ def __getattr__(name: str) -> Any:
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value: Any = importlib.import_module(f".{module}", __name__)
-    if name != "metrics":
+    if name not in _MODULES:
         value = getattr(value, name)
     globals()[name] = value
     return value
@@ -104,18 +106,6 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
-
-class _Package(types.ModuleType):
-    """The package module; importing the submodule ``admc.simulate`` (or ``admc.solve``)
-    makes Python set ``admc.simulate`` to the module: keep the function there instead."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _SHADOWED and isinstance(value, types.ModuleType):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "DMC",
@@ -153,6 +143,7 @@ __all__ = [
     "gain_matrix",
     "identify_arx",
     "identify_plant",
+    "linear",
     "linearize",
     "metrics",
     "pid_loop",
@@ -161,5 +152,6 @@ __all__ = [
     "simulate",
     "solve",
     "step_response_function",
+    "study",
     "tune_altitude_pid",
 ]

@@ -56,7 +56,7 @@ __all__ = [
 
 #: Bound on the magnitude of model data (step responses, free responses, set-points, measured
 #: values, finite bounds, RLS estimates): squares and products of a few hundred such values stay
-#: far below float64's 1.8e308. The same value as :data:`admc.controller.MAX_MAGNITUDE`.
+#: far below float64's 1.8e308. The same value as :data:`admc.dmc.controller.MAX_MAGNITUDE`.
 MAX_MAGNITUDE = 1e100
 #: The least magnitude of a physical parameter that must be > 0 (a mass, a time, a noise
 #: level): below it products underflow towards the subnormals (gravity = 5e-324 made the

@@ -188,10 +188,10 @@ def test_unstable_estimates_are_rejected_and_model_kept() -> None:
 
 
 def test_noisy_closed_loop_has_no_nan() -> None:
-    from admc.loops import admc_loop
-    from admc.quadrotor import Quadrotor
-    from admc.scenarios import SCENARIOS
-    from admc.simulate import simulate
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import admc_loop
+    from admc.sim.scenarios import SCENARIOS
+    from admc.sim.simulate import simulate
 
     tr = simulate(Quadrotor(), admc_loop(solver="daqp", variant="rls"), SCENARIOS["noise"], seed=3)
     for name in ("altitude", "command", "thrust", "compute_time"):
@@ -208,11 +208,10 @@ def test_paper_scheme_switches_to_its_fixed_model_after_the_force_starts() -> No
     supervisor stays nominal before the 1 N force starts at 2 s, then switches to the one fixed
     disturbance model, whose step response (checked against lfilter of its coefficients) the
     DMC then uses. It does not come back after the force ends (docs/adaptive.md)."""
-    from admc.adaptive import paper_disturbance_model
-    from admc.loops import admc_loop
-    from admc.quadrotor import Quadrotor
-    from admc.scenarios import SCENARIOS
-    from admc.simulate import simulate
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import admc_loop, paper_disturbance_model
+    from admc.sim.scenarios import SCENARIOS
+    from admc.sim.simulate import simulate
 
     model = paper_disturbance_model(0.025)
     for seed in range(4):

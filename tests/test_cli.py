@@ -18,8 +18,8 @@ import pandas as pd
 import pytest
 
 import admc
-from admc import cli
-from admc.cli import main
+from admc.apps import cli
+from admc.apps.cli import main
 
 
 def test_demo_solves_with_every_backend(capsys: pytest.CaptureFixture[str]) -> None:
@@ -51,11 +51,11 @@ def test_bench_small_run(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_paper_figures_are_written(tmp_path) -> None:
-    from admc.loops import pid_loop
-    from admc.paper import write_figures
-    from admc.quadrotor import Quadrotor
-    from admc.scenarios import SCENARIOS
-    from admc.simulate import simulate
+    from admc.apps.paper import write_figures
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import pid_loop
+    from admc.sim.scenarios import SCENARIOS
+    from admc.sim.simulate import simulate
 
     sc = SCENARIOS["ramp"].with_(t_end=1.0)
     traces = {
@@ -303,8 +303,8 @@ def test_solve_infeasible_prints_null_not_nan(tmp_path: Path, capsys) -> None:
 def test_simulate_prints_metrics_and_writes_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from admc.loops import pid_loop
-    from admc.quadrotor import Quadrotor
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import pid_loop
 
     csv, png = tmp_path / "t.csv", tmp_path / "t.png"
     argv = ["simulate", "--controller", "pid", "--scenario", "ramp", "--t-end", "2"]
@@ -330,9 +330,9 @@ def test_simulate_dmc_and_admc(controller: str, capsys: pytest.CaptureFixture[st
 
 
 def _fake_report(monkeypatch: pytest.MonkeyPatch, write_report: object) -> None:
-    fake = types.ModuleType("admc.report")
+    fake = types.ModuleType("admc.apps.report")
     fake.write_report = write_report  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "admc.report", fake)
+    monkeypatch.setitem(sys.modules, "admc.apps.report", fake)
 
 
 def test_report_calls_write_report(tmp_path: Path, monkeypatch, capsys) -> None:
@@ -363,7 +363,7 @@ def test_report_bad_folder_is_one_line(tmp_path: Path, monkeypatch, capsys) -> N
 
 def test_report_missing_from_the_build(monkeypatch, capsys) -> None:
     monkeypatch.delattr(admc, "report", raising=False)
-    monkeypatch.setitem(sys.modules, "admc.report", None)  # import fails: ModuleNotFoundError
+    monkeypatch.setitem(sys.modules, "admc.apps.report", None)  # import fails: ModuleNotFoundError
     assert main(["report", "--out", "x"]) == 2
     assert _one_error_line(capsys.readouterr().err) == "admc report: not available in this build"
 
@@ -438,7 +438,7 @@ def test_real_ctrl_c_leaves_the_study_csv_whole(tmp_path: Path) -> None:
 
 
 def test_deferred_sigint_finishes_the_block_first() -> None:
-    from admc.interrupt import deferred_sigint
+    from admc.apps.interrupt import deferred_sigint
 
     # a test runner started in the background inherits SIGINT ignored: install Python's handler
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -460,7 +460,7 @@ def test_a_closed_pipe_ends_quietly(monkeypatch, capsys) -> None:
     and writes nothing to stderr."""
     import io
 
-    from admc import cli
+    from admc.apps import cli
 
     class ClosedPipe(io.StringIO):
         def write(self, s: str) -> int:

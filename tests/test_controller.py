@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 import admc
-import admc.qp
+import admc.dmc.qp
 import solvers
 from tests.conftest import arx_step_response, cvxpy_dmc
 
@@ -277,7 +277,7 @@ def test_overflowing_data_never_reaches_the_plant(backend: str, c: int) -> None:
     u2 = dmc.step(0.0, 1.0)
     assert math.isfinite(u2) and abs(u2 - u) <= 0.5 + 1e-12
     assert dmc._violation(np.full(c, math.nan)) == math.inf
-    assert admc.qp.violation(np.full(c, math.nan), cons, 0.0) == math.inf
+    assert admc.dmc.qp.violation(np.full(c, math.nan), cons, 0.0) == math.inf
 
 
 def test_rejected_swap_restores_every_model_array() -> None:
@@ -302,7 +302,7 @@ def test_closed_form_statuses_in_the_loop_say_when_a_bound_is_broken() -> None:
     """A 1 m set-point with a 0.05 move box: H e's first move is far above 0.05 (checked here
     from H and e by hand), so the closed form reports it breaks a bound, the clipped one that
     it clipped; with no bounds active both are the QP optimum."""
-    from admc.solve import ClosedFormStatus
+    from admc.dmc.solve import ClosedFormStatus
     from solvers import Status
 
     s = admc.ARXModel.paper().step_response(60)

@@ -1,7 +1,7 @@
 """DMC's eq. (17) disturbance term, known inputs and the free-response re-prediction.
 
 Independent references: the linear PID loop (command to altitude,
-:func:`admc.pid.altitude_closed_loop`, and force to altitude,
+:func:`admc.models.pid.altitude_closed_loop`, and force to altitude,
 :func:`admc.linear.force_transfer_functions`) simulated here by ``scipy.signal.lfilter`` of its
 transfer functions, and the free response written as an explicit double sum over the applied
 moves and disturbance changes.
@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 from admc import DMC, Constraints, OutputConstraint, ProblemError
-from admc.linear import force_responses, force_transfer_functions, loop_model
-from admc.pid import altitude_closed_loop, altitude_pid
-from admc.quadrotor import QuadrotorParams
+from admc.models.linear import force_responses, force_transfer_functions, loop_model
+from admc.models.pid import altitude_closed_loop, altitude_pid
+from admc.models.quadrotor import QuadrotorParams
 from tests.conftest import arx_step_response, loop_dynamic_matrix
 
 GAINS = altitude_pid().gains

@@ -17,8 +17,13 @@ from hypothesis import strategies as st
 
 from admc import SCENARIOS, Constraints, ProblemError, Quadrotor, Scenario, admc_loop, dmc_loop
 from admc import simulate as run
-from admc.adaptive import DISTURBANCE, NOMINAL, ForceSupervisor, ForceSupervisorConfig
-from admc.observer import ForceObserver
+from admc.adaptive import (
+    DISTURBANCE,
+    NOMINAL,
+    ForceSupervisor,
+    ForceSupervisorConfig,
+)
+from admc.estimation.kalman import ForceObserver
 
 DT = 0.025
 WIDE = Constraints(u_min=0.0, u_max=20.0, du_min=-1.0, du_max=1.0)

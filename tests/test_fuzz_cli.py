@@ -1,4 +1,4 @@
-"""Fuzz: the CLI in-process, ``admc.cli.main(argv)`` with generated argv and option values and
+"""Fuzz: the CLI in-process, ``admc.apps.cli.main(argv)`` with generated argv and option values and
 generated JSON problems on stdin.
 
 Property: the exit code is 0 or 2 (never 1, "internal error"), nothing escapes ``main`` and
@@ -20,7 +20,7 @@ from unittest import mock
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from admc import cli
+from admc.apps import cli
 from tests.conftest import arx_step_response
 from tests.fuzz_strategies import examples
 

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 import admc
 from admc._validate import MAX_MAGNITUDE
 from admc.adaptive import ForceAdaptiveDMC, ForceSupervisorConfig
-from admc.observer import ForceObserver
+from admc.estimation.kalman import ForceObserver
 from tests.conftest import arx_step_response
 from tests.fuzz_strategies import (
     bool_field,

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 import admc
 from admc._validate import MAX_MAGNITUDE
-from admc.identification import excitation
-from admc.observer import ForceObserver
+from admc.estimation.kalman import ForceObserver
+from admc.models.identification import excitation
 from tests.conftest import arx_step_response
 from tests.fuzz_strategies import (
     bool_field,
@@ -174,7 +174,7 @@ BAD_T_END = [0.0, -1.0, math.nan, math.inf, 1e300, 10**400, "x", 1j, False]
 )
 def test_simulate_fuzz(dt: Any, t_end: Any, seed: Any, deadline: Any, preview: Any) -> None:
     scenario = admc.Scenario("short", reference="step", amplitude=0.5, t_ref=0.05, t_end=0.2)
-    pid = admc.pid.altitude_pid()
+    pid = admc.models.pid.altitude_pid()
     trace = check_contract(
         ("dt", "t_end", "seed", "deadline", "preview"),
         lambda: admc.simulate(
@@ -312,7 +312,7 @@ def test_issue11_unstable_step_response_overflow_is_an_error() -> None:
 def test_issue11_simulate_bad_dt_t_end_seed(kw: dict[str, Any], field: str) -> None:
     scenario = admc.Scenario("short", t_end=0.2)
     with pytest.raises(admc.ProblemError, match=rf"^{field}: "):
-        admc.simulate(admc.Quadrotor(), admc.pid.altitude_pid(), scenario, **kw)
+        admc.simulate(admc.Quadrotor(), admc.models.pid.altitude_pid(), scenario, **kw)
 
 
 def test_issue11_scenario_big_int() -> None:

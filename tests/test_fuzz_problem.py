@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import admc
 import solvers
-from admc.solve import ClosedFormStatus
+from admc.dmc.solve import ClosedFormStatus
 from tests.conftest import arx_step_response
 from tests.fuzz_strategies import (
     check_contract,
@@ -240,7 +240,7 @@ def test_issue11_tiny_r_on_rank_deficient_g_is_rejected() -> None:
     # the reason is the conditioning, checked independently with numpy's eigenvalues
     G = np.array([[s[i - j] if i >= j else 0.0 for j in range(5)] for i in range(5)])
     eig = np.linalg.eigvalsh(G.T @ G + 1e-300 * np.eye(5))
-    assert eig[0] * admc.problem.MAX_CONDITION < eig[-1]
+    assert eig[0] * admc.dmc.problem.MAX_CONDITION < eig[-1]
     # a moderate r makes the same model usable
     admc.DMCProblem(**{**kw, "r": 1e-3})
 

@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 import solvers
 from admc import DMC, AdaptiveDMC, ARXModel, Constraints, ProblemError
 from admc.adaptive import MEASURED_RULE
-from admc.controller import PreparedModel
-from admc.history import History
-from admc.rls import _bierman
-from admc.solve import resolve_solver
+from admc.dmc.controller import PreparedModel
+from admc.dmc.history import History
+from admc.dmc.solve import resolve_solver
+from admc.estimation.rls import _bierman
 
 CONS = Constraints(u_min=-1.2, u_max=1.2, du_min=-0.1, du_max=0.1)
 
@@ -250,7 +250,7 @@ def test_prepared_model_is_a_frozen_record() -> None:
 
 # -- the bench and soak commands -------------------------------------------------------------
 def test_bench_adaptive_reports_every_part(capsys: pytest.CaptureFixture[str]) -> None:
-    from admc.cli import main
+    from admc.apps.cli import main
 
     assert main(["bench", "adaptive", "--steps", "400"]) == 0
     out = capsys.readouterr().out
@@ -262,7 +262,7 @@ def test_bench_peers_hand_loops_agree_with_admc() -> None:
     """The hand-written DMC loops on raw DAQP/OSQP and cvxpy's parametrised problem give the
     first move the exact reference (DAQP) gives, each within its tolerance: an independent check
     of admc's controller and of the benchmark's formulation."""
-    from admc import bench_peers
+    from admc.apps.bench import peers as bench_peers
 
     names = ("admc:daqp", "hand:daqp", "admc:osqp", "hand:osqp", "cvxpy:osqp", "qpsolvers:daqp")
     rows = bench_peers.run(5, 5, 150, names)
@@ -273,7 +273,7 @@ def test_bench_peers_hand_loops_agree_with_admc() -> None:
 
 
 def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[str]) -> None:
-    from admc.cli import main
+    from admc.apps.cli import main
 
     assert main(["bench", "peers", "--contender", "nope"]) == 2
     err = capsys.readouterr().err
@@ -281,7 +281,7 @@ def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[
 
 
 def test_soak_command_reports_the_contract(capsys: pytest.CaptureFixture[str]) -> None:
-    from admc.cli import main
+    from admc.apps.cli import main
 
     assert main(["soak", "--loop", "adaptive", "--steps", "500"]) == 0
     assert "| yes |" in capsys.readouterr().out

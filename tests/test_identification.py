@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import admc
-from admc.identification import (
+from admc.models.identification import (
     excitation,
     fit_percent,
     identify_arx,
@@ -16,7 +16,7 @@ from admc.identification import (
     run_experiment,
     select_order,
 )
-from admc.pid import altitude_closed_loop, tune_altitude_pid
+from admc.models.pid import altitude_closed_loop, tune_altitude_pid
 
 
 @settings(max_examples=25, deadline=None)
@@ -157,7 +157,7 @@ def test_identify_arx_is_exact_least_squares(na: int, nb: int) -> None:
 
 
 def test_identified_model_stays_the_papers_arx21() -> None:
-    from admc.loops import identified_model
+    from admc.sim.loops import identified_model
 
     model = identified_model(0.025)
     assert (model.na, model.nb) == (2, 1)

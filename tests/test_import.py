@@ -35,7 +35,7 @@ def test_import_admc_loads_none_of_the_heavy_libraries() -> None:
 def test_the_cli_module_is_light_too() -> None:
     loaded = json.loads(
         _python(
-            "import sys, json; from admc import cli; cli.build_parser(); "
+            "import sys, json; from admc.apps import cli; cli.build_parser(); "
             f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
         )
     )
@@ -49,7 +49,8 @@ def test_the_controllers_and_models_do_not_need_python_control() -> None:
         _python(
             "import sys, json, numpy as np\n"
             "from admc import DMC, ARXModel, Constraints, Quadrotor, dmc_loop, admc_loop\n"
-            "import admc.linear, admc.identification, admc.pid, admc.loops\n"
+            "import admc.models.linear, admc.models.identification\n"
+            "import admc.models.pid, admc.sim.loops\n"
             "s = np.linspace(0.1, 1.0, 30)\n"
             "DMC(s, 5, 2, 0.1, constraints=Constraints(-1, 1, -0.1, 0.1), solver='daqp')\n"
             "ARXModel.from_theta([-1.5, 0.56, 0.06], 2, 1, 0.025).step_response(20)\n"
@@ -60,19 +61,19 @@ def test_the_controllers_and_models_do_not_need_python_control() -> None:
 
 
 def test_every_public_name_resolves_to_the_object_of_its_module() -> None:
-    """In a fresh interpreter, after importing the modules ``admc.simulate`` and ``admc.solve``
-    first (Python then sets ``admc.simulate`` to the module unless the package keeps the
-    function): every name of ``__all__`` is the object its module defines."""
+    """In a fresh interpreter, after importing the modules ``admc.sim.simulate`` and
+    ``admc.dmc.solve`` first (the functions ``admc.simulate`` and ``admc.solve`` must stay
+    functions): every name of ``__all__`` is the object its module defines."""
     code = (
         "import importlib, json, admc\n"
-        "from admc.simulate import simulate\n"
-        "import admc.solve\n"
+        "from admc.sim.simulate import simulate\n"
+        "import admc.dmc.solve\n"
         "out = {'simulate is the function': admc.simulate is simulate}\n"
         "for name in admc.__all__:\n"
         "    obj = getattr(admc, name)\n"
         "    home = admc._LAZY.get(name)\n"
         "    same = None\n"
-        "    if home is not None and name != 'metrics':\n"
+        "    if home is not None and name not in admc._MODULES:\n"
         "        same = obj is getattr(importlib.import_module('admc.' + home), name)\n"
         "    out[name] = [type(obj).__name__, same]\n"
         "print(json.dumps(out))\n"

@@ -1,6 +1,6 @@
 """admc.linear against python-control, hand-run difference equations and the nonlinear plant.
 
-The independent references here: the PID's difference equations of admc/pid.py (``PID.step``
+The independent references here: the PID's difference equations of admc/models/pid.py (``PID.step``
 with no limit active) written out by hand around the exact ZOH double integrator
 :math:`\\ddot h = (u + F)/m`; the real :class:`admc.DMC` stepped sample by sample; the
 nonlinear :class:`admc.Quadrotor` (RK4 integrates a held thrust exactly at zero attitude); and
@@ -19,9 +19,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import admc
-from admc.identification import run_experiment
-from admc.linear import cascade_margins, dmc_state_space, force_responses, loop_model
-from admc.pid import PID, altitude_closed_loop, altitude_loop_margins, tune_altitude_pid
+from admc.models.identification import run_experiment
+from admc.models.linear import cascade_margins, dmc_state_space, force_responses, loop_model
+from admc.models.pid import PID, altitude_closed_loop, altitude_loop_margins, tune_altitude_pid
 
 P = admc.QuadrotorParams()
 DT = 0.025
@@ -91,7 +91,7 @@ def loop_frequency_responses(dmc: admc.DMC, n_w: int = 60000) -> dict[str, np.nd
 
     The DMC's transfer y -> u is measured: the Δu impulse response of the real (unconstrained)
     DMC, summed as a polynomial in z^-1, over (1 - z^-1). The PID and plant are the formulas
-    of admc/pid.py's docstring. Outer: -D_y T; sensor: G (C_y - C_r D_y)."""
+    of admc/models/pid.py's docstring. Outer: -D_y T; sensor: G (C_y - C_r D_y)."""
     g = GAINS
     ctl = unconstrained_twin(dmc)
     ctl.reset(y=0.0, u=0.0)

@@ -14,7 +14,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from admc.exceptions import ProblemError
-from admc.metrics import (
+from admc.sim.metrics import (
     ComputeTimeStats,
     ConstraintViolation,
     compute_time_stats,

@@ -1,4 +1,4 @@
-"""admc.observer against python-control's dlqe, a hand Riccati iteration, Monte Carlo noise
+"""admc.estimation.kalman against python-control's dlqe, a hand Riccati iteration, Monte Carlo noise
 statistics, an exact hand-integrated double integrator and the nonlinear quadrotor."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from scipy.signal import cont2discrete
 
 import admc
-from admc.observer import ForceObserver, force_model
-from admc.pid import PID, tune_altitude_pid
+from admc.estimation.kalman import ForceObserver, force_model
+from admc.models.pid import PID, tune_altitude_pid
 
 P = admc.QuadrotorParams()
 DT = 0.025

@@ -120,10 +120,10 @@ def test_thrust_limits_are_honoured_by_the_plan_on_the_quadrotor() -> None:
     """A 2 m step with a 4 m/s command rate: without the thrust rows the PID is driven into
     saturation and the cascade limit-cycles; with them the DMC plans commands whose predicted
     thrust stays inside the motors' range, and the loop settles."""
-    from admc.loops import dmc_loop
-    from admc.quadrotor import Quadrotor
-    from admc.scenarios import SCENARIOS
-    from admc.simulate import simulate
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import dmc_loop
+    from admc.sim.scenarios import SCENARIOS
+    from admc.sim.simulate import simulate
 
     fast = admc.Constraints(u_min=0.0, u_max=20.0, du_min=-0.1, du_max=0.1)
     sc = SCENARIOS["step"].with_(amplitude=2.0, t_end=20.0)

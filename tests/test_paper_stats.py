@@ -34,7 +34,7 @@ def _runs() -> pd.DataFrame:
 
 
 def test_summary_matches_hand_computation() -> None:
-    from admc.paper import summarize_statistics
+    from admc.apps.paper import summarize_statistics
 
     out = summarize_statistics(_runs()).set_index("controller")
     a = out.loc["ADMC"]
@@ -52,7 +52,7 @@ def test_summary_matches_hand_computation() -> None:
 
 def test_deterministic_baseline_is_broadcast_to_every_seed() -> None:
     """A DMC run once (nothing random in it) is the baseline of every ADMC seed."""
-    from admc.paper import summarize_statistics
+    from admc.apps.paper import summarize_statistics
 
     runs = _runs()
     runs = runs[~((runs.controller == "DMC") & (runs.seed > 0))]
@@ -63,8 +63,8 @@ def test_deterministic_baseline_is_broadcast_to_every_seed() -> None:
 def test_seed_run_records_the_supervisor_against_the_known_force() -> None:
     """The 1 N step force of the `disturbance` case acts from 2 s to 10 s (its definition):
     the ADMC run's delays are measured from those instants, and it makes no false switch."""
-    from admc.paper import _stat_run
-    from admc.scenarios import SCENARIOS
+    from admc.apps.paper import _stat_run
+    from admc.sim.scenarios import SCENARIOS
 
     sc = SCENARIOS["disturbance"]
     row = _stat_run(("disturbance", "ADMC", 0, 0.025, 0.0))
@@ -81,9 +81,9 @@ def test_pid_tuning_reaches_the_loop_model() -> None:
     the model's poles are those of python-control's closed loop of the same gains."""
     import control
 
-    from admc.loops import dmc_loop
-    from admc.pid import altitude_closed_loop, tune_altitude_pid
-    from admc.quadrotor import QuadrotorParams
+    from admc.models.pid import altitude_closed_loop, tune_altitude_pid
+    from admc.models.quadrotor import QuadrotorParams
+    from admc.sim.loops import dmc_loop
 
     ctl = dmc_loop(pid_tuning={"n_filter": 10.0})
     gains = tune_altitude_pid(None, 0.025, n_filter=10.0)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from admc.exceptions import ProblemError
-from admc.pid import (
+from admc.models.pid import (
     PID,
     PIDGains,
     altitude_closed_loop,
@@ -25,7 +25,7 @@ from admc.pid import (
     pid_transfer_functions,
     tune_altitude_pid,
 )
-from admc.quadrotor import Quadrotor, QuadrotorParams, altitude_channel
+from admc.models.quadrotor import Quadrotor, QuadrotorParams, altitude_channel
 
 P = QuadrotorParams()
 DT = 0.025

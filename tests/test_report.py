@@ -1,4 +1,4 @@
-"""``admc.report.write_report``: files, determinism, bad output paths, and the page in a real
+"""``admc.apps.report.write_report``: files, determinism, bad output paths, and the page in a real
 browser (headless Debian chromium: every image loads, no relative link is broken)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from admc import ProblemError
-from admc.report import write_report
+from admc.apps.report import write_report
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = Path("/usr/bin/chromium")
@@ -190,8 +190,8 @@ def test_report_in_a_browser(builds: tuple[Path, Path, list[tuple]], tmp_path: P
 
 def test_margins_in_a_child_process() -> None:
     # the real command's path (the small reports above skip the margins): same table as here
-    from admc import paper
-    from admc.report import _SideMargins
+    from admc.apps import paper
+    from admc.apps.report import _SideMargins
 
     side = _SideMargins(n_freq=30).result()
     assert list(side["controller"]) == list(paper.margins_table(n_freq=30)["controller"])
@@ -204,7 +204,7 @@ def test_a_tuning_study_feeds_the_report(tmp_path: Path) -> None:
     here against pandas on the raw rows — and its figures, every link resolving."""
     import pandas as pd
 
-    from admc.study import load_study, run_study
+    from admc.apps.study import load_study, run_study
 
     toml = tmp_path / "tiny.toml"
     toml.write_text(

@@ -1,4 +1,4 @@
-"""Tests of admc.rls against independent references.
+"""Tests of admc.estimation.rls against independent references.
 
 References: the exponentially weighted, regularised least squares (the cost of eq. (12) plus
 the prior of eqs. (13)-(14)) solved by SVD and from its normal equations; the paper's
@@ -16,8 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
-from admc.exceptions import ProblemError
-from admc.rls import (
+from admc.estimation.rls import (
     PAPER_ARX_THETA0,
     PAPER_LAMBDA,
     PAPER_RHO,
@@ -25,6 +24,7 @@ from admc.rls import (
     ARXRegressor,
     arx_regressors,
 )
+from admc.exceptions import ProblemError
 
 #: The paper's identified model, eqs. (6)-(7): theta = [a1, a2, b1].
 THETA_PAPER = np.array([-1.811, 0.8147, 0.0044])

@@ -15,10 +15,10 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy.signal import lfilter
 
 import admc
-from admc.quadrotor import DEFAULT_INERTIA, Quadrotor
-from admc.scenarios import SCENARIOS, Scenario
-from admc.simulate import simulate
-from admc.trace import Trace
+from admc.models.quadrotor import DEFAULT_INERTIA, Quadrotor
+from admc.sim.scenarios import SCENARIOS, Scenario
+from admc.sim.simulate import simulate
+from admc.sim.trace import Trace
 
 M, G = 0.55, 9.81
 DT = 0.025

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import admc
-from admc.loops import dmc_loop, pid_loop
-from admc.quadrotor import Quadrotor
-from admc.scenarios import SCENARIOS, Scenario
-from admc.simulate import simulate
+from admc.models.quadrotor import Quadrotor
+from admc.sim.loops import dmc_loop, pid_loop
+from admc.sim.scenarios import SCENARIOS, Scenario
+from admc.sim.simulate import simulate
 
 G = 9.81
 
@@ -143,7 +143,7 @@ def test_bad_simulate_input() -> None:
 @pytest.mark.parametrize("which", ["PID", "DMC", "ADMC"])
 def test_every_section4_case_runs_for_every_controller(case: str, which: str) -> None:
     """Short runs of every scenario: finite signals, thrust within the motor limits."""
-    from admc.loops import admc_loop
+    from admc.sim.loops import admc_loop
 
     make = {
         "PID": pid_loop,
@@ -175,7 +175,7 @@ def test_metrics_take_the_disturbance_onset_from_the_scenario() -> None:
     """The `disturbance` case's force starts at 2 s (its definition): metrics() without t_dist
     gives the same recovery time and peak deviation as metrics(t_dist=2.0); an undisturbed case
     has neither."""
-    from admc.loops import pid_loop
+    from admc.sim.loops import pid_loop
 
     sc = SCENARIOS["disturbance"]
     assert sc.onset == 2.0 and SCENARIOS["payload"].onset == 2.0 and SCENARIOS["ramp"].onset is None
@@ -280,7 +280,7 @@ SHORT_CASES = {
 def test_lean_loop_gives_the_trace_of_the_step_by_step_formula(case: str, which: str) -> None:
     """Bitwise: every column, status and extra history (timings aside) of simulate equals the
     old sample-by-sample loop's on the same seed."""
-    from admc.loops import admc_loop
+    from admc.sim.loops import admc_loop
 
     make = {
         "PID": pid_loop,
@@ -320,7 +320,7 @@ def test_lean_loop_with_preview_and_hold_matches_too() -> None:
 
 
 def test_bench_simulate_rows_are_consistent() -> None:
-    from admc import bench
+    from admc.apps.bench import solve as bench
 
     (row,) = bench.simulate_throughput(loops=("PID",), scenarios=("hover",), repeats=2, t_end=1.0)
     assert (row.loop, row.scenario, row.steps, row.repeats) == ("PID", "hover", 40, 2)
@@ -335,7 +335,7 @@ def test_bench_simulate_rows_are_consistent() -> None:
 
 
 def test_bench_plant_times_every_variant() -> None:
-    from admc import bench
+    from admc.apps.bench import solve as bench
 
     rows = bench.plant_timing(calls=300, warmup=10)
     names = [r.variant for r in rows]
@@ -344,7 +344,7 @@ def test_bench_plant_times_every_variant() -> None:
 
 
 def test_cli_bench_plant_and_a_bad_simulate_option(capsys) -> None:
-    from admc.cli import main
+    from admc.apps.cli import main
 
     assert main(["bench", "plant", "--calls", "200"]) == 0
     out = capsys.readouterr().out

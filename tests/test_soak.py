@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from admc import ProblemError
-from admc.soak import soak_adaptive, soak_closed_loop
+from admc.apps.soak import soak_adaptive, soak_closed_loop
 
 
 def test_adaptive_soak_keeps_the_contract() -> None:

@@ -13,9 +13,9 @@ import pandas as pd
 import pytest
 
 import admc
-from admc.cli import main
-from admc.study import ProgressBar, Study, check_settings, load_study, run_study
-from admc.study.store import TIMING
+from admc.apps.cli import main
+from admc.apps.study import ProgressBar, Study, check_settings, load_study, run_study
+from admc.apps.study.store import TIMING
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -78,8 +78,8 @@ def test_unknown_settings_name_the_valid_ones() -> None:
 
 
 def test_rows_match_a_direct_simulation_and_resume_skips_them(tmp_path: Path) -> None:
-    from admc.loops import dmc_loop
-    from admc.quadrotor import Quadrotor
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import dmc_loop
 
     study = _tiny()
     out = tmp_path / "tiny.csv"
@@ -136,8 +136,8 @@ def test_a_changed_fixed_setting_runs_again(tmp_path: Path) -> None:
 
 
 def test_replicates_have_their_own_seed_sequence_children(tmp_path: Path) -> None:
-    from admc.loops import dmc_loop
-    from admc.quadrotor import Quadrotor
+    from admc.models.quadrotor import Quadrotor
+    from admc.sim.loops import dmc_loop
 
     study = _tiny(scenarios=("noise",), grid={"r": (0.01,)}, replicates=3, seed=5)
     runs = study.runs()
@@ -162,7 +162,7 @@ def test_replicates_have_their_own_seed_sequence_children(tmp_path: Path) -> Non
 
 def test_faults_become_rows_and_the_study_goes_on(tmp_path: Path, monkeypatch) -> None:
     """An exception, a divergence and a time limit each give their row; the rest run."""
-    from admc.scenarios import SCENARIOS, Scenario
+    from admc.sim.scenarios import SCENARIOS, Scenario
 
     class Breaks(Scenario):
         def disturbance_force(self, t: float) -> float:
@@ -203,7 +203,7 @@ def test_the_cli_reports_the_fault_count(tmp_path: Path, capsys) -> None:
     before = out.read_bytes()
     assert main(["study", "run", str(toml), "--out", str(out), "--retry-failed"]) == 0
     assert out.read_bytes().startswith(before) and len(pd.read_csv(out)) == 4
-    assert len(admc.study.load(out)) == 2  # the last row of each key
+    assert len(admc.apps.study.load(out)) == 2  # the last row of each key
 
 
 # --- 5. progress ----------------------------------------------------------------------------
@@ -264,8 +264,8 @@ def test_rows_are_identical_whatever_the_executor(tmp_path: Path) -> None:
 def test_margins_column_matches_cascade_margins(tmp_path: Path) -> None:
     """margins = true: the same numbers as admc.linear.cascade_margins on a controller built
     independently with those settings."""
-    from admc.linear import cascade_margins
-    from admc.loops import dmc_loop
+    from admc.models.linear import cascade_margins
+    from admc.sim.loops import dmc_loop
 
     # a 60-sample model: the margins of the default 288-sample one cost ~15 s of CPU here
     fixed = {"solver": "daqp", "p": 10, "n_model": 60}
@@ -283,8 +283,12 @@ def test_study_tables_become_the_factory_objects() -> None:
     default initial estimate (poles 1, gain 0)."""
     import dataclasses
 
-    from admc.adaptive import MEASURED_RULE, ForceSupervisorConfig, SupervisorConfig
-    from admc.study import build_controller
+    from admc.adaptive import (
+        MEASURED_RULE,
+        ForceSupervisorConfig,
+        SupervisorConfig,
+    )
+    from admc.apps.study import build_controller
 
     ctl = build_controller(
         "admc",

@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import admc
-from admc.cli import main
-from admc.study import Study, check_names, check_settings, load_study
+from admc.apps.cli import main
+from admc.apps.study import Study, check_names, check_settings, load_study
 
 LONG = int(os.environ.get("ADMC_FUZZ_EXAMPLES", "0"))
 FUZZ = settings(

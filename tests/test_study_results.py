@@ -14,9 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import admc
-from admc.cli import main
-from admc.study import Study, best, heatmap, load, pareto, pareto_front, run_study, summary
-from admc.study.store import columns
+from admc.apps.cli import main
+from admc.apps.study import Study, best, heatmap, load, pareto, pareto_front, run_study, summary
+from admc.apps.study.store import columns
 
 
 def _frame() -> pd.DataFrame:
@@ -93,7 +93,7 @@ def test_load_of_a_toml_gives_the_current_rows_and_report_writes_files(
         '[fixed]\nsolver = "daqp"\nthrust_limits = false\n[grid]\nr = [0.01, 1.0]\np = [10, 20]\n'
     )
     monkeypatch.chdir(tmp_path)
-    study = admc.study.load_study(toml)
+    study = admc.apps.study.load_study(toml)
     run_study(study, Path("results/q.csv"), workers=1)
     old = Study("q", "dmc", ("step",), grid={"r": (0.01, 1.0), "p": (10, 20)}, t_end=3.0,
                 fixed={"solver": "daqp", "thrust_limits": False})  # fmt: skip

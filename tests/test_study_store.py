@@ -14,8 +14,8 @@ import pandas as pd
 import pytest
 
 import admc
-from admc.study import ResultFile, Study, columns, load, load_study, run_study
-from admc.study.store import read
+from admc.apps.study import ResultFile, Study, columns, load, load_study, run_study
+from admc.apps.study.store import read
 
 
 def _study() -> Study:

@@ -1,0 +1,306 @@
+"""Soak tests: long closed loops that must never raise, never emit a non-finite input, keep the
+RLS covariance symmetric positive definite and bounded, switch no faster than the dwell allows
+and hold memory flat (``admc soak``; a short version runs in the tests).
+
+Two loops:
+
+- :func:`soak_adaptive`: :class:`admc.AdaptiveDMC` (the RLS variant, DAQP, p = c = 5) on the
+  paper's ARX plant (eqs 6-7) with measurement noise, random set-point jumps, random step input
+  disturbances, random plant-gain changes (a payload on the ARX), occasional NaN and huge
+  measurements and stuck sensor stretches (no excitation: the RLS wind-up case);
+- :func:`soak_closed_loop`: the default ADMC cascade (:func:`admc.admc_loop`) on the nonlinear
+  quadrotor (eqs 1-2) with noise, set-point jumps, force disturbances, payload and rotor
+  efficiency changes.
+
+Each returns a :class:`SoakReport`; :attr:`SoakReport.ok` is the contract.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dmc.history import DEFAULT_HISTORY_LENGTH
+from ..exceptions import ProblemError
+
+
+def _rss_mb() -> float:
+    """Resident set size of this process (MB), from /proc (0 where unavailable)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+@dataclass
+class SoakReport:
+    """What a soak measured. ``ok`` holds when every count is zero and every bound holds."""
+
+    loop: str
+    steps: int
+    seconds: float
+    exceptions: int = 0
+    first_exception: str = ""
+    non_finite_inputs: int = 0
+    outside_box: int = 0
+    outside_envelope: int = 0
+    switches: int = 0
+    min_switch_interval: float = math.inf
+    dwell: int = 0
+    min_eig_P: float = math.inf
+    max_asym_P: float = 0.0
+    max_trace_P: float = 0.0
+    trace_max: float = math.inf
+    rss_after_warmup_mb: float = 0.0
+    rss_end_mb: float = 0.0
+    notes: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def memory_growth_mb(self) -> float:
+        """RSS growth from the end of the warm-up (10 % of the steps) to the end."""
+        return self.rss_end_mb - self.rss_after_warmup_mb
+
+    @property
+    def ok(self) -> bool:
+        """The contract: nothing raised, every input finite and in its box, the output in its
+        envelope (the quadrotor within :data:`ENVELOPE`), P SPD and bounded, switches at least
+        ``dwell`` apart, memory flat (< 20 MB growth)."""
+        return (
+            self.exceptions == 0
+            and self.non_finite_inputs == 0
+            and self.outside_box == 0
+            and self.outside_envelope == 0
+            and self.min_switch_interval >= self.dwell
+            and self.min_eig_P > 0
+            and self.max_asym_P == 0.0
+            and self.max_trace_P <= self.trace_max * (1 + 1e-12)
+            and self.memory_growth_mb < 20.0
+        )
+
+    def to_markdown(self) -> str:
+        """One Markdown table row (with :data:`MARKDOWN_HEAD`); "–" where the loop has no
+        covariance to check."""
+        measured = math.isfinite(self.min_eig_P)
+        eig = f"{self.min_eig_P:.2e}" if measured else "–"
+        trace = f"{self.max_trace_P:.3g} / {self.trace_max:.3g}" if measured else "–"
+        return (
+            f"| {self.loop} | {self.steps:,} | {self.seconds:.0f} | {self.exceptions} "
+            f"| {self.non_finite_inputs} | {self.outside_box} | {self.outside_envelope} "
+            f"| {self.switches} "
+            f"| {self.min_switch_interval:g} (dwell {self.dwell}) | {eig} | {trace} "
+            f"| {self.memory_growth_mb:+.1f} "
+            f"| {'yes' if self.ok else 'NO'} |"
+        )
+
+
+MARKDOWN_HEAD = (
+    "| loop | steps | s | exceptions | non-finite inputs | outside box | outside envelope "
+    "| switches | min switch interval | min eig P | max tr P / bound | RSS growth MB | ok |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+#: The altitudes (m) the quadrotor soak must stay within: set-points are drawn in [0, 3] m.
+ENVELOPE = (-1.0, 4.0)
+
+
+#: |y| bound of the ARX soak: the plant (DC gain 1, at most 1.6 after a gain change) driven by
+#: |u| <= 1.2 and |d| <= 0.6 cannot leave it while it is controlled.
+ARX_ENVELOPE = 5.0
+
+
+def _switch_intervals(switches: list[tuple[int, str]]) -> float:
+    ks = [k for k, _ in switches]
+    return float(min(np.diff(ks))) if len(ks) > 1 else math.inf
+
+
+def _checkpoint(
+    report: SoakReport,
+    k: int,
+    steps: int,
+    progress: Callable[[int, int], None] | None,
+    every: int,
+) -> None:
+    """The memory reading after the warm-up (10 % of the steps) and the progress callback."""
+    if k == steps // 10:
+        gc.collect()
+        report.rss_after_warmup_mb = _rss_mb()
+    if progress is not None and k % every == 0:
+        progress(k, steps)
+
+
+def _finish(report: SoakReport, t0: float, switches: list[tuple[int, str]]) -> None:
+    gc.collect()
+    report.rss_end_mb = _rss_mb()
+    report.seconds = time.perf_counter() - t0
+    report.switches = len(switches)
+    report.min_switch_interval = _switch_intervals(switches)
+
+
+def soak_adaptive(
+    steps: int = 1_000_000,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+    history_length: int | None = None,
+) -> SoakReport:
+    """:class:`admc.AdaptiveDMC` on the paper's ARX plant for ``steps`` samples (its history
+    ring ``history_length`` long, default the controller's)."""
+    from ..adaptive import MEASURED_RULE, AdaptiveDMC
+    from .bench.solve import CONSTRAINTS
+
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 10:
+        raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
+    rng = np.random.default_rng(seed)
+    ctl = AdaptiveDMC(
+        p=5,
+        c=5,
+        r=0.01,
+        constraints=CONSTRAINTS,
+        solver="daqp",
+        supervisor=MEASURED_RULE,
+        dither=0.02,
+        history_length=history_length or DEFAULT_HISTORY_LENGTH,
+    )
+    cons = CONSTRAINTS
+    report = SoakReport("AdaptiveDMC on the ARX", steps, 0.0, dwell=MEASURED_RULE.dwell)
+    report.trace_max = ctl.rls.trace_max
+    a1, a2, b1 = -1.80, 0.8050, 0.0050
+    y1 = y2 = 0.0
+    u_prev = 0.0
+    sp, d, gain = 0.0, 0.0, 1.0
+    stuck, stuck_value = 0, 0.0
+    chunk = 10_000
+    noise = rng.normal(0.0, 0.005, chunk)
+    events = rng.random((chunk, 5))
+    t0 = time.perf_counter()
+    gc.collect()
+    for k in range(steps):
+        j = k % chunk
+        if j == 0 and k:
+            noise = rng.normal(0.0, 0.005, chunk)
+            events = rng.random((chunk, 5))
+        ev = events[j]
+        if ev[0] < 2e-3:
+            sp = float(rng.uniform(-1.0, 1.0))
+        if ev[1] < 1e-3:
+            d = float(rng.choice([0.0, 0.0, 0.3, -0.3, 0.6]))
+        if ev[2] < 2e-4:
+            gain = float(rng.uniform(0.6, 1.6))  # a payload / thrust change on the ARX
+        if ev[3] < 1e-4 and not stuck:
+            stuck, stuck_value = int(rng.integers(200, 4000)), y1  # a frozen sensor
+        y = y1 + noise[j]
+        if stuck:  # the measurement repeats: no excitation, the RLS wind-up case
+            stuck -= 1
+            y = stuck_value
+        if ev[4] < 2e-5:
+            y = math.nan if ev[4] < 1e-5 else 1e300
+        try:
+            u = ctl.step(y, sp)
+        except Exception as err:  # the contract: nothing raises; counted, and the loop goes on
+            report.exceptions += 1
+            if not report.first_exception:
+                report.first_exception = f"step {k}: {type(err).__name__}: {err}"
+            u = u_prev
+        if not math.isfinite(u):
+            report.non_finite_inputs += 1
+            u = u_prev
+        elif not (cons.u_min - 1e-9 <= u <= cons.u_max + 1e-9):
+            report.outside_box += 1
+        y_next = -a1 * y1 - a2 * y2 + b1 * gain * (u + d)
+        y2, y1 = y1, y_next
+        if not abs(y_next) <= ARX_ENVELOPE:  # the plant's true output (NaN counts)
+            report.outside_envelope += 1
+        u_prev = u
+        if k % 1000 == 0:
+            P = ctl.rls.P
+            report.min_eig_P = min(report.min_eig_P, float(np.linalg.eigvalsh(P).min()))
+            report.max_asym_P = max(report.max_asym_P, float(np.abs(P - P.T).max()))
+            report.max_trace_P = max(report.max_trace_P, ctl.rls.trace_P)
+        _checkpoint(report, k, steps, progress, 50_000)
+    _finish(report, t0, ctl.switch_times)
+    report.notes = {
+        "rls_rejected": ctl.rls.n_rejected,
+        "rls_bounded": ctl.rls.n_bounded,
+        "model_updates": ctl.n_model_updates,
+        "models_rejected": ctl.n_rejected,
+        "dmc_fallbacks": ctl.dmc.n_fallbacks,
+        "dmc_invalid": ctl.dmc.n_invalid,
+        "history_held": len(ctl.history),
+    }
+    return report
+
+
+def soak_closed_loop(
+    steps: int = 100_000,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+    history_length: int | None = None,
+) -> SoakReport:
+    """The default ADMC cascade on the nonlinear quadrotor for ``steps`` samples (40 Hz)."""
+    from ..models.quadrotor import Quadrotor
+    from ..sim.loops import admc_loop
+
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 10:
+        raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
+    dt = 0.025
+    rng = np.random.default_rng(seed)
+    ctl = admc_loop(dt=dt, history_length=history_length or DEFAULT_HISTORY_LENGTH)
+    plant = Quadrotor()
+    nominal_mass = plant.mass
+    max_thrust = plant.params.max_thrust
+    report = SoakReport(
+        "ADMC cascade on the quadrotor", steps, 0.0, dwell=ctl.outer.supervisor.config.dwell
+    )
+    sp, force = 0.0, 0.0
+    thrust_prev = float(plant.last_applied[0])
+    lowest, highest = math.inf, -math.inf
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if rng.random() < 2e-3:
+            sp = float(rng.uniform(0.0, 3.0))
+        # events kept within what the rotors can hold (max thrust = 2x hover): a payload up to
+        # +30 %, 15 % rotor efficiency lost, ±1 N: at worst 1.3/0.85 + 0.19 = 1.7x hover
+        if rng.random() < 1e-3:
+            force = float(rng.choice([0.0, 0.0, -1.0, 1.0, -0.5, 0.5]))
+        if rng.random() < 2e-4:
+            plant.set_mass(nominal_mass * float(rng.uniform(1.0, 1.3)))
+        if rng.random() < 2e-4:
+            plant.set_thrust_efficiency(float(rng.uniform(0.85, 1.0)))
+        h = plant.altitude()
+        y = h + float(rng.normal(0.0, 0.01))
+        try:
+            thrust = float(ctl.step(y, sp))
+        except Exception as err:
+            report.exceptions += 1
+            if not report.first_exception:
+                report.first_exception = f"step {k}: {type(err).__name__}: {err}"
+            thrust = thrust_prev
+        if not math.isfinite(thrust):
+            report.non_finite_inputs += 1
+            thrust = thrust_prev
+        elif not (-1e-9 <= thrust <= max_thrust):
+            report.outside_box += 1
+        plant.step(thrust, dt, force)
+        ctl.record_applied(float(plant.last_applied[0]))
+        thrust_prev = thrust
+        lowest, highest = min(lowest, h), max(highest, h)
+        if not (ENVELOPE[0] <= h <= ENVELOPE[1]):
+            report.outside_envelope += 1
+        _checkpoint(report, k, steps, progress, 10_000)
+    _finish(report, t0, ctl.outer.switch_times)
+    report.notes = {
+        "lowest_altitude": lowest,
+        "highest_altitude": highest,
+        "dmc_fallbacks": ctl.outer.dmc.n_fallbacks,
+        "history_held": len(ctl.outer.history),
+    }
+    return report

@@ -1,0 +1,155 @@
+"""``admc study run|check|plot|report|bench`` (wired into :mod:`admc.apps.cli`).
+
+Errors are admc's own (:class:`~admc.ProblemError`), which the command line turns into one line
+and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ...exceptions import ProblemError
+
+ACTIONS = ("run", "check", "plot", "report", "bench")
+
+
+def _default_out(study: Any) -> Path:
+    return Path("results") / f"{study.name}.csv"
+
+
+def main(args: argparse.Namespace) -> int:
+    """Dispatch ``admc study ACTION``."""
+    return {
+        "run": _run,
+        "check": _check,
+        "plot": _plot,
+        "report": _plot,
+        "bench": _bench,
+    }[args.action](args)
+
+
+def _need_file(args: argparse.Namespace) -> str:
+    if not args.file:
+        raise ProblemError(f"file: admc study {args.action} needs a study TOML (or a CSV)")
+    return str(args.file)
+
+
+def _check(args: argparse.Namespace) -> int:
+    from .spec import check_settings, load_study
+
+    study = load_study(_need_file(args))
+    n = check_settings(study)
+    print(
+        f"study {study.name}: valid; {n} grid points x {len(study.scenarios)} scenarios x "
+        f"{study.replicates} replicates = {study.n_runs} runs"
+    )
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .runner import ProgressBar, run_study, summarize_statuses
+    from .spec import load_study
+
+    study = load_study(_need_file(args))
+    out = Path(args.out) if args.out else _default_out(study)
+    if out.is_dir():
+        raise ProblemError(f"--out: {out} is a folder, expected a CSV file name")
+    print(f"study {study.name}: {study.n_runs} runs -> {out}{_left(study, out)}", flush=True)
+    df = run_study(
+        study,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=ProgressBar(every=10),
+        retry_failed=args.retry_failed,
+    )
+    counts = summarize_statuses(df["status"])
+    text = ", ".join(f"{k} {v}" for k, v in counts.items())
+    print(f"{len(df)} rows in {out} ({text})")
+    return 0
+
+
+def _left(study: Any, out: Path) -> str:
+    """``, 60 in the file, 12 to run`` when resuming (the runner re-checks the file)."""
+    from .store import read
+
+    try:
+        statuses = read(out).statuses()
+    except (ProblemError, OSError):
+        return ""  # run_study reports it
+    there = sum(1 for r in study.runs() if r.key in statuses)
+    return f", {there} in the file, {study.n_runs - there} to run" if there else ""
+
+
+def _frame(args: argparse.Namespace) -> Any:
+    from .results import load
+
+    path = Path(_need_file(args))
+    if path.suffix == ".toml" and args.out_csv:
+        from .spec import load_study
+
+        return load(args.out_csv, keys={r.key for r in load_study(path).runs()})
+    return load(path)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .results import write_report
+
+    if not args.out:
+        raise ProblemError(f"--out: admc study {args.action} needs a folder (--out DIR)")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ProblemError(f"--out: {out} is a file, expected a folder")
+    paths = write_report(
+        _frame(args),
+        out,
+        metric=args.metric,
+        x=args.x,
+        y=args.y,
+        summary_md=args.action == "report",
+    )
+    for path in paths.values():
+        print(path)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import bench_study
+
+    res = bench_study(args.runs, workers=args.workers or 2, scheduler=args.scheduler)
+    print(
+        f"{res['runs']} runs ({res['ok']} ok), {res['executor']}, {res['workers']} workers: "
+        f"{res['seconds']:.1f} s, {res['runs_per_s']:.1f} runs/s"
+    )
+    return 0
+
+
+def add_parser(sub: Any, make: Callable[..., argparse.ArgumentParser], positive: Any) -> None:
+    """Add the ``study`` subcommand to the ``admc`` parser."""
+    std = make(
+        sub,
+        "study",
+        "tuning studies declared in TOML (studies/, docs/studies.md): run (resumable), check, "
+        "plot, report, bench",
+        "admc study check studies/horizon.toml\n"
+        "admc study run studies/horizon.toml --workers 2\n"
+        "admc study report results/horizon.csv --out results/horizon\n"
+        "admc study bench --runs 1000 --workers 2",
+        main,
+    )
+    std.add_argument("action", choices=ACTIONS)
+    std.add_argument("file", nargs="?", help="the study's TOML file (plot/report: or its CSV)")
+    std.add_argument(
+        "--out", help="run: CSV file (default results/<name>.csv); plot/report: a folder"
+    )
+    std.add_argument("--results", dest="out_csv", help="plot/report of a TOML: its CSV file")
+    std.add_argument("--workers", type=positive, help="processes (default: one per core)")
+    std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); bench: local")
+    std.add_argument("--retry-failed", action="store_true", help="run: redo rows not 'ok'")
+    std.add_argument("--metric", default="iae", help="plot/report: the metric (default iae)")
+    std.add_argument("--x", help="plot/report: the heatmap's x setting")
+    std.add_argument("--y", help="plot/report: the heatmap's y setting")
+    std.add_argument("--runs", type=positive, default=1000, help="bench: runs (default 1000)")

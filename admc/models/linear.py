@@ -1,0 +1,331 @@
+r"""The linear altitude loop: its own step-response models, and the margins of a cascade on it.
+
+DMC and ADMC command the altitude set-point of the PID loop (docs/loops.md). At hover that loop
+is linear: the ZOH altitude channel :math:`G(z) = \frac{\Delta t^2}{2m}\frac{z+1}{(z-1)^2}` and
+the PID's :math:`U = C_r R - C_y Y` (:mod:`admc.models.pid`). Its models, all exact for the
+unsaturated
+loop and built with python-control from the polynomials:
+
+- :func:`loop_model`: command to altitude, :math:`T(z) = C_r G / (1 + C_y G)`, an ARX of order
+  4 (poles ≈ 0.976, 0.960, 0.752 ± 0.074j at 0.025 s; DC gain 1 from the integral action). The
+  default internal model of :func:`admc.dmc_loop`, in place of the paper's eqs (6)-(7), which
+  describe the authors' Simulink loop;
+- :func:`force_responses`: a unit vertical force to altitude, :math:`G/(1 + C_y G)`, and to
+  thrust, :math:`-C_y G/(1 + C_y G)`, with the command held: eq. (17)'s :math:`\mathbf s^d`.
+
+:func:`cascade_margins` treats a cascade's outer controller as the linear controller it is with
+no bound active (the DMC's state is its free response and last input; the observer's, its
+estimate) and gives the gain and phase margins of the loop broken at the altitude command (the
+outer loop: the DMC against the PID loop) and at the altitude measurement (everything against
+the bare plant), with the spectral radius of the closed loop.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
+    import control
+import numpy as np
+
+from ..exceptions import ProblemError
+from .arx import ARXModel
+from .pid import PIDGains, _closed_loop_polynomials, _plant_polynomials
+from .quadrotor import QuadrotorParams
+
+
+def _arx_from_polynomials(num: np.ndarray, den: np.ndarray, dt: float) -> ARXModel:
+    """:math:`N(z)/D(z)` in descending powers of z, strictly proper, as an ARX in
+    :math:`z^{-1}` (``b`` padded to the order of ``den``)."""
+    num = np.trim_zeros(np.asarray(num, dtype=np.float64), "f")
+    den = np.asarray(den, dtype=np.float64)
+    lead = den[0]
+    order = den.size - 1
+    if num.size > order:
+        raise ProblemError("model: not strictly proper")
+    b = np.r_[np.zeros(order - num.size), num / lead]
+    return ARXModel(tuple(den[1:] / lead), tuple(b), dt)
+
+
+def loop_model(gains: PIDGains, params: QuadrotorParams | None = None) -> ARXModel:
+    r"""The PID loop from altitude command to altitude, :math:`T(z) = C_r G/(1 + C_y G)`, as an
+    ARX model (order 4, ``nb = na``) at the PID's sampling time.
+
+    Exact for the unsaturated loop at hover (identification at small amplitude recovers it,
+    docs/loops.md); its step response is the DMC's :math:`\mathbf s^u`.
+    """
+    params = params or QuadrotorParams()
+    num_r, _, _, num_g, _, den = _closed_loop_polynomials(gains, params)
+    return _arx_from_polynomials(np.polymul(num_r, num_g), den, gains.dt)
+
+
+def force_transfer_functions(
+    gains: PIDGains, params: QuadrotorParams | None = None
+) -> tuple[control.TransferFunction, control.TransferFunction]:
+    r"""A vertical force :math:`F` (N, up) into the PID loop with the command held: to altitude
+    :math:`G/(1 + C_y G)` and to thrust :math:`-C_y G/(1 + C_y G)` (deviation from hover)."""
+    import control
+
+    params = params or QuadrotorParams()
+    _, num_y, den_c, num_g, _, den = _closed_loop_polynomials(gains, params)
+    to_h = control.tf(np.polymul(den_c, num_g), den, gains.dt)
+    to_u = control.tf(-np.polymul(num_y, num_g), den, gains.dt)
+    return to_h, to_u
+
+
+def force_responses(
+    gains: PIDGains, params: QuadrotorParams | None = None, n: int = 400
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Step responses to a unit force, ``(s_d, s_dz)``, in the conventions of
+    :class:`admc.DMC`'s ``disturbance_response`` and ``disturbance_output_response``:
+    ``s_d[i-1]`` is the altitude :math:`i` samples after the step (:math:`i \ge 1`),
+    ``s_dz[j]`` the thrust :math:`j` samples after it (:math:`j \ge 0`, ``s_dz[0] = 0``)."""
+    import control
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise ProblemError(f"n: must be an integer >= 2, got {n!r}")
+    to_h, to_u = force_transfer_functions(gains, params)
+    t = np.arange(n + 1) * gains.dt
+    _, yh = control.step_response(to_h, T=t)
+    _, yu = control.step_response(to_u, T=t)
+    return np.ravel(yh)[1:].astype(np.float64), np.ravel(yu)[:n].astype(np.float64)
+
+
+# --------------------------------------------------------------------------- linear controllers
+
+
+def dmc_state_space(
+    dmc: Any, dt: float | bool = True, alpha: float | None = None
+) -> control.StateSpace:
+    r"""The unconstrained :class:`admc.DMC` as a discrete state-space system.
+
+    Inputs ``[y, d]`` (the measurement and the level given to ``feed_forward``; the set-point
+    is 0, deviation variables), output the manipulated variable :math:`u(k)`. State: the free
+    response :math:`y^0(k \dots k+M-1)`, :math:`u(k-1)` and :math:`d(k-1)`. One sample is
+    exactly :meth:`admc.DMC.step` with no bound active (scalar set-point):
+
+    .. math::
+
+        y^{0\prime} = y^0 + \mathbf s^d (d - d^-), \quad
+        \Delta u = \mathbf h_1^\top\big(\boldsymbol\alpha\, y - \mathbf y^{0\prime}_{1..p}
+            - (y - y^{0\prime}_0)\mathbf 1\big), \quad
+        y^{0+} = \mathrm{shift}(y^{0\prime}) + \mathbf s\,\Delta u, \quad u = u^- + \Delta u
+
+    with :math:`\mathbf h_1` the first row of :math:`H` (eq. 20) and
+    :math:`\boldsymbol\alpha_i = \alpha^i` (eq. 16 with a constant set-point); ``alpha``
+    overrides the DMC's own :math:`\alpha` (e.g. the one of an ADMC mode it is not in).
+    """
+    import control
+
+    s = dmc._s_ext
+    m, p = s.size, dmc.p
+    h1 = dmc.H[0]
+    alpha_pow = dmc._alpha_pow if alpha is None else float(alpha) ** np.arange(1, p + 1)
+    ky = float(h1 @ (alpha_pow - 1.0))
+    kx = np.zeros(m)
+    kx[1 : p + 1] -= h1
+    kx[0] += h1.sum()
+    sd = dmc._sd if dmc._sd is not None else np.zeros(m)
+    n = m + 2  # [y0, u_prev, d_prev]
+    shift = np.zeros((m, m))
+    shift[np.arange(m - 1), np.arange(1, m)] = 1.0
+    shift[m - 1, m - 1] = 1.0
+    # y0' = y0 + sd (d - d_prev);  du = kx y0' + ky y
+    A = np.zeros((n, n))
+    B = np.zeros((n, 2))
+    # rows of y0+ = shift y0' + s du = (shift + s kx) y0'  + s ky y
+    T = shift + np.outer(s, kx)
+    A[:m, :m] = T
+    A[:m, m + 1] = -(T @ sd)
+    B[:m, 0] = s * ky
+    B[:m, 1] = T @ sd
+    # u+ = u_prev + du
+    A[m, :m] = kx
+    A[m, m] = 1.0
+    A[m, m + 1] = -(kx @ sd)
+    B[m, 0] = ky
+    B[m, 1] = kx @ sd
+    # d_prev+ = d
+    B[m + 1, 1] = 1.0
+    C = A[m : m + 1, :].copy()
+    D = B[m : m + 1, :].copy()
+    return control.ss(A, B, C, D, dt)
+
+
+def observer_state_space(observer: Any) -> control.StateSpace:
+    r"""The :class:`admc.estimation.kalman.ForceObserver` as a state-space system: inputs
+    ``[y, u1]``
+    (altitude, applied thrust deviation), output :math:`\hat F(k)`; state
+    :math:`[\hat x(k-1), u_1(k-1)]`."""
+    import control
+
+    A, B, K = observer.A, observer.B, observer.K
+    IKC = np.eye(3) - np.outer(K, observer.C)
+    Ao = np.zeros((4, 4))
+    Ao[:3, :3] = IKC @ A
+    Ao[:3, 3] = IKC @ B
+    Bo = np.zeros((4, 2))
+    Bo[:3, 0] = K
+    Bo[3, 1] = 1.0
+    Co = Ao[2:3, :].copy()
+    Do = Bo[2:3, :].copy()
+    return control.ss(Ao, Bo, Co, Do, observer.dt)
+
+
+# --------------------------------------------------------------------------- margins
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Gain and phase margins of one loop break (python-control ``stability_margins`` on the
+    loop's frequency response).
+
+    ``gain_margin_db`` is the upper margin (how much the loop gain may grow),
+    ``lower_gain_margin_db`` the lower one (how much it may shrink; the altitude loop is
+    conditionally stable), ``inf`` / ``-inf`` when the phase never crosses -180° there.
+    """
+
+    gain_margin_db: float
+    lower_gain_margin_db: float
+    phase_margin: float
+    crossover_frequency: float
+
+
+@dataclass(frozen=True)
+class CascadeMargins:
+    """Margins of a cascade on the linear loop, and its closed-loop spectral radius.
+
+    ``outer`` breaks the loop at the altitude command (the outer controller against the PID
+    loop, the plant it was designed for); ``sensor`` at the altitude measurement, which feeds
+    both controllers (everything against the bare plant). ``spectral_radius`` is the largest
+    closed-loop pole modulus, leaving out the modes at exactly 1 that no output sees (eq. 19's
+    correction makes a constant added to the free response invisible): < 1 means stable.
+    """
+
+    outer: Margins
+    sensor: Margins
+    spectral_radius: float
+
+    @property
+    def stable(self) -> bool:
+        """``spectral_radius < 1``."""
+        return self.spectral_radius < 1.0
+
+
+def _margins(loop: control.StateSpace, dt: float, n_freq: int) -> Margins:
+    import control
+
+    w = np.logspace(-3, math.log10(math.pi / dt * 0.999), n_freq)
+    resp = control.frequency_response(loop, w)
+    frd = control.frd(np.ravel(resp.complex), w)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm, pm, _, _, wc, _ = control.stability_margins(frd, returnall=True)
+    gm = np.atleast_1d(np.asarray(gm, dtype=float))
+    pm = np.atleast_1d(np.asarray(pm, dtype=float))
+    wc = np.atleast_1d(np.asarray(wc, dtype=float))
+    gm = gm[np.isfinite(gm) & (gm > 0)]
+    up, lo = gm[gm > 1.0], gm[gm < 1.0]
+    if pm.size:
+        i = int(np.argmin(np.abs(pm)))
+        pm_deg, w_c = float(pm[i]), float(wc[i])
+    else:
+        pm_deg, w_c = math.inf, math.nan
+    return Margins(
+        gain_margin_db=float(20 * np.log10(up.min())) if up.size else math.inf,
+        lower_gain_margin_db=float(20 * np.log10(lo.max())) if lo.size else -math.inf,
+        phase_margin=pm_deg,
+        crossover_frequency=w_c,
+    )
+
+
+def cascade_margins(
+    cascade: Any,
+    params: QuadrotorParams | None = None,
+    *,
+    feed_forward: bool | None = None,
+    n_freq: int = 800,
+) -> CascadeMargins:
+    """Margins of a :class:`admc.sim.loops.Cascade` (DMC or ADMC on the PID) on the linear loop.
+
+    Parameters
+    ----------
+    cascade
+        ``dmc_loop()`` or ``admc_loop()``; its outer controller's DMC is linearised with no bound
+        active, its PID taken as the unsaturated :func:`admc.models.pid.pid_transfer_functions`.
+    feed_forward
+        For an ADMC with a force observer: analyse the disturbance mode (the estimate fed
+        forward on every sample, with that mode's α, ``True``) or the nominal mode (``False``);
+        default: the state it is in. Ignored for a plain DMC.
+    """
+    import control
+
+    from .pid import pid_transfer_functions
+
+    params = params or QuadrotorParams()
+    outer = cascade.outer
+    dmc = getattr(outer, "dmc", outer)
+    gains = cascade.inner.gains
+    dt = gains.dt
+    observer = getattr(outer, "observer", None)
+    mode_alpha = None  # default: the DMC's α as it stands (the mode it is in)
+    if feed_forward is None:
+        feed_forward = observer is not None and (
+            getattr(outer, "always", False) or getattr(outer, "mode", "nominal") != "nominal"
+        )
+    elif observer is not None:  # a mode asked for: that mode's α
+        attr = "alpha_disturbance" if feed_forward else "alpha_nominal"
+        mode_alpha = getattr(outer, attr, None)
+    dmc_ss = dmc_state_space(dmc, dt, alpha=mode_alpha)
+    cr, cy = pid_transfer_functions(gains)
+    num_g, den_g = _plant_polynomials(params, dt)
+    syss = [
+        control.ss(dmc_ss, inputs=["y", "d"], outputs=["cmd"], name="dmc"),
+        control.ss(cr, inputs=["cmd"], outputs=["ur"], name="pid_r"),
+        control.ss(cy, inputs=["y"], outputs=["uy"], name="pid_y"),
+        control.summing_junction(inputs=["ur", "-uy"], output="u1", name="pid", dt=dt),
+        control.ss(control.tf(num_g, den_g, dt), inputs=["u1"], outputs=["h"], name="plant"),
+        control.ss([], [], [], [[1.0]], dt, inputs=["h"], outputs=["y"], name="sensor"),
+    ]
+    conns = [
+        ["dmc.y", "sensor.y"],
+        ["pid_y.y", "sensor.y"],
+        ["pid.ur", "pid_r.ur"],
+        ["pid.uy", "pid_y.uy"],
+        ["plant.u1", "pid.u1"],
+    ]
+    if feed_forward and observer is not None:
+        obs_ss = observer_state_space(observer)
+        syss.append(control.ss(obs_ss, inputs=["y", "u1"], outputs=["d"], name="observer"))
+        conns += [["dmc.d", "observer.d"], ["observer.y", "sensor.y"], ["observer.u1", "pid.u1"]]
+    # with no observer, dmc.d is left as an external input (zero) and ignored below
+
+    def open_loop(cut: tuple[str, str]) -> control.StateSpace:
+        """The loop cut between ``cut[0]`` (a signal) and ``cut[1]`` (the input it fed):
+        the transfer from that input round to that signal, as negative feedback."""
+        closed = [["pid_r.cmd", "dmc.cmd"], ["sensor.h", "plant.h"]]
+        links = conns + [c for c in closed if c[0] != cut[1]]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sys = control.interconnect(syss, connections=links, inplist=[cut[1]], outlist=[cut[0]])
+        return -control.ss(sys.A, sys.B, sys.C, sys.D, dt)
+
+    loops = {
+        "outer": open_loop(("dmc.cmd", "pid_r.cmd")),
+        "sensor": open_loop(("plant.h", "sensor.h")),
+    }
+    closed = control.feedback(loops["sensor"], 1, sign=-1)
+    eigvals, vectors = np.linalg.eig(np.asarray(closed.A))
+    # leave out the modes at exactly 1 that no output sees: eq. (19) makes a constant added to
+    # the free response (and the matching input) invisible, so they are internal invariances
+    seen = np.abs(np.asarray(closed.C) @ vectors).ravel() > 1e-9 * np.abs(vectors).max(axis=0)
+    keep = ~((np.abs(eigvals - 1.0) < 1e-9) & ~seen)
+    radii = np.abs(eigvals[keep])
+    return CascadeMargins(
+        outer=_margins(loops["outer"], dt, n_freq),
+        sensor=_margins(loops["sensor"], dt, n_freq),
+        spectral_radius=float(radii.max()) if radii.size else 0.0,
+    )
