@@ -174,7 +174,11 @@ class PID:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the integral, derivative and previous measurement."""
+        """Forget the integral, derivative and previous measurement; the feed-forward back to
+        the gains' :math:`u_0`, integration on."""
+        self.offset = self.gains.u_offset
+        self.gain_scale = 1.0
+        self.integrate = True
         self.integral = 0.0
         self.derivative = 0.0
         self._y_prev: float | None = None
@@ -193,16 +197,36 @@ class PID:
         self.last_held = False
         e = r - y
         y_prev = y if self._y_prev is None else self._y_prev
-        self.derivative = self._a_d * self.derivative - self._b_d * (y - y_prev)
-        v = g.u_offset + g.kp * (g.setpoint_weight * r - y) + self.integral + self.derivative
+        s = self.gain_scale
+        self.derivative = self._a_d * self.derivative - s * self._b_d * (y - y_prev)
+        v = self.offset + s * g.kp * (g.setpoint_weight * r - y) + self.integral + self.derivative
         u = min(max(v, g.u_min), g.u_max)
-        self.integral += g.ki * g.dt * e
-        if g.anti_windup:
+        if self.integrate:
+            self.integral += s * g.ki * g.dt * e
+        if g.anti_windup and self.integrate:
             self.integral += self._k_t * (u - v)
         self._y_prev = y
         self.last_unsaturated = v
         self.last_output = u
         return u
+
+    def set_gain_scale(self, scale: float) -> None:
+        r"""Scale :math:`k_p, k_i, k_d` by ``scale`` (> 0) from now on, bumplessly (the integral
+        and the filtered derivative keep their values). The altitude gains of
+        :func:`tune_altitude_pid` are proportional to the mass, so ``scale`` = :math:`\hat m /
+        m` re-derives them for an estimated mass. Non-finite or non-positive values are
+        ignored."""
+        scale = float(scale)
+        if 0.0 < scale < MAX_MAGNITUDE:
+            self.gain_scale = scale
+
+    def set_feed_forward(self, u0: float) -> None:
+        r"""Set the feed-forward :math:`u_0` of the PID sum (default the gains' ``u_offset``,
+        the nominal hover thrust); an estimated force or hover thrust enters here, so the clamp
+        and the anti-windup act on the total. Non-finite values are ignored."""
+        u0 = float(u0)
+        if abs(u0) < MAX_MAGNITUDE:
+            self.offset = u0
 
     def record_applied(self, u: float) -> None:
         r"""Track the input the actuator really applied at the last step (e.g. slew-limited).
@@ -214,7 +238,7 @@ class PID:
         u = float(u)
         if not math.isfinite(u):
             return
-        if self.gains.anti_windup:
+        if self.gains.anti_windup and self.integrate:
             self.integral += self._k_t * (u - self.last_output)
         self.last_output = u
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
     pass
@@ -24,69 +24,37 @@ from ..exceptions import ProblemError
 from ..models.arx import ARXModel
 from ..models.pid import PID, altitude_pid, command_to_thrust
 from ..models.quadrotor import QuadrotorParams
+from .cascade import Cascade
 
 
-class Controller(Protocol):
-    """Anything with ``step(y, setpoint) -> u``."""
+def pid_loop(
+    dt: float = 0.025,
+    params: QuadrotorParams | None = None,
+    *,
+    sigma_y: float | None = None,
+    **tuning: float,
+) -> Any:
+    """The altitude PID alone (the paper's PID baseline), or with the filter in its feedback.
 
-    def step(self, y: float, setpoint: Any) -> float: ...
-
-
-class Cascade:
-    """An outer controller (DMC, ADMC) commanding the altitude set-point of an inner PID.
-
-    ``step(y, setpoint)`` returns the thrust; :attr:`last_command` is the outer controller's
-    manipulated variable (the altitude command).
+    Tuned by :func:`admc.models.pid.tune_altitude_pid`. ``sigma_y`` (m): the declared sensor
+    noise; given, the PID acts on the estimate of :func:`vertical_filter` ("PID + filter", a
+    :class:`Cascade` with no outer controller); ``None`` (default): the bare :class:`PID` on
+    the raw sensor, as the paper.
     """
-
-    def __init__(self, outer: Any, inner: PID, name: str = "cascade") -> None:
-        self.outer = outer
-        self.inner = inner
-        self.name = name
-        self.last_command = math.nan
-
-    @property
-    def p(self) -> int | None:
-        """Prediction horizon of the outer controller (used for set-point preview)."""
-        return getattr(self.outer, "p", None)
-
-    @property
-    def last_status(self) -> str:
-        """The outer controller's last status."""
-        status = getattr(self.outer, "last_status", "ok")
-        fast = getattr(self.outer, "last_fast_path", False)
-        fb = getattr(self.outer, "last_fallback", None)
-        if fb:
-            return f"fallback:{fb}"
-        if fast:
-            return "fast_path"
-        return str(getattr(status, "value", status))
-
-    def step(self, y: float, setpoint: Any) -> float:
-        command = self.outer.step(y, setpoint)
-        self.last_command = command
-        return self.inner.step(y, command)
-
-    def record_applied(self, thrust: float) -> None:
-        """Pass the applied thrust to the PID's anti-windup and to the outer controller's
-        thrust prediction (if it constrains the thrust)."""
-        self.inner.record_applied(thrust)
-        record = getattr(self.outer, "record_output", None)
-        if record is not None:
-            record(thrust)
-
-    def trace_fields(self) -> dict[str, Any]:
-        """Per-sample values of the outer controller for :class:`admc.Trace`."""
-        fields = getattr(self.outer, "trace_fields", None)
-        return fields() if fields else {}
+    pid = altitude_pid(params, dt, **tuning)
+    if sigma_y is None:
+        return pid
+    return Cascade(None, pid, name="PID+filter", estimator=vertical_filter(sigma_y, dt, params))
 
 
-def pid_loop(dt: float = 0.025, params: QuadrotorParams | None = None, **tuning: float) -> PID:
-    """The altitude PID alone (the paper's PID baseline).
+def vertical_filter(
+    sigma_y: float, dt: float = 0.025, params: QuadrotorParams | None = None, **options: Any
+) -> Any:
+    """The Kalman filter of the feedback path for a declared sensor noise ``sigma_y`` (m):
+    :class:`admc.estimation.vertical.VerticalKalman` (``options`` passed on)."""
+    from ..estimation.vertical import VerticalKalman
 
-    Tuned by :func:`admc.models.pid.tune_altitude_pid`.
-    """
-    return altitude_pid(params, dt, **tuning)
+    return VerticalKalman(params, dt, sigma_y=sigma_y, **options)
 
 
 #: The paper's §4 tuning, p = c = 5 (r and α are not given).
@@ -191,6 +159,8 @@ def dmc_loop(
     params: QuadrotorParams | None = None,
     thrust_limits: bool = True,
     pid_tuning: dict[str, float] | None = None,
+    sigma_y: float | None = None,
+    filter_pid: bool = True,
     **dmc_kwargs: Any,
 ) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
@@ -214,6 +184,13 @@ def dmc_loop(
     thrust_limits
         Add the motors' thrust and thrust-rate limits to the QP (:func:`thrust_constraint`),
         predicted through the PID loop.
+    sigma_y
+        The declared sensor noise (m). ``None`` (default): the raw sensor feeds eq. (19)'s
+        correction and the PID — "DMC₀", the reference of docs/adaptive.md. Given: the Kalman
+        filter of :func:`vertical_filter` sits in the feedback path ("DMC + filter"): its
+        :math:`\\hat h` replaces :math:`y` in eq. (19) and, with ``filter_pid`` (default), in the
+        PID. The filter's model is the loop's own, so :math:`\\mathbf s^u` is unchanged
+        (docs/adaptive.md, "The estimator in the loop").
     """
     pid = altitude_pid(params, dt, **(pid_tuning or {}))
     model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
@@ -231,7 +208,15 @@ def dmc_loop(
         u0=h0,
         **dmc_kwargs,
     )
-    return Cascade(dmc, pid, name=f"DMC({dmc.solver})")
+    if sigma_y is None:
+        return Cascade(dmc, pid, name=f"DMC({dmc.solver})")
+    return Cascade(
+        dmc,
+        pid,
+        name=f"DMC+filter({dmc.solver})",
+        estimator=vertical_filter(sigma_y, dt, params),
+        filter_pid=filter_pid,
+    )
 
 
 def settling_samples(model: ARXModel, tol: float = 1e-3, cap: int = 3000) -> int:
@@ -257,18 +242,29 @@ def admc_loop(
     p: int = 20,
     c: int = 5,
     r: float = 0.01,
-    alpha: float = 0.9,
+    alpha: float | None = None,
     constraints: Constraints | None = None,
     solver: str = "auto",
     h0: float = 1.0,
     params: QuadrotorParams | None = None,
     thrust_limits: bool = True,
     pid_tuning: dict[str, float] | None = None,
+    sigma_y: float | None = None,
     **adaptive_kwargs: Any,
 ) -> Cascade:
     """Adaptive DMC commanding the altitude PID; ``variant`` picks the adaptation.
 
-    ``"force"`` (default, :class:`admc.adaptive.ForceAdaptiveDMC`): the loop's model, a Kalman
+    ``"physical"`` (default): the filtered DMC of :func:`dmc_loop` (``sigma_y``, default
+    0.02 m, the declared sensor noise; the loop's model) with
+    :class:`admc.adaptive.physical.PhysicalAdaptation`: the effective mass by RLS, the filter
+    re-derived for it, the PID's gains scaled and its feed-forward :math:`M g - \\hat F`, the
+    filter's bandwidth switched by a CUSUM supervisor. Keyword arguments: ``supervisor``
+    (:class:`admc.adaptive.change_supervisor.ChangeSupervisorConfig` or a mapping of its
+    fields), ``tolerance``, ``adapt``, ``feed_forward``, ``estimate_mass``, ``filter_pid``,
+    ``filter`` (a mapping of :class:`admc.estimation.vertical.VerticalKalman` options). α
+    defaults to 0.7 here (the filter, not α, keeps the noise out: docs/adaptive.md).
+
+    ``"force"`` (:class:`admc.adaptive.ForceAdaptiveDMC`): the loop's model, a Kalman
     observer of the vertical force and a supervisor that feeds the estimate forward through
     eq. (17)'s :math:`\\mathbf s^d` while a disturbance is detected. Keyword arguments:
     ``observer`` (a :class:`admc.estimation.kalman.ForceObserver`), ``supervisor``
@@ -289,6 +285,26 @@ def admc_loop(
     """
     from ..adaptive import AdaptiveDMC, ForceAdaptiveDMC
 
+    if variant == "physical":
+        return _physical_loop(
+            model,
+            dt,
+            p=p,
+            c=c,
+            r=r,
+            alpha=PHYSICAL_ALPHA if alpha is None else alpha,
+            constraints=constraints,
+            solver=solver,
+            h0=h0,
+            params=params,
+            thrust_limits=thrust_limits,
+            pid_tuning=pid_tuning,
+            sigma_y=DEFAULT_SIGMA_Y if sigma_y is None else sigma_y,
+            **adaptive_kwargs,
+        )
+    if sigma_y is not None:
+        raise ProblemError(f"sigma_y: only the 'physical' variant has a filter, not {variant!r}")
+    alpha = DEFAULT_TUNING["alpha"] if alpha is None else alpha
     pid = altitude_pid(params, dt, **(pid_tuning or {}))
     if variant == "force":
         from ..estimation.kalman import ForceObserver
@@ -317,7 +333,9 @@ def admc_loop(
         )
         return Cascade(ctl, pid, name=f"ADMC({ctl.dmc.solver})")
     if variant not in ("rls", "paper"):
-        raise ProblemError(f"variant: expected 'force', 'rls' or 'paper', got {variant!r}")
+        raise ProblemError(
+            f"variant: expected 'physical', 'force', 'rls' or 'paper', got {variant!r}"
+        )
     reference = adaptive_kwargs.pop("reference", "identified")
     if reference == "identified":
         reference = identified_model(dt)
@@ -349,6 +367,51 @@ def admc_loop(
         **adaptive_kwargs,
     )
     return Cascade(ctl, pid, name=f"ADMC-{variant}({ctl.dmc.solver})")
+
+
+#: The declared sensor noise of the default ADMC (m): Fig. 10's level.
+DEFAULT_SIGMA_Y = 0.02
+#: Eq. (16)'s α of the filtered ADMC: with the filter in the path α no longer has to keep the
+#: noise out, so the reference trajectory may return faster than the raw DMC's 0.9.
+PHYSICAL_ALPHA = 0.7
+#: The keyword arguments of the ``physical`` variant (beside dmc_loop's).
+PHYSICAL_OPTIONS = ("supervisor", "tolerance", "adapt", "feed_forward", "estimate_mass", "filter")
+
+
+def _physical_loop(
+    model: ARXModel | str | None,
+    dt: float,
+    *,
+    params: QuadrotorParams | None,
+    sigma_y: float,
+    **kwargs: Any,
+) -> Cascade:
+    """The ``physical`` ADMC: :func:`dmc_loop` with its filter, and the adaptation."""
+    import dataclasses
+    from collections.abc import Mapping
+
+    from ..adaptive.change_supervisor import ChangeSupervisorConfig
+    from ..adaptive.physical import PhysicalAdaptation
+
+    options = {k: kwargs.pop(k) for k in PHYSICAL_OPTIONS if k in kwargs}
+    sup = options.pop("supervisor", None)
+    if isinstance(sup, Mapping):
+        names = {f.name for f in dataclasses.fields(ChangeSupervisorConfig)}
+        unknown = sorted(set(sup) - names)
+        if unknown:
+            raise ProblemError(f"supervisor.{unknown[0]}: not a field (valid: {sorted(names)})")
+        sup = ChangeSupervisorConfig(**sup)
+    filter_options = options.pop("filter", None) or {}
+    if not isinstance(filter_options, Mapping):
+        raise ProblemError("filter: expected a mapping of VerticalKalman options")
+    cascade = dmc_loop(model, dt, params=params, **kwargs)
+    try:
+        cascade.estimator = vertical_filter(sigma_y, dt, params, **filter_options)
+    except TypeError as err:
+        raise ProblemError(f"filter: {err}") from err
+    cascade.adaptation = PhysicalAdaptation(params, dt, supervisor=sup, **options)
+    cascade.name = f"ADMC({cascade.outer.solver})"
+    return cascade
 
 
 def _config_from_mapping(kwargs: dict[str, Any], variant: str, model: ARXModel | None) -> None:

@@ -20,6 +20,9 @@ from .._validate import MAX_MAGNITUDE, choice, instance, integer, real
 from ..exceptions import ProblemError
 
 Reference = Literal["hold", "step", "ramp", "sinusoid"]
+SensorFault = Literal["none", "stuck", "spike", "nan", "dropout", "bias", "drift"]
+#: The altimeter faults :class:`Scenario` can inject (``sensor_fault``).
+SENSOR_FAULTS = ("none", "stuck", "spike", "nan", "dropout", "bias", "drift")
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,14 @@ class Scenario:
         active from ``t_gust`` for ``gust_duration`` seconds (:meth:`gust_force`); 0 for none.
     gust_tau
         Correlation time :math:`\tau_g` (s) of the gust (its low-pass time constant).
+    sensor_fault
+        An altimeter fault from ``t_fault`` for ``fault_duration`` seconds: ``"stuck"`` (the
+        reading freezes at its last value), ``"spike"`` (one sample off by ``fault_size`` m,
+        at ``t_fault``), ``"nan"`` (no number: NaN), ``"dropout"`` (the reading is 0 m),
+        ``"bias"`` (``fault_size`` m added), ``"drift"`` (``fault_size`` m/s of growing
+        offset); ``"none"`` (default).
+    t_fault, fault_duration, fault_size
+        Onset (s), length (s) and size (m, or m/s for a drift) of the fault.
     h0
         Initial and base altitude (m).
     t_end
@@ -81,12 +92,17 @@ class Scenario:
     gust_tau: float = 1.0
     t_gust: float = 0.0
     gust_duration: float = math.inf
+    sensor_fault: SensorFault = "none"
+    t_fault: float = 5.0
+    fault_duration: float = 0.0
+    fault_size: float = 0.0
     h0: float = 1.0
     t_end: float = 20.0
 
     def __post_init__(self) -> None:
         instance("name", self.name, str, "a str")
         choice("reference", self.reference, ("hold", "step", "ramp", "sinusoid"))
+        choice("sensor_fault", self.sensor_fault, SENSOR_FAULTS)
         for name in (
             "amplitude",
             "t_ref",
@@ -99,12 +115,14 @@ class Scenario:
             "gust_std",
             "gust_tau",
             "t_gust",
+            "t_fault",
+            "fault_size",
             "h0",
             "t_end",
         ):
             v = real(name, getattr(self, name), max_abs=MAX_MAGNITUDE)
             object.__setattr__(self, name, v)
-        for name in ("ramp_duration", "dist_duration", "gust_duration"):
+        for name in ("ramp_duration", "dist_duration", "gust_duration", "fault_duration"):
             v = real(name, getattr(self, name), low=0.0, allow_inf=True, max_abs=MAX_MAGNITUDE)
             object.__setattr__(self, name, v)
         if self.t_end <= 0:
@@ -140,6 +158,35 @@ class Scenario:
         if self.gust_std:
             times.append(self.t_gust)
         return min(times) if times else None
+
+    def sensor_faults(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fault at the sample times ``t``: ``(offset, replace, hold)``.
+
+        The reading is ``y + offset`` (NaN during a ``"nan"`` fault) where ``replace`` is NaN,
+        else ``replace`` (0 during a ``"dropout"``); where ``hold`` is true it is the last
+        reading before the fault instead (``"stuck"``).
+        """
+        offset = np.zeros(t.size)
+        replace = np.full(t.size, math.nan)
+        hold = np.zeros(t.size, dtype=bool)
+        kind = self.sensor_fault
+        if kind == "none":
+            return offset, replace, hold
+        window = (t >= self.t_fault) & (t < self.t_fault + self.fault_duration)
+        if kind == "spike":
+            first = np.flatnonzero(t >= self.t_fault)[:1]
+            offset[first] = self.fault_size
+        elif kind == "bias":
+            offset[window] = self.fault_size
+        elif kind == "drift":
+            offset[window] = self.fault_size * (t[window] - self.t_fault)
+        elif kind == "nan":
+            offset[window] = math.nan
+        elif kind == "dropout":
+            replace[window] = 0.0
+        else:  # stuck
+            hold[window] = True
+        return offset, replace, hold
 
     def setpoint(self, t: float) -> float:
         """Altitude set-point :math:`h^{sp}(t)` (m)."""
@@ -258,7 +305,51 @@ SCENARIOS: dict[str, Scenario] = {
     ),
     # not in the paper: 30 s of undisturbed hover with Fig. 10's sensor noise (false switches)
     "hover": Scenario("hover", noise_std=0.02, t_end=30.0),
+    # not in the paper: an 80 % payload (hover thrust 90 % of T_max; +100 % would need all of it)
+    "payload80": Scenario("payload80", mass_change=0.55 * 1.8, t_mass=2.0, t_end=20.0),
+    # not in the paper: every rotor loses 40 % of its thrust at hover (trim m g / 0.6)
+    "thrust_loss40": Scenario("thrust_loss40", thrust_efficiency=0.6, t_thrust=2.0, t_end=20.0),
+    # not in the paper: altimeter faults at hover (docs/adaptive.md, "Sensor faults")
+    "stuck": Scenario("stuck", sensor_fault="stuck", t_fault=5.0, fault_duration=5.0, t_end=25.0),
+    "spike": Scenario("spike", sensor_fault="spike", t_fault=5.0, fault_size=1e6, t_end=15.0),
+    "nan_burst": Scenario(
+        "nan_burst", sensor_fault="nan", t_fault=5.0, fault_duration=3.0, t_end=20.0
+    ),
+    "dropout": Scenario(
+        "dropout", sensor_fault="dropout", t_fault=5.0, fault_duration=1.0, t_end=20.0
+    ),
+    "bias_step": Scenario(
+        "bias_step",
+        sensor_fault="bias",
+        t_fault=5.0,
+        fault_size=0.3,
+        fault_duration=10.0,
+        t_end=25.0,
+    ),
+    "drift": Scenario(
+        "drift",
+        sensor_fault="drift",
+        t_fault=5.0,
+        fault_size=0.02,
+        fault_duration=10.0,
+        t_end=25.0,
+    ),
 }
+
+#: The plant-change cases of the adaptive benchmark (docs/adaptive.md).
+PLANT_CHANGE_CASES = (
+    "disturbance",
+    "payload",
+    "payload50",
+    "payload80",
+    "thrust_loss",
+    "thrust_loss40",
+    "gust",
+)
+#: The cases where nothing about the plant changes.
+NO_CHANGE_CASES = ("step", "ramp", "sinusoid", "hover")
+#: The sensor-fault cases.
+SENSOR_FAULT_CASES = ("stuck", "spike", "nan_burst", "dropout", "bias_step", "drift")
 
 #: §4's sampling-time observation: the same case at these sampling times (s).
 SAMPLING_TIMES = (0.1, 0.025, 1e-4)

@@ -109,6 +109,11 @@ def simulate(
     masses = [scenario.mass(tk, nominal_mass) for tk in times]
     efficiencies = [scenario.efficiency(tk) for tk in times]
     noise_k, force_k = noise.tolist(), force.tolist()
+    fault_offset, fault_replace, fault_hold = scenario.sensor_faults(t)
+    faulty = scenario.sensor_fault != "none"
+    offset_k, replace_k, hold_k = (a.tolist() for a in (fault_offset, fault_replace, fault_hold))
+    reading = np.empty(n)
+    y_last = math.nan
     altitude = np.empty(n)
     command = np.empty(n)
     thrust_cmd = np.empty(n)
@@ -139,6 +144,16 @@ def simulate(
                 plant.set_thrust_efficiency(eta)
             h = plant.altitude()
             y = h + noise_k[k]
+            if faulty:  # the altimeter's fault (Scenario.sensor_faults)
+                if hold_k[k]:
+                    y = y_last
+                else:
+                    if replace_k[k] == replace_k[k]:  # not NaN: the reading is replaced
+                        y = replace_k[k]
+                    else:
+                        y += offset_k[k]
+                    y_last = y
+            reading[k] = y
             sp: Any = setpoint[k]
             if horizon:
                 tk = times[k]
@@ -167,7 +182,7 @@ def simulate(
 
     cols = {
         "altitude": altitude,
-        "measured": altitude + noise,  # elementwise the y the controller saw
+        "measured": reading,  # the y the controller saw: altitude + noise, and any fault
         "setpoint": np.array(setpoint, dtype=np.float64),
         "command": command,
         "thrust_cmd": thrust_cmd,

@@ -1,0 +1,157 @@
+r"""The default ADMC's adaptation: physical parameters from the estimator, the inner loop
+re-derived from them, the estimator's bandwidth supervised.
+
+Each sample, after the filter (:class:`admc.estimation.vertical.VerticalKalman`) has taken the
+measurement, :meth:`PhysicalAdaptation.update`
+
+1. feeds the normalised innovation to the
+   :class:`~admc.adaptive.change_supervisor.ChangeSupervisor`; in ``disturbance`` mode the
+   filter runs its fast gain;
+2. updates the RLS estimate :math:`\hat M` of the effective mass
+   (:class:`admc.estimation.effective_mass.EffectiveMassEstimator`, eqs 9-14);
+3. when :math:`\hat M` is trusted and differs from the model's :math:`M` by more than
+   ``tolerance`` (relative), **prepares** the refreshed model (the filter re-derived for
+   :math:`\hat M` — a new Kalman gain from the re-linearised altitude channel
+   :math:`\ddot h = (u_1 - Mg + F)/M`) and swaps it in on the **next** sample, as the DMC's
+   prepared models are (docs/performance.md); a refresh that fails (no filter for that mass) is
+   counted and the last good model kept;
+4. sets the PID's feed-forward to the thrust that balances the model,
+   :math:`u_0 = M g - \hat F` (eq. 17's disturbance term, fed forward where it enters: at the
+   thrust; in ``nominal`` mode through a low-pass of time constant
+   :data:`FEED_FORWARD_TAU` · σ_y / 2 cm, so the estimate's noise stays out of the thrust, in
+   ``disturbance`` mode the estimate itself), and scales its gains by :math:`M/m_0`
+   (:func:`admc.models.pid.tune_altitude_pid`'s gains are proportional to the mass: this *is*
+   the pole-placement tuning re-derived for :math:`M`). With :math:`M` right the inner loop is
+   again the nominal one, so the DMC's step response :math:`\mathbf s^u` of the loop stays
+   valid and needs no refresh.
+
+Nothing here raises once constructed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .._validate import MAX_MAGNITUDE, boolean, instance, real
+from ..estimation.effective_mass import EffectiveMassEstimator
+from ..models.quadrotor import QuadrotorParams
+from .change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
+from .modes import DISTURBANCE
+
+#: The feed-forward low-pass time constant (s) in nominal mode at 2 cm of declared noise; it
+#: scales with the noise (docs/adaptive.md, "Choices").
+FEED_FORWARD_TAU = 0.5
+
+
+class PhysicalAdaptation:
+    r"""Effective mass, force feed-forward and a supervised filter bandwidth (module docstring).
+
+    Parameters
+    ----------
+    params
+        The nominal quadrotor (:math:`m_0`, :math:`g`).
+    dt
+        Sampling time (s).
+    supervisor
+        :class:`ChangeSupervisorConfig` of the bandwidth switch.
+    tolerance
+        Relative change of :math:`\hat M` that triggers a refresh of the model.
+    adapt
+        ``False``: the estimates run for the record; nothing is fed forward, no gain or
+        bandwidth changes (the filter alone, for comparison).
+    feed_forward
+        Feed :math:`M g - \hat F` to the PID (default); ``False`` keeps the nominal hover thrust.
+    estimate_mass
+        Refresh the effective mass (default); ``False`` keeps :math:`m_0`.
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParams | None = None,
+        dt: float = 0.025,
+        *,
+        supervisor: ChangeSupervisorConfig | None = None,
+        tolerance: float = 0.03,
+        adapt: bool = True,
+        feed_forward: bool = True,
+        estimate_mass: bool = True,
+    ) -> None:
+        self.params = QuadrotorParams() if params is None else params
+        instance("params", self.params, QuadrotorParams, "admc.QuadrotorParams or None")
+        self.dt = real("dt", dt, low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
+        self.supervisor = ChangeSupervisor(supervisor)
+        self.tolerance = real("tolerance", tolerance, low=0.0, low_open=True, high=1.0)
+        self.adapt = boolean("adapt", adapt)
+        self.feed_forward = boolean("feed_forward", feed_forward)
+        self.estimate_mass = boolean("estimate_mass", estimate_mass)
+        self.mass_estimator = EffectiveMassEstimator(
+            self.params.mass, self.dt, g=self.params.gravity
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Nominal model, estimates and counts cleared."""
+        self.supervisor.reset()
+        self.mass_estimator.reset()
+        self.model_mass = self.params.mass
+        self._pending: Any = None
+        self._force_ff = 0.0
+        self.n_refresh = 0
+        self.n_refresh_rejected = 0
+
+    @property
+    def mode(self) -> str:
+        """The supervisor's mode."""
+        return self.supervisor.mode
+
+    @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """Sample indices and the mode entered at each switch."""
+        return list(self.supervisor.switches)
+
+    def swap(self, estimator: Any) -> Any:
+        """The estimator to use from this sample on: the one prepared last sample, if any."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return estimator
+        self.model_mass = pending.params.mass
+        self.n_refresh += 1
+        return pending
+
+    def update(self, estimator: Any, pid: Any) -> None:
+        """After ``estimator.update(y)``, before the controllers' step (module docstring).
+        While the estimator rejects the sensor, the estimates hold (no learning from a
+        prediction) and the last feed-forward and gains stay."""
+        if estimator.faulty:
+            return
+        mode = self.supervisor.update(estimator.innovation)
+        mass = self.mass_estimator.update(estimator._u_prev, estimator.rate)
+        if not self.adapt:
+            return
+        estimator.fast = mode == DISTURBANCE
+        if (
+            self.estimate_mass
+            and self._pending is None
+            and self.mass_estimator.trusted
+            and abs(mass / self.model_mass - 1.0) > self.tolerance
+        ):
+            try:
+                self._pending = estimator.with_mass(mass)
+            except ValueError:  # no filter for that mass: keep the last good model
+                self.n_refresh_rejected += 1
+        m = self.model_mass
+        pid.set_gain_scale(m / self.params.mass)
+        if self.feed_forward:
+            # nominal mode: the estimate through a low-pass whose time constant grows with the
+            # declared noise (0.5 s at 2 cm), so its noise stays out of the thrust;
+            # disturbance mode: the estimate itself, following the change with the fast gain
+            force = estimator.force
+            if mode == DISTURBANCE:
+                self._force_ff = force
+            else:
+                tau = FEED_FORWARD_TAU * estimator.sigma_y / 0.02
+                self._force_ff += self.dt / (self.dt + tau) * (force - self._force_ff)
+            u0 = m * self.params.gravity - self._force_ff
+            if math.isfinite(u0):
+                pid.set_feed_forward(u0)
