@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import AdmcError, ProblemError
+from ...exceptions import AdmcError, ProblemError
 
 Progress = Callable[[str, int, int], None]
 
@@ -181,7 +181,7 @@ nav a{margin-right:.8em} small{color:#555}
 
 
 def _versions() -> dict[str, str]:
-    from .. import __version__
+    from ... import __version__
 
     out = {"admc": __version__}
     for name in PACKAGES:
@@ -218,7 +218,7 @@ class _SideMargins:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             env=env,
-            cwd=str(Path(__file__).resolve().parents[1]),
+            cwd=str(Path(__file__).resolve().parents[2]),
         )
 
     def result(self) -> Any:
@@ -285,7 +285,7 @@ def write_report(
     """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ProblemError(f"seeds: must be an integer >= 1, got {seeds!r}")
-    from .study import load as load_study_results
+    from ..study import load as load_study_results
 
     study_frames = []
     for s in studies:  # read errors before any work
@@ -301,14 +301,14 @@ def write_report(
 
     import pandas as pd
 
-    from ..dmc.problem import Constraints
-    from ..dmc.solve import available_solvers
-    from ..models.quadrotor import Quadrotor, QuadrotorParams
-    from ..sim.loops import DEFAULT_COMMAND_LIMITS, dmc_loop
-    from ..sim.scenarios import SCENARIOS
-    from ..sim.simulate import simulate
-    from . import paper
-    from .bench import solve as bench
+    from ...dmc.problem import Constraints
+    from ...dmc.solve import available_solvers
+    from ...models.quadrotor import Quadrotor, QuadrotorParams
+    from ...sim.loops import DEFAULT_COMMAND_LIMITS, dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+    from .. import paper
+    from ..bench import solve as bench
     from .figures import (
         case_figure,
         heatmap_figure,
@@ -495,8 +495,8 @@ def write_report(
     # 9b. tuning studies given by the caller
     study_parts = []
     for i, (path, frame) in enumerate(study_frames, start=1):
-        from .study.results import best as study_best
-        from .study.results import write_report as write_study_report
+        from ..study.results import best as study_best
+        from ..study.results import write_report as write_study_report
 
         name = path.stem
         files = write_study_report(frame, root / "studies" / name)
@@ -788,7 +788,7 @@ def _html(**d: Any) -> str:
         parts.append(f"<h3>Fig. {4 + j}: ρ = {rho:.0e}</h3>" + fig(f"rls{rho:g}", f"RLS {rho:g}"))
 
     # cases
-    from .paper import CASES, FIGURE_OF
+    from ..paper import CASES, FIGURE_OF
 
     parts.append("<h2 id='cases'>Figs 7-10 and the plant changes the paper leaves out</h2>")
     parts.append(
