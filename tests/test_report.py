@@ -191,7 +191,7 @@ def test_report_in_a_browser(builds: tuple[Path, Path, list[tuple]], tmp_path: P
 def test_margins_in_a_child_process() -> None:
     # the real command's path (the small reports above skip the margins): same table as here
     from admc.apps import paper
-    from admc.apps.report.build import _SideMargins
+    from admc.apps.report.stability_margins import SideMargins as _SideMargins
 
     side = _SideMargins(n_freq=30).result()
     assert list(side["controller"]) == list(paper.margins_table(n_freq=30)["controller"])
