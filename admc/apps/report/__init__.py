@@ -13,22 +13,23 @@ weight sweep, the seed statistics, the margins) and writes into one folder::
 The same seeds give byte-identical ``metrics.json`` and figures: nothing that depends on the
 clock goes into either (compute times and deadline misses are in the HTML and CSV only).
 
-One module per section of the page, in its order; each runs its part, judges the paper's claim
-(``judge``), draws its figures (``draw``) and renders its HTML (``section``):
+One module per section of the page, in its order; each renders its HTML (``section``) and, as
+it needs them, runs its part (``run``), judges the paper's claim (``judge``) and draws its
+figures (``draw``):
 
-======================  ========================================================================
-:mod:`.header`          versions, machine, seeds, settings, table of contents
-:mod:`.rls`             Figs 4-5: RLS against batch least squares
-:mod:`.cases`           §4: Figs 7-10 (ramp, sinusoid, disturbance, noise) and the plant changes
-:mod:`.sampling`        §4's sampling times (0.1 s, 0.025 s, 1e-4 s)
-:mod:`.qp_vs_closed_form`  eq. (20)'s closed form against the QP under active limits
-:mod:`.backends`        each QP backend's time per DMC step against the 25 ms budget
-:mod:`.horizon_weight`  the prediction-horizon / move-weight sweep
-:mod:`.seed_statistics` every case over the seeds, with and without sensor noise
-:mod:`.stability_margins`  gain and phase margins (a child process beside the statistics)
-:mod:`.tuning_studies`  the result files of ``admc study`` given with ``--study``
-:mod:`.traces`          the traces/*.csv files and their list
-======================  ========================================================================
+===========================  =====================================================================
+:mod:`.header`               versions, machine, seeds, settings, table of contents
+:mod:`.rls`                  Figs 4-5: RLS against batch least squares
+:mod:`.cases`                §4: Figs 7-10 (ramp, sinusoid, disturbance, noise), plant changes
+:mod:`.sampling`             §4's sampling times (0.1 s, 0.025 s, 1e-4 s)
+:mod:`.qp_vs_closed_form`    eq. (20)'s closed form against the QP under active limits
+:mod:`.backends`             each QP backend's time per DMC step against the 25 ms budget
+:mod:`.horizon_weight`       the prediction-horizon / move-weight sweep
+:mod:`.seed_statistics`      every case over the seeds, with and without sensor noise
+:mod:`.stability_margins`    gain and phase margins (a child process beside the statistics)
+:mod:`.tuning_studies`       the result files of ``admc study`` given with ``--study``
+:mod:`.traces`               the traces/*.csv files and their list
+===========================  =====================================================================
 
 :mod:`.build` holds :func:`write_report` (the orchestrator), :mod:`.html` the page template and
 its helpers, :mod:`.figures` the figures, :mod:`.common` what the sections share.
