@@ -18,8 +18,8 @@ import pandas as pd
 import pytest
 
 import admc
-from admc.apps import cli
 from admc.apps.cli import main
+from admc.apps.cli import solvers as cli_solvers
 
 
 def test_demo_solves_with_every_backend(capsys: pytest.CaptureFixture[str]) -> None:
@@ -206,7 +206,7 @@ def test_ctrl_c_exits_130_with_one_line(
     def interrupted(args: object) -> int:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_solvers", interrupted)
+    monkeypatch.setattr(cli_solvers, "_solvers", interrupted)
     assert main(["solvers"]) == 130
     assert _one_error_line(capsys.readouterr().err) == "admc solvers: interrupted"
 
@@ -217,7 +217,7 @@ def test_internal_error_is_one_line_unless_debug(
     def broken(args: object) -> int:
         raise RuntimeError("the flux capacitor\nbroke")
 
-    monkeypatch.setattr(cli, "_solvers", broken)
+    monkeypatch.setattr(cli_solvers, "_solvers", broken)
     assert main(["solvers"]) == 1
     line = _one_error_line(capsys.readouterr().err)
     assert "RuntimeError: the flux capacitor; broke" in line and "--debug" in line

@@ -1,0 +1,191 @@
+"""``admc bench solve|adaptive|peers|simulate|plant``: the benchmarks (docs/performance.md)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from .common import CliError, _check_solver, _horizon_pair, _positive_float, _positive_int, _sub
+
+
+def _bench(args: argparse.Namespace) -> int:
+    if args.what == "simulate":
+        return _bench_simulate(args)
+    if args.what == "plant":
+        return _bench_plant(args)
+    from ..bench import solve as bench
+
+    if args.what == "adaptive":
+        return _bench_adaptive(args)
+    if args.what == "peers":
+        return _bench_peers(args)
+    if args.steps is None:
+        args.steps = 2000
+
+    for name in args.solver or []:
+        _check_solver(name)
+    horizons: tuple[tuple[int, int], ...] = (
+        tuple(args.horizons) if args.horizons else bench.HORIZONS
+    )
+    print(f"admc bench solve — {bench.machine()}")
+    print(f"{args.steps} closed-loop steps per row; times of DMC.step after 50 warm-up steps\n")
+    print(bench.MARKDOWN_HEAD, flush=True)
+    tty = sys.stderr.isatty()
+
+    def on_row(row: bench.BenchRow, done: int, total: int) -> None:
+        print(bench.markdown_row(row), flush=True)
+        if tty:
+            print(f"\r\033[K  rows {done}/{total}", end="", file=sys.stderr, flush=True)
+
+    bench.run(
+        solvers=args.solver or None,
+        horizons=horizons,
+        steps=args.steps,
+        check=not args.no_check,
+        on_row=on_row,
+    )
+    if tty:
+        print(file=sys.stderr)
+    return 0
+
+
+def _bench_simulate(args: argparse.Namespace) -> int:
+    from ..bench import solve as bench
+
+    if args.solver and len(args.solver) > 1:
+        raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
+    solver = args.solver[0] if args.solver else None
+    _check_solver(solver)
+    print(f"admc bench simulate — {bench.machine()}")
+    print(
+        f"admc.simulate at dt = 25 ms, {args.t_end:g} s per run, median of {args.repeats} "
+        f"repeats; DMC/ADMC backend {solver or 'default'}; shares of the wall time\n"
+    )
+    print(bench.LOOP_MARKDOWN_HEAD, flush=True)
+    rows = bench.simulate_throughput(
+        repeats=args.repeats,
+        t_end=args.t_end,
+        solver=solver,
+        on_row=lambda row, done, total: print(bench.loop_markdown_row(row), flush=True),
+    )
+    print(f"\nplant backend: {rows[0].plant_backend if rows else '?'}")
+    print()
+    return _bench_plant(args)
+
+
+def _bench_plant(args: argparse.Namespace) -> int:
+    from ..bench import solve as bench
+
+    if args.what == "plant":
+        print(f"admc bench plant — {bench.machine()}")
+    print(f"Quadrotor.step per call (perf_counter_ns), {args.calls} calls after 500 warm-up\n")
+    print(bench.PLANT_MARKDOWN_HEAD, flush=True)
+    for row in bench.plant_timing(calls=args.calls):
+        print(bench.plant_markdown_row(row), flush=True)
+    return 0
+
+
+def _bench_adaptive(args: argparse.Namespace) -> int:
+    from ..bench import adaptive as bench_adaptive
+    from ..bench import solve as bench
+
+    steps = args.steps or 4000
+    print(f"admc bench adaptive — {bench.machine()}")
+    print(f"AdaptiveDMC (RLS variant) p = c = 5, DAQP, {steps} closed-loop steps\n", flush=True)
+    result = bench_adaptive.run(steps=steps)
+    print(result.to_markdown())
+    return 0
+
+
+def _bench_peers(args: argparse.Namespace) -> int:
+    from ...exceptions import ProblemError
+    from ..bench import peers as bench_peers
+    from ..bench import solve as bench
+
+    names = tuple(args.contender) if args.contender else None
+    for name in names or ():
+        if name not in bench_peers.CONTENDERS:
+            raise ProblemError(
+                f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
+            )
+    if args.plot and not Path(args.plot).resolve().parent.is_dir():  # before the sweep
+        raise ProblemError(f"--plot: the folder of {args.plot} does not exist")
+    print(f"admc bench peers — {bench.machine()}")
+    if args.scaling:
+        steps = args.steps or 400
+        print(f"p = 4c, c in {bench_peers.SCALING_C}, {steps} steps per point\n", flush=True)
+        print(bench_peers.MARKDOWN_HEAD, flush=True)
+        base: dict[tuple[int, int], float] = {}
+
+        def on_row(row: bench_peers.PeerRow) -> None:
+            if row.contender == "admc:daqp":
+                base[(row.p, row.c)] = row.median_us
+            print(bench_peers.markdown_row(row, base.get((row.p, row.c), math.nan)), flush=True)
+
+        rows = bench_peers.scaling(
+            steps=steps, contenders=names or bench_peers.SCALING_CONTENDERS, on_row=on_row
+        )
+        if args.plot:
+            fig = bench_peers.plot_scaling(rows, args.plot)
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+            print(f"\nplot written to {args.plot}")
+        return 0
+    steps = args.steps or 1000
+    p, c = args.horizons[0] if args.horizons else (5, 5)
+    print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
+    print(bench_peers.to_markdown(bench_peers.run(p, c, steps, names)))
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Add the ``bench`` subcommand to the ``admc`` parser."""
+    bench = _sub(
+        sub,
+        "bench",
+        "benchmarks: DMC.step per backend and horizon, the adaptive step, peers, the simulate "
+        "loop, the plant (docs/performance.md)",
+        "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500\n"
+        "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
+        "admc bench peers --scaling --plot docs/scaling.png\n"
+        "admc bench simulate --repeats 5\nadmc bench plant --calls 20000",
+        _bench,
+    )
+    bench.add_argument(
+        "what",
+        choices=["solve", "adaptive", "peers", "simulate", "plant"],
+        help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
+        "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
+        "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call",
+    )
+    bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
+    bench.add_argument(
+        "--horizons", nargs="+", type=_horizon_pair, metavar="P,C", help="e.g. 5,5 200,50"
+    )
+    bench.add_argument(
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="closed-loop steps per row (default: solve 2000, adaptive 4000, peers 1000)",
+    )
+    bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
+    bench.add_argument(
+        "--contender", action="append", help="peers: a contender (repeatable; default: all)"
+    )
+    bench.add_argument(
+        "--scaling", action="store_true", help="peers: sweep c = 1 … 100 with p = 4c"
+    )
+    bench.add_argument("--plot", metavar="FILE", help="peers --scaling: the log-log plot")
+    bench.add_argument(
+        "--repeats", type=_positive_int, default=5, help="simulate: runs per row (default 5)"
+    )
+    bench.add_argument(
+        "--t-end", type=_positive_float, default=60.0, help="simulate: seconds per run (60)"
+    )
+    bench.add_argument(
+        "--calls", type=_positive_int, default=20000, help="plant: timed calls (default 20000)"
+    )

@@ -1,0 +1,142 @@
+"""``admc paper``: the paper's §4 comparison, margins, seed statistics and Figs 4-5
+(docs/adaptive.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from .common import CliError, _int, _positive_int, _Progress, _save_csv, _sub
+
+#: The columns of the §4 table.
+SECTION4_COLUMNS = [
+    "case",
+    "controller",
+    "iae",
+    "tracking_rmse",
+    "overshoot",
+    "settling_time",
+    "recovery_time",
+    "peak_deviation",
+    "altitude_std_tail",
+    "thrust_tv",
+    "compute_median_us",
+    "compute_p99_us",
+    "deadline_misses",
+    "switches",
+]
+
+#: The columns of the sampling-time table (those the table has).
+SAMPLING_TIME_COLUMNS = [
+    "dt",
+    "controller",
+    "iae",
+    "overshoot",
+    "settling_time",
+    "compute_median_us",
+    "compute_p99_us",
+    "deadline_misses",
+    "error",
+]
+
+#: The columns of the seed-statistics summary.
+SEED_STATISTICS_COLUMNS = [
+    "noise",
+    "case",
+    "controller",
+    "iae_median",
+    "iae_p10",
+    "iae_p90",
+    "ratio_to_dmc_median",
+    "ratio_to_dmc_worst",
+    "worst_vs_dmc_worst",
+    "iae_max_over_min",
+    "altitude_std_median",
+    "thrust_tv_median",
+    "switches_max",
+    "false_switches_total",
+    "detection_delay_max",
+    "return_time_max",
+    "runs",
+]
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from .. import paper
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+
+    def stage(i: int, name: str) -> None:
+        print(f"[{i}/7] {name}", file=sys.stderr, flush=True)
+
+    stage(1, "section 4 cases")
+    s4 = paper.section4(seed=args.seed, figures=str(out))
+    _save_csv(s4, out / "section4.csv")
+    print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
+    print(s4[SECTION4_COLUMNS].to_markdown(index=False, floatfmt=".3g"), flush=True)
+    stage(2, "sampling times")
+    st = paper.sampling_times(seed=args.seed)
+    _save_csv(st, out / "sampling_times.csv")
+    print("\n## §4: sampling time (step case)\n")
+    keep = [c for c in SAMPLING_TIME_COLUMNS if c in st.columns]
+    print(st[keep].to_markdown(index=False, floatfmt=".3g"))
+    stage(3, "margins")
+    print("\n## Margins on the linear loop (python-control)\n", flush=True)
+    mt = paper.margins_table()
+    _save_csv(mt, out / "margins.csv")
+    print(mt.to_markdown(index=False, floatfmt=".3g"))
+    stage(4, "set-point steps")
+    print("\n## Set-point steps: overshoot and sustained oscillation\n", flush=True)
+    ss = paper.small_steps()
+    _save_csv(ss, out / "small_steps.csv")
+    print(
+        ss.pivot_table(
+            index=["controller", "move_box"],
+            columns="step_m",
+            values=["overshoot_pct", "tail_ptp_rel"],
+        ).to_markdown(floatfmt=".3g")
+    )
+    stage(5, "PID derivative filter")
+    print("\n## The PID's derivative filter N (hover 2 cm, 8 seeds; disturbance)\n", flush=True)
+    pf = paper.pid_filter_table()
+    _save_csv(pf, out / "pid_filter.csv")
+    print(pf.to_markdown(index=False, floatfmt=".4g"))
+    stage(6, f"seed statistics ({args.seeds} seeds)")
+    print(f"\n## Seed statistics ({args.seeds} seeds)\n", flush=True)
+    progress = _Progress("runs", every=100)
+    runs = paper.seed_statistics(seeds=args.seeds, progress=progress)
+    _save_csv(runs, out / "seed_runs.csv")
+    summary = paper.summarize_statistics(runs)
+    _save_csv(summary, out / "seed_statistics.csv")
+    print(summary[SEED_STATISTICS_COLUMNS].to_markdown(index=False, floatfmt=".3g"))
+    stage(7, "RLS convergence")
+    print("\n## Figs 4-5: RLS convergence (1 m step + PWM at hover)\n")
+    import pandas as pd
+
+    rls = pd.DataFrame([paper.rls_convergence(rho) for rho in (1e6, 1e4)])
+    _save_csv(rls, out / "rls_convergence.csv")
+    print(rls.to_markdown(index=False, floatfmt=".4g"))
+    print(f"\nCSV files and figures (section4_<case>.png) in {out}/")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Add the ``paper`` subcommand to the ``admc`` parser."""
+    pap = _sub(
+        sub,
+        "paper",
+        "the paper's §4 comparison, margins, seed statistics and Figs 4-5 (docs/adaptive.md)",
+        "admc paper --out results/paper --seeds 4",
+        _paper,
+    )
+    pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
+    pap.add_argument(
+        "--seeds", type=_positive_int, default=16, help="seeds per comparison (default 16)"
+    )
+    pap.add_argument("--seed", type=_int, default=1, help="measurement-noise seed")
