@@ -15,7 +15,7 @@ import pytest
 import admc
 from admc.apps.cli import main
 from admc.apps.study import ProgressBar, Study, check_settings, load_study, run_study
-from admc.apps.study.store import TIMING
+from admc.apps.study.schema import TIMING
 
 ROOT = Path(__file__).resolve().parent.parent
 

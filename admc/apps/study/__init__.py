@@ -22,23 +22,15 @@ grid point's controller; :func:`run_study` writes one row per run (:mod:`.store`
 CSV, fsync per row, resumed by key after a kill) through local processes, a Dask scheduler or
 any executor; :func:`load` reads the rows back and :mod:`.results` summarises and plots them.
 
-Modules: :mod:`.spec` (declaration, identity), :mod:`.store` (the result file),
-:mod:`.runner` (runs, faults, executors), :mod:`.results` (summaries, figures), :mod:`.cli`.
+Modules: :mod:`.spec` (declaration, identity), :mod:`.settings` (setting names, controllers),
+:mod:`.schema` (the result columns), :mod:`.store` (the result file), :mod:`.runner` (runs,
+faults, executors), :mod:`.results` (summaries, figures), :mod:`.cli`.
 """
 
 from .results import best, heatmap, load, markdown, pareto, pareto_front, summary, write_report
 from .runner import ProgressBar, StudyError, run_chunk, run_point, run_study
-from .spec import (
-    CONTROLLERS,
-    Run,
-    Study,
-    build_controller,
-    check_names,
-    check_settings,
-    load_study,
-    study_from_dict,
-    valid_settings,
-)
+from .settings import build_controller, check_names, check_settings, valid_settings
+from .spec import CONTROLLERS, Run, Study, load_study, study_from_dict
 from .store import ResultFile, columns
 
 __all__ = [

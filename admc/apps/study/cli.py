@@ -38,7 +38,8 @@ def _need_file(args: argparse.Namespace) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from .spec import check_settings, load_study
+    from .settings import check_settings
+    from .spec import load_study
 
     study = load_study(_need_file(args))
     n = check_settings(study)

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import ProblemError
-from .store import IDENTITY, METRICS, OUTCOME, read
+from .schema import IDENTITY, METRICS, OUTCOME
+from .store import read
 
 
 def load(path: str | Path, keys: Collection[str] | None = None) -> Any:

@@ -2,7 +2,7 @@
 
 :func:`run_point` never raises: a run that raises, leaves the altitude envelope or passes its
 time limit returns a row with status ``error``, ``diverged`` or ``timeout`` and the error text.
-:func:`run_study` validates the whole study first (:func:`admc.study.spec.check_settings`),
+:func:`run_study` validates the whole study first (:func:`admc.study.settings.check_settings`),
 skips the runs whose key is in the result file, and writes each row as it arrives.
 """
 
@@ -22,8 +22,10 @@ import numpy as np
 
 from ...exceptions import AdmcError, ProblemError
 from ..interrupt import deferred_sigint, ignore_sigint
-from .spec import Run, Study, build_controller, check_settings
-from .store import ADAPTIVE, MARGINS, METRICS, ResultFile, columns
+from .schema import ADAPTIVE, MARGINS, METRICS
+from .settings import build_controller, check_settings
+from .spec import Run, Study
+from .store import ResultFile, columns
 
 
 class StudyError(AdmcError, RuntimeError):
@@ -203,7 +205,7 @@ def run_study(
     Parameters
     ----------
     study
-        Validated first (:func:`~admc.study.spec.check_settings`): a bad point stops the study
+        Validated first (:func:`~admc.study.settings.check_settings`): a bad point stops the study
         before its first run.
     out
         The result file (CSV, :mod:`admc.study.store`); created, or resumed: a run whose key is
@@ -250,28 +252,48 @@ def run_study(
 
         if progress is not None:
             progress(0, 0, len(todo))
-        n = workers or os.cpu_count() or 1
-        if executor is not None:
-            _drain(executor, todo, chunk, write)
-        elif scheduler is not None:
-            _dask(scheduler, todo, write)
-        elif n == 1 or len(todo) <= 1:
-            for r in todo:
-                write(run_point(r))
-        else:
-            pool = ProcessPoolExecutor(
-                max_workers=min(n, len(todo)),
-                mp_context=_pool_context(),
-                initializer=_worker_init,
-                initargs=(os.getpid(),),
-            )
-            try:
-                _drain(pool, todo, chunk, write)
-            except BaseException:  # Ctrl-C or a dead worker: drop the queue, keep the rows
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-            pool.shutdown()
+        _dispatch(todo, write, workers, scheduler, executor, chunk)
     return load(out, keys={r.key for r in runs})
+
+
+def _dispatch(
+    todo: list[Run],
+    write: Callable[[dict[str, Any]], None],
+    workers: int | None,
+    scheduler: str | None,
+    executor: Executor | None,
+    chunk: int,
+) -> None:
+    """Run ``todo`` on the executor, the Dask scheduler, this process or a local pool (in
+    that order of precedence, as :func:`run_study` documents), ``write`` -ing each row."""
+    n = workers or os.cpu_count() or 1
+    if executor is not None:
+        _drain(executor, todo, chunk, write)
+    elif scheduler is not None:
+        _dask(scheduler, todo, write)
+    elif n == 1 or len(todo) <= 1:
+        for r in todo:
+            write(run_point(r))
+    else:
+        _local_pool(todo, n, chunk, write)
+
+
+def _local_pool(
+    todo: list[Run], n: int, chunk: int, write: Callable[[dict[str, Any]], None]
+) -> None:
+    """``todo`` on a pool of at most ``n`` local worker processes (:func:`_worker_init`)."""
+    pool = ProcessPoolExecutor(
+        max_workers=min(n, len(todo)),
+        mp_context=_pool_context(),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+    try:
+        _drain(pool, todo, chunk, write)
+    except BaseException:  # Ctrl-C or a dead worker: drop the queue, keep the rows
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def _drain(
@@ -315,7 +337,7 @@ def _dask(scheduler: str, todo: list[Run], write: Callable[[dict[str, Any]], Non
 
 def summarize_statuses(statuses: Iterable[str]) -> dict[str, int]:
     """Count rows by status, every status named (0 when absent)."""
-    from .store import STATUSES
+    from .schema import STATUSES
 
     counts = dict.fromkeys(STATUSES, 0)
     for s in statuses:

@@ -1,16 +1,15 @@
 """A study's declaration: the TOML file, its validation, its runs and their identity.
 
 Everything here is checked before the first simulation: the file's shape (every key and type,
-with admc's :class:`~admc.ProblemError` naming the field), the setting names (against the
-signatures of the :mod:`admc.sim.loops` factories) and every grid point's controller (built once
-here, or rejected with the point, the value and the reason). docs/studies.md has the format.
+with admc's :class:`~admc.ProblemError` naming the field); the setting names (against the
+signatures of the :mod:`admc.sim.loops` factories) and every grid point's controller (built once,
+or rejected with the point, the value and the reason) are checked by :mod:`.settings`.
+docs/studies.md has the format.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import inspect
 import itertools
 import json
 import math
@@ -243,7 +242,7 @@ class Study:
         both = sorted(set(grid) & set(fixed))
         if both:
             raise ProblemError(f"grid.{both[0]}: also in fixed; give a setting in one place")
-        from .store import reserved_columns
+        from .schema import reserved_columns
 
         for key in [*grid, *fixed]:
             if key in reserved_columns(self) and key not in STUDY_SETTINGS:
@@ -354,7 +353,7 @@ def run_key(identity: Mapping[str, Any]) -> str:
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and validate a study TOML file (its shape; :func:`check_settings` builds the
+    """Read and validate a study TOML file (its shape; :func:`.settings.check_settings` builds the
     controllers).
 
     Raises
@@ -415,160 +414,3 @@ def study_from_dict(data: Mapping[str, Any], path: str | Path | None = None) -> 
         t_end=data.get("t_end"),
         description=data.get("description", ""),
     )
-
-
-# --- settings: names from the factories' signatures, values by building -----------------------
-
-
-def _params(func: Any, skip: tuple[str, ...] = ()) -> set[str]:
-    sig = inspect.signature(func)
-    return {
-        n
-        for n, p in sig.parameters.items()
-        if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and n not in ("self", *skip)
-    }
-
-
-def valid_settings(controller: str) -> dict[str, set[str]]:
-    """The setting names of a controller: ``{"": names, "supervisor": fields, ...}``.
-
-    Read from the signatures of :mod:`admc.sim.loops`' factory and the classes it passes its
-    keyword arguments on to, plus the study's own :data:`STUDY_SETTINGS`; a mapping setting
-    (``supervisor``, ``rls``, ``pid_tuning``, ``solver_settings``) lists its fields.
-    """
-    from ...adaptive import (
-        AdaptiveDMC,
-        ForceAdaptiveDMC,
-        ForceSupervisorConfig,
-        SupervisorConfig,
-    )
-    from ...dmc.controller import DMC
-    from ...estimation.rls import RLS
-    from ...models.pid import tune_altitude_pid
-    from ...sim.loops import admc_loop, dmc_loop
-
-    pid_fields = _params(tune_altitude_pid, ("params", "dt"))
-    internal = ("step_response", "nominal", "u0", "params", "constraints", "output_constraint")
-    objects = ("observer", "disturbance_response", "disturbance_output_response", "reference")
-    if controller == "pid":
-        return {"": pid_fields | {"dt", "t_end"}}
-    names = _params(DMC.__init__, (*internal, *objects, "z0"))
-    if controller == "dmc":
-        names |= _params(dmc_loop, ("params", "constraints"))
-    else:
-        names |= _params(admc_loop, ("params", "constraints"))
-        names |= _params(AdaptiveDMC.__init__, (*internal, *objects, "disturbance_model"))
-        names |= _params(ForceAdaptiveDMC.__init__, (*internal, *objects))
-    names |= set(STUDY_SETTINGS)
-    fields: dict[str, set[str]] = {"": names, "pid_tuning": pid_fields, "solver_settings": set()}
-    if controller == "admc":
-        fields["supervisor"] = {f.name for f in dataclasses.fields(SupervisorConfig)} | {
-            f.name for f in dataclasses.fields(ForceSupervisorConfig)
-        }
-        fields["rls"] = _params(RLS.__init__, ("n_params", "theta0"))
-    return fields
-
-
-def check_names(study: Study) -> None:
-    """Every setting name in ``grid`` and ``fixed`` is one the controller has; else a
-    :class:`ProblemError` naming it and listing the valid ones."""
-    valid = valid_settings(study.controller)
-    for where, table in (("grid", study.grid), ("fixed", study.fixed)):
-        for key in table:
-            head, _, sub = key.partition(".")
-            if sub:
-                if head not in valid or head == "":
-                    mappings = sorted(k for k in valid if k)
-                    raise ProblemError(
-                        f"{where}.{key}: {head} is not a table setting of the "
-                        f"{study.controller} controller (those are: {mappings})"
-                    )
-                if valid[head] and sub not in valid[head]:
-                    raise ProblemError(
-                        f"{where}.{key}: not a field of {head} (valid: {sorted(valid[head])})"
-                    )
-            elif key not in valid[""]:
-                raise ProblemError(
-                    f"{where}.{key}: not a setting of the {study.controller} controller "
-                    f"(valid: {', '.join(sorted(valid['']))})"
-                )
-
-
-def nest(settings: Mapping[str, Any]) -> dict[str, Any]:
-    """``{"supervisor.z_on": 3}`` -> ``{"supervisor": {"z_on": 3}}``."""
-    out: dict[str, Any] = {}
-    for key, value in settings.items():
-        head, _, sub = key.partition(".")
-        if sub:
-            out.setdefault(head, {})[sub] = value
-        else:
-            out[key] = value
-    return out
-
-
-def build_controller(controller: str, settings: Mapping[str, Any], dt: float) -> Any:
-    """The controller of one grid point (fresh: controllers keep state)."""
-    from ...dmc.problem import Constraints
-    from ...sim.loops import admc_loop, dmc_loop, pid_loop
-
-    kwargs = nest({k: v for k, v in settings.items() if k not in ("dt", "t_end")})
-    if controller == "pid":
-        return pid_loop(dt, **kwargs)
-    rate = kwargs.pop("climb_rate", None)
-    if rate is not None:
-        rate = _real("climb_rate", rate)
-        kwargs["constraints"] = Constraints(0.0, 20.0, -rate * dt, rate * dt)
-    if controller == "dmc":
-        return dmc_loop(dt=dt, **kwargs)
-    return admc_loop(dt=dt, **kwargs)
-
-
-def _describe_point(point: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k}={_short(v)}" for k, v in point.items()) or "(no grid)"
-
-
-def check_settings(study: Study, max_report: int = 3) -> int:
-    """Validate the settings before any run: names (:func:`check_names`), then every grid
-    point's controller is built.
-
-    Returns the number of grid points checked.
-
-    Raises
-    ------
-    ProblemError
-        An unknown name (with the valid ones), or the grid points whose controller cannot be
-        built, each with its values and the reason (the first ``max_report`` of them).
-    """
-    from ...sim.scenarios import SCENARIOS
-
-    check_names(study)
-    failures = []
-    n = 0
-    for point in study.grid_points():
-        n += 1
-        settings = study.settings(point)
-        try:
-            dt = _real("dt", settings.get("dt", study.dt))
-            t_end = _optional_real("t_end", settings.get("t_end", study.t_end))
-            for name in study.scenarios:
-                samples = (t_end or SCENARIOS[name].t_end) / dt
-                if not 1 <= samples <= 1e8:
-                    raise ProblemError(f"dt: t_end / dt = {samples:.3g} samples, need 1 to 1e8")
-            build_controller(study.controller, settings, dt)
-        except Exception as err:  # any failure to build is the point's fault: report it
-            failures.append(f"{_describe_point(point)}: {_reason(err)}")
-    if failures:
-        more = f" (and {len(failures) - max_report} more)" if len(failures) > max_report else ""
-        head = f"{len(failures)} of {n} grid points of {study.name} cannot be built: "
-        raise ProblemError(head + "; ".join(failures[:max_report]) + more)
-    return n
-
-
-def _reason(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    found = re.search(r"unexpected keyword argument '(\w+)'", text)
-    if isinstance(err, TypeError) and found:
-        return f"{found.group(1)}: not a setting here"
-    if isinstance(err, ProblemError):
-        return text
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
