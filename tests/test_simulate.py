@@ -320,7 +320,7 @@ def test_lean_loop_with_preview_and_hold_matches_too() -> None:
 
 
 def test_bench_simulate_rows_are_consistent() -> None:
-    from admc.apps.bench import solve as bench
+    from admc.apps.bench import simulate as bench
 
     (row,) = bench.simulate_throughput(loops=("PID",), scenarios=("hover",), repeats=2, t_end=1.0)
     assert (row.loop, row.scenario, row.steps, row.repeats) == ("PID", "hover", 40, 2)
@@ -335,7 +335,7 @@ def test_bench_simulate_rows_are_consistent() -> None:
 
 
 def test_bench_plant_times_every_variant() -> None:
-    from admc.apps.bench import solve as bench
+    from admc.apps.bench import plant as bench
 
     rows = bench.plant_timing(calls=300, warmup=10)
     names = [r.variant for r in rows]

@@ -373,10 +373,10 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _bench_adaptive(args: argparse.Namespace) -> int:
     from .bench import adaptive as bench_adaptive
-    from .bench import solve as bench
+    from .bench.common import machine
 
     steps = args.steps or 4000
-    print(f"admc bench adaptive — {bench.machine()}")
+    print(f"admc bench adaptive — {machine()}")
     print(f"AdaptiveDMC (RLS variant) p = c = 5, DAQP, {steps} closed-loop steps\n", flush=True)
     result = bench_adaptive.run(steps=steps)
     print(result.to_markdown())
@@ -386,7 +386,7 @@ def _bench_adaptive(args: argparse.Namespace) -> int:
 def _bench_peers(args: argparse.Namespace) -> int:
     from ..exceptions import ProblemError
     from .bench import peers as bench_peers
-    from .bench import solve as bench
+    from .bench.common import machine
 
     names = tuple(args.contender) if args.contender else None
     for name in names or ():
@@ -396,7 +396,7 @@ def _bench_peers(args: argparse.Namespace) -> int:
             )
     if args.plot and not Path(args.plot).resolve().parent.is_dir():  # before the sweep
         raise ProblemError(f"--plot: the folder of {args.plot} does not exist")
-    print(f"admc bench peers — {bench.machine()}")
+    print(f"admc bench peers — {machine()}")
     if args.scaling:
         steps = args.steps or 400
         print(f"p = 4c, c in {bench_peers.SCALING_C}, {steps} steps per point\n", flush=True)
@@ -459,6 +459,7 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what == "plant":
         return _bench_plant(args)
     from .bench import solve as bench
+    from .bench.common import machine
 
     if args.what == "adaptive":
         return _bench_adaptive(args)
@@ -472,7 +473,7 @@ def _bench(args: argparse.Namespace) -> int:
     horizons: tuple[tuple[int, int], ...] = (
         tuple(args.horizons) if args.horizons else bench.HORIZONS
     )
-    print(f"admc bench solve — {bench.machine()}")
+    print(f"admc bench solve — {machine()}")
     print(f"{args.steps} closed-loop steps per row; times of DMC.step after 50 warm-up steps\n")
     print(bench.MARKDOWN_HEAD, flush=True)
     tty = sys.stderr.isatty()
@@ -495,13 +496,14 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _bench_simulate(args: argparse.Namespace) -> int:
-    from .bench import solve as bench
+    from .bench import simulate as bench
+    from .bench.common import machine
 
     if args.solver and len(args.solver) > 1:
         raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
     solver = args.solver[0] if args.solver else None
     _check_solver(solver)
-    print(f"admc bench simulate — {bench.machine()}")
+    print(f"admc bench simulate — {machine()}")
     print(
         f"admc.simulate at dt = 25 ms, {args.t_end:g} s per run, median of {args.repeats} "
         f"repeats; DMC/ADMC backend {solver or 'default'}; shares of the wall time\n"
@@ -519,10 +521,11 @@ def _bench_simulate(args: argparse.Namespace) -> int:
 
 
 def _bench_plant(args: argparse.Namespace) -> int:
-    from .bench import solve as bench
+    from .bench import plant as bench
+    from .bench.common import machine
 
     if args.what == "plant":
-        print(f"admc bench plant — {bench.machine()}")
+        print(f"admc bench plant — {machine()}")
     print(f"Quadrotor.step per call (perf_counter_ns), {args.calls} calls after 500 warm-up\n")
     print(bench.PLANT_MARKDOWN_HEAD, flush=True)
     for row in bench.plant_timing(calls=args.calls):

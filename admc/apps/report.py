@@ -309,6 +309,7 @@ def write_report(
     from ..sim.simulate import simulate
     from . import paper
     from .bench import solve as bench
+    from .bench.common import machine
     from .figures import (
         case_figure,
         heatmap_figure,
@@ -572,7 +573,7 @@ def write_report(
         summary=summary,
         rls_rows=rls_rows,
         csvs=sorted(csvs),
-        machine=bench.machine(),
+        machine=machine(),
         bench_steps=bench_steps,
         studies=study_parts,
     )

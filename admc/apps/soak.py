@@ -155,7 +155,7 @@ def soak_adaptive(
     """:class:`admc.AdaptiveDMC` on the paper's ARX plant for ``steps`` samples (its history
     ring ``history_length`` long, default the controller's)."""
     from ..adaptive import MEASURED_RULE, AdaptiveDMC
-    from .bench.solve import CONSTRAINTS
+    from .bench.common import CONSTRAINTS
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 10:
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ...adaptive import MEASURED_RULE, AdaptiveDMC
-from .solve import CONSTRAINTS, PLANT_A, PLANT_B, _setpoint
+from .common import CONSTRAINTS, PLANT_A, PLANT_B, setpoint
 
 PARTS = ("rls", "poles", "supervisor", "model", "dmc", "record")
 
@@ -87,7 +87,7 @@ def _replay(
     step = ctl.step
     for k in range(steps):
         y = y_hist[-1]
-        sp = _setpoint(k)
+        sp = setpoint(k)
         n_updates = ctl.n_model_updates
         pending = ctl._pending
         t0 = time.perf_counter_ns()
