@@ -22,6 +22,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -146,6 +147,81 @@ def _finish(report: SoakReport, t0: float, switches: list[tuple[int, str]]) -> N
     report.min_switch_interval = _switch_intervals(switches)
 
 
+class _ArxWorld:
+    """The ARX soak's plant (eqs 6-7; a payload changes its gain) and its random events:
+    set-point jumps, step input disturbances, gain changes, stuck sensor stretches and NaN or
+    huge measurements, drawn from ``rng`` in chunks of 10,000 samples."""
+
+    a1, a2, b1 = -1.80, 0.8050, 0.0050
+    chunk = 10_000
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.y1 = self.y2 = 0.0
+        self.sp, self.d, self.gain = 0.0, 0.0, 1.0
+        self.stuck, self.stuck_value = 0, 0.0
+        self.noise = rng.normal(0.0, 0.005, self.chunk)
+        self.events = rng.random((self.chunk, 5))
+
+    def measure(self, k: int) -> float:
+        """Sample ``k``'s events (they change ``sp``, ``d``, ``gain``), then the measurement."""
+        rng = self.rng
+        j = k % self.chunk
+        if j == 0 and k:
+            self.noise = rng.normal(0.0, 0.005, self.chunk)
+            self.events = rng.random((self.chunk, 5))
+        ev = self.events[j]
+        if ev[0] < 2e-3:
+            self.sp = float(rng.uniform(-1.0, 1.0))
+        if ev[1] < 1e-3:
+            self.d = float(rng.choice([0.0, 0.0, 0.3, -0.3, 0.6]))
+        if ev[2] < 2e-4:
+            self.gain = float(rng.uniform(0.6, 1.6))  # a payload / thrust change on the ARX
+        if ev[3] < 1e-4 and not self.stuck:
+            self.stuck, self.stuck_value = int(rng.integers(200, 4000)), self.y1  # a frozen sensor
+        y = self.y1 + self.noise[j]
+        if self.stuck:  # the measurement repeats: no excitation, the RLS wind-up case
+            self.stuck -= 1
+            y = self.stuck_value
+        if ev[4] < 2e-5:
+            y = math.nan if ev[4] < 1e-5 else 1e300
+        return y
+
+    def advance(self, u: float) -> float:
+        """One sample of the plant under the input ``u`` and the disturbance; its new output."""
+        y_next = -self.a1 * self.y1 - self.a2 * self.y2 + self.b1 * self.gain * (u + self.d)
+        self.y2, self.y1 = self.y1, y_next
+        return y_next
+
+
+def _guarded_step(
+    report: SoakReport, k: int, ctl: Any, y: float, sp: float, u_prev: float, cons: Any
+) -> float:
+    """``ctl.step(y, sp)``, counting what breaks the contract: an exception or a non-finite
+    input (both replaced by ``u_prev``), an input outside the box ``cons``."""
+    try:
+        u = ctl.step(y, sp)
+    except Exception as err:  # the contract: nothing raises; counted, and the loop goes on
+        report.exceptions += 1
+        if not report.first_exception:
+            report.first_exception = f"step {k}: {type(err).__name__}: {err}"
+        u = u_prev
+    if not math.isfinite(u):
+        report.non_finite_inputs += 1
+        u = u_prev
+    elif not (cons.u_min - 1e-9 <= u <= cons.u_max + 1e-9):
+        report.outside_box += 1
+    return u
+
+
+def _check_covariance(report: SoakReport, rls: Any) -> None:
+    """The RLS covariance's smallest eigenvalue, asymmetry and trace, into ``report``."""
+    P = rls.P
+    report.min_eig_P = min(report.min_eig_P, float(np.linalg.eigvalsh(P).min()))
+    report.max_asym_P = max(report.max_asym_P, float(np.abs(P - P.T).max()))
+    report.max_trace_P = max(report.max_trace_P, rls.trace_P)
+
+
 def soak_adaptive(
     steps: int = 1_000_000,
     seed: int = 0,
@@ -173,58 +249,19 @@ def soak_adaptive(
     cons = CONSTRAINTS
     report = SoakReport("AdaptiveDMC on the ARX", steps, 0.0, dwell=MEASURED_RULE.dwell)
     report.trace_max = ctl.rls.trace_max
-    a1, a2, b1 = -1.80, 0.8050, 0.0050
-    y1 = y2 = 0.0
+    world = _ArxWorld(rng)
     u_prev = 0.0
-    sp, d, gain = 0.0, 0.0, 1.0
-    stuck, stuck_value = 0, 0.0
-    chunk = 10_000
-    noise = rng.normal(0.0, 0.005, chunk)
-    events = rng.random((chunk, 5))
     t0 = time.perf_counter()
     gc.collect()
     for k in range(steps):
-        j = k % chunk
-        if j == 0 and k:
-            noise = rng.normal(0.0, 0.005, chunk)
-            events = rng.random((chunk, 5))
-        ev = events[j]
-        if ev[0] < 2e-3:
-            sp = float(rng.uniform(-1.0, 1.0))
-        if ev[1] < 1e-3:
-            d = float(rng.choice([0.0, 0.0, 0.3, -0.3, 0.6]))
-        if ev[2] < 2e-4:
-            gain = float(rng.uniform(0.6, 1.6))  # a payload / thrust change on the ARX
-        if ev[3] < 1e-4 and not stuck:
-            stuck, stuck_value = int(rng.integers(200, 4000)), y1  # a frozen sensor
-        y = y1 + noise[j]
-        if stuck:  # the measurement repeats: no excitation, the RLS wind-up case
-            stuck -= 1
-            y = stuck_value
-        if ev[4] < 2e-5:
-            y = math.nan if ev[4] < 1e-5 else 1e300
-        try:
-            u = ctl.step(y, sp)
-        except Exception as err:  # the contract: nothing raises; counted, and the loop goes on
-            report.exceptions += 1
-            if not report.first_exception:
-                report.first_exception = f"step {k}: {type(err).__name__}: {err}"
-            u = u_prev
-        if not math.isfinite(u):
-            report.non_finite_inputs += 1
-            u = u_prev
-        elif not (cons.u_min - 1e-9 <= u <= cons.u_max + 1e-9):
-            report.outside_box += 1
-        y_next = -a1 * y1 - a2 * y2 + b1 * gain * (u + d)
-        y2, y1 = y1, y_next
+        y = world.measure(k)
+        u = _guarded_step(report, k, ctl, y, world.sp, u_prev, cons)
+        y_next = world.advance(u)
         if not abs(y_next) <= ARX_ENVELOPE:  # the plant's true output (NaN counts)
             report.outside_envelope += 1
         u_prev = u
         if k % 1000 == 0:
-            P = ctl.rls.P
-            report.min_eig_P = min(report.min_eig_P, float(np.linalg.eigvalsh(P).min()))
-            report.max_asym_P = max(report.max_asym_P, float(np.abs(P - P.T).max()))
-            report.max_trace_P = max(report.max_trace_P, ctl.rls.trace_P)
+            _check_covariance(report, ctl.rls)
         _checkpoint(report, k, steps, progress, 50_000)
     _finish(report, t0, ctl.switch_times)
     report.notes = {
