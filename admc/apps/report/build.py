@@ -81,7 +81,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
     study_frames = tuning_studies.load(studies)  # read errors before any work
     root = prepare(out)
     from .. import paper
-    from ..bench.solve import machine
+    from ..bench.common import machine
 
     cases_run = tuple(stat_cases) if stat_cases is not None else paper.STAT_CASES
     settings = (seeds, trace_seed, cases_run, t_end_fine, heatmap_p, heatmap_r, margins_n_freq)
