@@ -543,8 +543,7 @@ def test_a_refused_step_changes_nothing() -> None:
 
 
 def test_codegen_falls_back_without_a_working_compiler(tmp_path, monkeypatch) -> None:
-    from admc.models import codegen
-    from admc.models.quadrotor import plant_step_function
+    from admc.models.quadrotor import codegen, plant_step_function
 
     f = plant_step_function(P)
     monkeypatch.setenv("ADMC_CACHE_DIR", str(tmp_path))
@@ -559,8 +558,7 @@ def test_codegen_falls_back_without_a_working_compiler(tmp_path, monkeypatch) ->
 
 
 def test_codegen_caches_the_library_by_source(tmp_path, monkeypatch) -> None:
-    from admc.models import codegen
-    from admc.models.quadrotor import plant_step_function
+    from admc.models.quadrotor import codegen, plant_step_function
 
     if codegen.compiler() is None:
         pytest.skip("no C compiler on the path")
@@ -602,8 +600,7 @@ def test_plant_step_function_is_the_textbook_step(
 ) -> None:
     """plant_step_function, on CasADi's evaluator and compiled, against limit-then-RK4 written
     out with np.linalg.solve and the RK4 Function (to 1e-12)."""
-    from admc.models import codegen
-    from admc.models.quadrotor import plant_step_function
+    from admc.models.quadrotor import codegen, plant_step_function
 
     x = hover_state(1.0)
     x[3:12] = attitude  # angles, velocities and body rates
