@@ -42,9 +42,9 @@ if TYPE_CHECKING:
     )
     from .dmc.qp import build_qp
     from .dmc.solve import DMCSolution, available_solvers, solve
-    from .estimation.rls import RLS, ARXRegressor
+    from .estimation.rls import RLS
     from .models import linear
-    from .models.arx import ARXModel, step_response_function
+    from .models.arx import ARXModel, ARXRegressor, step_response_function
     from .models.identification import fit_percent, identify_arx, identify_plant, select_order
     from .models.pid import PID, PIDGains, tune_altitude_pid
     from .models.quadrotor import Quadrotor, QuadrotorParams, linearize
@@ -62,7 +62,7 @@ _LAZY: dict[str, str] = {
     "linear": "models.linear",
     "study": "apps.study",
     **dict.fromkeys(("AdaptiveDMC", "Supervisor", "SupervisorConfig"), "adaptive"),
-    **dict.fromkeys(("ARXModel", "step_response_function"), "models.arx"),
+    **dict.fromkeys(("ARXModel", "ARXRegressor", "step_response_function"), "models.arx"),
     "DMC": "dmc.controller",
     **dict.fromkeys(
         ("fit_percent", "identify_arx", "identify_plant", "select_order"), "models.identification"
@@ -82,7 +82,7 @@ _LAZY: dict[str, str] = {
     ),
     "build_qp": "dmc.qp",
     **dict.fromkeys(("Quadrotor", "QuadrotorParams", "linearize"), "models.quadrotor"),
-    **dict.fromkeys(("RLS", "ARXRegressor"), "estimation.rls"),
+    "RLS": "estimation.rls",
     **dict.fromkeys(("SAMPLING_TIMES", "SCENARIOS", "Scenario"), "sim.scenarios"),
     "simulate": "sim.simulate",
     **dict.fromkeys(("DMCSolution", "available_solvers", "solve"), "dmc.solve"),

@@ -21,10 +21,9 @@ from admc.estimation.rls import (
     PAPER_LAMBDA,
     PAPER_RHO,
     RLS,
-    ARXRegressor,
-    arx_regressors,
 )
 from admc.exceptions import ProblemError
+from admc.models.arx import ARXRegressor, arx_regressors
 
 #: The paper's identified model, eqs. (6)-(7): theta = [a1, a2, b1].
 THETA_PAPER = np.array([-1.811, 0.8147, 0.0044])

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..estimation.rls import RLS, ARXRegressor
+from ..estimation.rls import RLS
+from ..models.arx import ARXRegressor
 from ..models.identification import excitation, identify_arx
 from ..models.pid import altitude_pid
 from ..models.quadrotor import Quadrotor

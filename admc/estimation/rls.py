@@ -52,7 +52,7 @@ Non-finite samples are rejected (counted in :attr:`RLS.n_rejected`) and leave th
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -65,8 +65,6 @@ __all__ = [
     "PAPER_LAMBDA",
     "PAPER_RHO",
     "RLS",
-    "ARXRegressor",
-    "arx_regressors",
 ]
 
 #: Forgetting factor tuned in the paper (§3.1).
@@ -90,6 +88,8 @@ _MAX_NORM2 = MAX_MAGNITUDE * MAX_MAGNITUDE
 
 
 #: The largest number of parameters (or ARX order) accepted: the update is O(n²) Python.
+#: ``admc.models.arx.MAX_PARAMS`` is the same bound for the regressors (not imported from there:
+#: this module loads neither CasADi nor SciPy).
 MAX_PARAMS = 10_000
 
 
@@ -262,7 +262,7 @@ class RLS:
 
         :math:`\\lambda = 0.97`, :math:`\\rho = 10^6`, :math:`\\hat\\theta(0) = [1, 1, 0]`
         (§3.1: "initial estimates = 1 for the poles"; :math:`b_1(0) = 0` by eq. (13)).
-        Use with :class:`ARXRegressor` ``(2, 1)``.
+        Use with :class:`admc.models.arx.ARXRegressor` ``(2, 1)``.
         """
         return cls(3, PAPER_LAMBDA, PAPER_RHO, PAPER_ARX_THETA0, trace_max=trace_max)
 
@@ -418,112 +418,3 @@ class RLS:
             f"trace_max={self._trace_max!r}, n_updates={self._n_updates}, "
             f"n_rejected={self._n_rejected})"
         )
-
-
-class ARXRegressor:
-    """Regressor of the ARX model, eqs. (3)-(5), built online from past outputs and inputs.
-
-    With :math:`\\theta = [a_1, \\dots, a_{n_a}, b_1, \\dots, b_{n_b}]`,
-
-    .. math::
-
-        \\varphi(k) = [-y(k-1), \\dots, -y(k-n_a),\\; u(k-1), \\dots, u(k-n_b)]^\\top,
-        \\qquad y(k) = \\varphi(k)^\\top\\theta + e(k),
-
-    which is :math:`A(z)y = B(z)u + e` with :math:`A = 1 + a_1z^{-1} + \\dots`,
-    :math:`B = b_1z^{-1} + \\dots`. For the paper's model, eqs. (6)-(7), ``na=2, nb=1``.
-
-    Use per sample :math:`k`: ``phi = reg.phi()`` (uses data up to :math:`k-1`), then
-    ``rls.update(phi, y_k)``, decide :math:`u(k)`, then ``reg.push(y_k, u_k)``.
-
-    Parameters
-    ----------
-    na, nb
-        Orders of :math:`A` and :math:`B` (``na >= 0``, ``nb >= 0``, ``na + nb >= 1``).
-    y_init, u_init
-        Value assumed for every sample before the first :meth:`push` (default 0).
-    """
-
-    __slots__ = ("_buf", "_na", "_nb")
-
-    def __init__(self, na: int, nb: int, *, y_init: float = 0.0, u_init: float = 0.0) -> None:
-        self._na = _positive_int("na", na, 0)
-        self._nb = _positive_int("nb", nb, 0)
-        if self._na + self._nb < 1:
-            raise ProblemError("na, nb: na + nb must be >= 1")
-        y0 = _real("y_init", y_init)
-        u0 = _real("u_init", u_init)
-        if not math.isfinite(y0):
-            raise ProblemError(f"y_init: must be finite, got {y_init!r}")
-        if not math.isfinite(u0):
-            raise ProblemError(f"u_init: must be finite, got {u_init!r}")
-        self._buf = np.concatenate([np.full(self._na, -y0), np.full(self._nb, u0)])
-
-    @property
-    def na(self) -> int:
-        """Order of :math:`A(z)`."""
-        return self._na
-
-    @property
-    def nb(self) -> int:
-        """Order of :math:`B(z)`."""
-        return self._nb
-
-    @property
-    def n_params(self) -> int:
-        """:math:`n_a + n_b`, the length of :math:`\\varphi`."""
-        return self._na + self._nb
-
-    def phi(self) -> FloatArray:
-        """:math:`\\varphi(k)` from the pushed past (a fresh array, safe to keep)."""
-        return self._buf.copy()
-
-    def push(self, y: float, u: float) -> None:
-        """Record :math:`y(k)` and :math:`u(k)` so the next :meth:`phi` is :math:`\\varphi(k+1)`."""
-        na, buf = self._na, self._buf
-        if na:
-            buf[1:na] = buf[: na - 1]
-            buf[0] = -float(y)
-        if self._nb:
-            buf[na + 1 :] = buf[na:-1]
-            buf[na] = float(u)
-
-    def __repr__(self) -> str:
-        return f"ARXRegressor(na={self._na}, nb={self._nb})"
-
-
-def arx_regressors(
-    u: ArrayLike | Sequence[float], y: ArrayLike | Sequence[float], na: int, nb: int
-) -> tuple[FloatArray, FloatArray]:
-    """Stack the ARX regressors of a record for batch least squares.
-
-    Parameters
-    ----------
-    u, y
-        Input and output records of equal length :math:`N`.
-    na, nb
-        Orders of :math:`A(z)` and :math:`B(z)`, as for :class:`ARXRegressor`.
-
-    Returns
-    -------
-    Phi : numpy.ndarray
-        Shape ``(N - m, na + nb)`` with :math:`m = \\max(n_a, n_b)`; row :math:`j` is
-        :math:`\\varphi(m + j)^\\top` (only samples whose whole past is in the record).
-    Y : numpy.ndarray
-        Shape ``(N - m,)``, :math:`Y_j = y(m + j)`, so that ``Y ≈ Phi @ theta``.
-    """
-    na_i = _positive_int("na", na, 0)
-    nb_i = _positive_int("nb", nb, 0)
-    if na_i + nb_i < 1:
-        raise ProblemError("na, nb: na + nb must be >= 1")
-    u_a = np.array(vector("u", u, max_abs=MAX_MAGNITUDE))
-    y_a = np.array(vector("y", y, max_abs=MAX_MAGNITUDE))
-    if u_a.shape != y_a.shape:
-        raise ProblemError(f"u, y: lengths differ ({u_a.size} != {y_a.size})")
-    m = max(na_i, nb_i)
-    n_rows = y_a.size - m
-    if n_rows < 1:
-        raise ProblemError(f"y: needs more than max(na, nb) = {m} samples, got {y_a.size}")
-    cols = [-y_a[m - i : m - i + n_rows] for i in range(1, na_i + 1)]
-    cols += [u_a[m - i : m - i + n_rows] for i in range(1, nb_i + 1)]
-    return np.column_stack(cols), y_a[m:].copy()

@@ -9,11 +9,17 @@
 The step response is built once per ``(n_a, n_b, n)`` as a CasADi ``Function`` of
 :math:`\\theta = [a_1 \\dots a_{n_a}, b_1 \\dots b_{n_b}]` and re-evaluated whenever the
 parameters change: the adaptive controller hands it the RLS estimate every sample.
+
+The regressor form of eqs (3)-(5), :math:`y(k) = \\varphi(k)^\\top\\theta + e(k)` (eq. (8)), is
+built online by :class:`ARXRegressor` (for RLS, :mod:`admc.estimation.rls`) and stacked over a
+record by :func:`arx_regressors` (for batch least squares, :mod:`admc.models.identification`).
 """
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -23,10 +29,13 @@ import casadi as ca
 if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
     import control
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import logm
 
 from .._validate import MAX_MAGNITUDE, integer, real, vector
 from ..exceptions import ProblemError
+
+FloatArray = NDArray[np.float64]
 
 #: The paper's identified model, eqs (6)-(7), sampled at 0.025 s (§4).
 PAPER_A = (-1.811, 0.8147)
@@ -37,6 +46,9 @@ PAPER_DT = 0.025
 MAX_STEP_SAMPLES = 100_000
 #: The highest polynomial order accepted.
 MAX_ORDER = 1000
+#: The largest ARX order (or number of parameters) :class:`ARXRegressor` and
+#: :func:`arx_regressors` accept: ``admc.estimation.rls.MAX_PARAMS``, the bound of RLS.
+MAX_PARAMS = 10_000
 
 
 @lru_cache(maxsize=64)
@@ -267,3 +279,115 @@ class ARXModel:
 
         u = np.array(vector("u", np.ravel(u) if isinstance(u, np.ndarray) else u))
         return np.asarray(lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], u), dtype=np.float64)
+
+
+class ARXRegressor:
+    """Regressor of the ARX model, eqs. (3)-(5), built online from past outputs and inputs.
+
+    With :math:`\\theta = [a_1, \\dots, a_{n_a}, b_1, \\dots, b_{n_b}]`,
+
+    .. math::
+
+        \\varphi(k) = [-y(k-1), \\dots, -y(k-n_a),\\; u(k-1), \\dots, u(k-n_b)]^\\top,
+        \\qquad y(k) = \\varphi(k)^\\top\\theta + e(k),
+
+    which is :math:`A(z)y = B(z)u + e` with :math:`A = 1 + a_1z^{-1} + \\dots`,
+    :math:`B = b_1z^{-1} + \\dots`. For the paper's model, eqs. (6)-(7), ``na=2, nb=1``.
+
+    Use per sample :math:`k`: ``phi = reg.phi()`` (uses data up to :math:`k-1`), then
+    ``rls.update(phi, y_k)``, decide :math:`u(k)`, then ``reg.push(y_k, u_k)``.
+
+    Parameters
+    ----------
+    na, nb
+        Orders of :math:`A` and :math:`B` (``na >= 0``, ``nb >= 0``, ``na + nb >= 1``).
+    y_init, u_init
+        Value assumed for every sample before the first :meth:`push` (default 0).
+    """
+
+    __slots__ = ("_buf", "_na", "_nb")
+
+    def __init__(self, na: int, nb: int, *, y_init: float = 0.0, u_init: float = 0.0) -> None:
+        self._na, self._nb = _regressor_orders(na, nb)
+        y0 = real("y_init", y_init, allow_inf=True)
+        u0 = real("u_init", u_init, allow_inf=True)
+        if not math.isfinite(y0):
+            raise ProblemError(f"y_init: must be finite, got {y_init!r}")
+        if not math.isfinite(u0):
+            raise ProblemError(f"u_init: must be finite, got {u_init!r}")
+        self._buf = np.concatenate([np.full(self._na, -y0), np.full(self._nb, u0)])
+
+    @property
+    def na(self) -> int:
+        """Order of :math:`A(z)`."""
+        return self._na
+
+    @property
+    def nb(self) -> int:
+        """Order of :math:`B(z)`."""
+        return self._nb
+
+    @property
+    def n_params(self) -> int:
+        """:math:`n_a + n_b`, the length of :math:`\\varphi`."""
+        return self._na + self._nb
+
+    def phi(self) -> FloatArray:
+        """:math:`\\varphi(k)` from the pushed past (a fresh array, safe to keep)."""
+        return self._buf.copy()
+
+    def push(self, y: float, u: float) -> None:
+        """Record :math:`y(k)` and :math:`u(k)` so the next :meth:`phi` is :math:`\\varphi(k+1)`."""
+        na, buf = self._na, self._buf
+        if na:
+            buf[1:na] = buf[: na - 1]
+            buf[0] = -float(y)
+        if self._nb:
+            buf[na + 1 :] = buf[na:-1]
+            buf[na] = float(u)
+
+    def __repr__(self) -> str:
+        return f"ARXRegressor(na={self._na}, nb={self._nb})"
+
+
+def arx_regressors(
+    u: ArrayLike | Sequence[float], y: ArrayLike | Sequence[float], na: int, nb: int
+) -> tuple[FloatArray, FloatArray]:
+    """Stack the ARX regressors of a record for batch least squares.
+
+    Parameters
+    ----------
+    u, y
+        Input and output records of equal length :math:`N`.
+    na, nb
+        Orders of :math:`A(z)` and :math:`B(z)`, as for :class:`ARXRegressor`.
+
+    Returns
+    -------
+    Phi : numpy.ndarray
+        Shape ``(N - m, na + nb)`` with :math:`m = \\max(n_a, n_b)`; row :math:`j` is
+        :math:`\\varphi(m + j)^\\top` (only samples whose whole past is in the record).
+    Y : numpy.ndarray
+        Shape ``(N - m,)``, :math:`Y_j = y(m + j)`, so that ``Y ≈ Phi @ theta``.
+    """
+    na_i, nb_i = _regressor_orders(na, nb)
+    u_a = np.array(vector("u", u, max_abs=MAX_MAGNITUDE))
+    y_a = np.array(vector("y", y, max_abs=MAX_MAGNITUDE))
+    if u_a.shape != y_a.shape:
+        raise ProblemError(f"u, y: lengths differ ({u_a.size} != {y_a.size})")
+    m = max(na_i, nb_i)
+    n_rows = y_a.size - m
+    if n_rows < 1:
+        raise ProblemError(f"y: needs more than max(na, nb) = {m} samples, got {y_a.size}")
+    cols = [-y_a[m - i : m - i + n_rows] for i in range(1, na_i + 1)]
+    cols += [u_a[m - i : m - i + n_rows] for i in range(1, nb_i + 1)]
+    return np.column_stack(cols), y_a[m:].copy()
+
+
+def _regressor_orders(na: object, nb: object) -> tuple[int, int]:
+    """Orders of a regressor: ``na, nb >= 0`` (at most :data:`MAX_PARAMS`), ``na + nb >= 1``."""
+    na_i = integer("na", na, low=0, high=MAX_PARAMS)
+    nb_i = integer("nb", nb, low=0, high=MAX_PARAMS)
+    if na_i + nb_i < 1:
+        raise ProblemError("na, nb: na + nb must be >= 1")
+    return na_i, nb_i

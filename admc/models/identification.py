@@ -10,9 +10,8 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import MAX_MAGNITUDE, choice, integer, real
-from ..estimation.rls import arx_regressors
 from ..exceptions import ProblemError
-from .arx import ARXModel
+from .arx import ARXModel, arx_regressors
 from .pid import PID, altitude_pid
 from .quadrotor import Quadrotor
 
