@@ -263,14 +263,32 @@ def cascade_margins(
     """
     import control
 
-    from .pid import pid_transfer_functions
-
     params = params or QuadrotorParams()
     outer = cascade.outer
     dmc = getattr(outer, "dmc", outer)
     gains = cascade.inner.gains
     dt = gains.dt
     observer = getattr(outer, "observer", None)
+    feed_forward, mode_alpha = _analysed_mode(outer, observer, feed_forward)
+    dmc_ss = dmc_state_space(dmc, dt, alpha=mode_alpha)
+    syss, conns = _cascade_blocks(dmc_ss, gains, params, observer if feed_forward else None, dt)
+    loops = {
+        "outer": _open_loop(syss, conns, ("dmc.cmd", "pid_r.cmd"), dt),
+        "sensor": _open_loop(syss, conns, ("plant.h", "sensor.h"), dt),
+    }
+    closed = control.feedback(loops["sensor"], 1, sign=-1)
+    return CascadeMargins(
+        outer=_margins(loops["outer"], dt, n_freq),
+        sensor=_margins(loops["sensor"], dt, n_freq),
+        spectral_radius=_spectral_radius(closed),
+    )
+
+
+def _analysed_mode(
+    outer: Any, observer: Any, feed_forward: bool | None
+) -> tuple[bool, float | None]:
+    """The mode :func:`cascade_margins` analyses: ``(feed_forward, alpha)``, ``alpha`` being
+    that mode's α when a mode is asked for, else ``None`` (the DMC's α as it stands)."""
     mode_alpha = None  # default: the DMC's α as it stands (the mode it is in)
     if feed_forward is None:
         feed_forward = observer is not None and (
@@ -279,7 +297,23 @@ def cascade_margins(
     elif observer is not None:  # a mode asked for: that mode's α
         attr = "alpha_disturbance" if feed_forward else "alpha_nominal"
         mode_alpha = getattr(outer, attr, None)
-    dmc_ss = dmc_state_space(dmc, dt, alpha=mode_alpha)
+    return feed_forward, mode_alpha
+
+
+def _cascade_blocks(
+    dmc_ss: control.StateSpace,
+    gains: PIDGains,
+    params: QuadrotorParams,
+    observer: Any,
+    dt: float,
+) -> tuple[list[Any], list[list[str]]]:
+    """The cascade's blocks and their connections for ``control.interconnect``, the two
+    cuts left open: the DMC, the PID's two halves, the plant, the sensor and, when
+    ``observer`` is given (the estimate fed forward), the force observer."""
+    import control
+
+    from .pid import pid_transfer_functions
+
     cr, cy = pid_transfer_functions(gains)
     num_g, den_g = _plant_polynomials(params, dt)
     syss = [
@@ -297,35 +331,35 @@ def cascade_margins(
         ["pid.uy", "pid_y.uy"],
         ["plant.u1", "pid.u1"],
     ]
-    if feed_forward and observer is not None:
+    if observer is not None:
         obs_ss = observer_state_space(observer)
         syss.append(control.ss(obs_ss, inputs=["y", "u1"], outputs=["d"], name="observer"))
         conns += [["dmc.d", "observer.d"], ["observer.y", "sensor.y"], ["observer.u1", "pid.u1"]]
     # with no observer, dmc.d is left as an external input (zero) and ignored below
+    return syss, conns
 
-    def open_loop(cut: tuple[str, str]) -> control.StateSpace:
-        """The loop cut between ``cut[0]`` (a signal) and ``cut[1]`` (the input it fed):
-        the transfer from that input round to that signal, as negative feedback."""
-        closed = [["pid_r.cmd", "dmc.cmd"], ["sensor.h", "plant.h"]]
-        links = conns + [c for c in closed if c[0] != cut[1]]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sys = control.interconnect(syss, connections=links, inplist=[cut[1]], outlist=[cut[0]])
-        return -control.ss(sys.A, sys.B, sys.C, sys.D, dt)
 
-    loops = {
-        "outer": open_loop(("dmc.cmd", "pid_r.cmd")),
-        "sensor": open_loop(("plant.h", "sensor.h")),
-    }
-    closed = control.feedback(loops["sensor"], 1, sign=-1)
+def _open_loop(
+    syss: list[Any], conns: list[list[str]], cut: tuple[str, str], dt: float
+) -> control.StateSpace:
+    """The loop cut between ``cut[0]`` (a signal) and ``cut[1]`` (the input it fed):
+    the transfer from that input round to that signal, as negative feedback."""
+    import control
+
+    closed = [["pid_r.cmd", "dmc.cmd"], ["sensor.h", "plant.h"]]
+    links = conns + [c for c in closed if c[0] != cut[1]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sys = control.interconnect(syss, connections=links, inplist=[cut[1]], outlist=[cut[0]])
+    return -control.ss(sys.A, sys.B, sys.C, sys.D, dt)
+
+
+def _spectral_radius(closed: control.StateSpace) -> float:
+    """Largest closed-loop pole modulus, leaving out the unobservable modes at exactly 1."""
     eigvals, vectors = np.linalg.eig(np.asarray(closed.A))
     # leave out the modes at exactly 1 that no output sees: eq. (19) makes a constant added to
     # the free response (and the matching input) invisible, so they are internal invariances
     seen = np.abs(np.asarray(closed.C) @ vectors).ravel() > 1e-9 * np.abs(vectors).max(axis=0)
     keep = ~((np.abs(eigvals - 1.0) < 1e-9) & ~seen)
     radii = np.abs(eigvals[keep])
-    return CascadeMargins(
-        outer=_margins(loops["outer"], dt, n_freq),
-        sensor=_margins(loops["sensor"], dt, n_freq),
-        spectral_radius=float(radii.max()) if radii.size else 0.0,
-    )
+    return float(radii.max()) if radii.size else 0.0
