@@ -15,84 +15,32 @@ At each sample :math:`k` the controller
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import toeplitz
-from scipy.linalg.lapack import dposv as _dposv
 
 import solvers
 from solvers import Status
 
-from .._validate import boolean, instance, integer, optional, real, settings, vector
-from ..exceptions import ProblemError, SolverError
-from .problem import (
-    MAX_HORIZON,
-    Constraints,
-    DMCProblem,
-    OutputConstraint,
-    reference_trajectory,
-)
-from .qp import clip_moves, constraint_bounds, constraint_matrix
-from .solve import (
-    CLOSED_FORM_TOL,
-    CLOSED_FORMS,
-    ClosedFormStatus,
-    check_solver_name,
-    resolve_solver,
-    translate_errors,
-)
+from .._validate import optional, real
+from ..exceptions import ProblemError
+from .auxiliary import AuxiliaryOutput
+from .construct import check_arguments, make_backend
+from .fallbacks import FALLBACKS, ITERATE_TOL, fallback_moves
+from .known_inputs import KnownInputs, disturbance_vector
+from .prepared import ModelPreparer, ModelSwap, PreparedModel
+from .problem import Constraints, OutputConstraint, reference_trajectory
+from .qp import box_center_radius, clip_moves, constraint_bounds, constraint_matrix
+from .solve import CLOSED_FORM_TOL, CLOSED_FORMS, ClosedFormStatus
+
+__all__ = ["DMC", "FALLBACKS", "ITERATE_TOL", "MAX_MAGNITUDE", "PreparedModel"]
 
 #: Measurements and set-points at or beyond this magnitude (or NaN) are not acted on: the input
 #: is held and :attr:`DMC.n_invalid` counts them. Below it no step can overflow float64.
 MAX_MAGNITUDE = 1e100
 
-#: A max_iter/time_limit iterate is used if it violates no bound by more than this.
-ITERATE_TOL = 1e-6
 
-#: Fallback names, in the order they are tried when the QP gives no usable solution.
-FALLBACKS = ("shifted-plan", "clipped-closed-form", "hold")
-
-
-def _first_difference(z: np.ndarray, z_prev: float) -> np.ndarray:
-    """:math:`z(k+i) - z(k+i-1)` for ``i = 0 … h-1``, with :math:`z(k-1)` = ``z_prev``."""
-    dz = z.copy()
-    dz[1:] -= z[:-1]
-    dz[0] -= z_prev
-    return dz
-
-
-@dataclass(frozen=True, eq=False)
-class PreparedModel:
-    r"""A validated step-response model with its matrices, ready to swap into a :class:`DMC`
-    (:meth:`DMC.prepare_step_response`).
-
-    Attributes
-    ----------
-    s
-        :math:`s(1) \dots s(N)`.
-    s_ext
-        :math:`\mathbf s` extended (settled) to the free response's length.
-    G, Gt, neg_Gt
-        The dynamic matrix of eq. (19), its transpose and negated transpose.
-    H
-        The closed-form gain of eq. (20).
-    P
-        The QP Hessian :math:`G^\top G + rI` (positive definite: its Cholesky succeeded).
-    """
-
-    owner: object
-    s: np.ndarray
-    s_ext: np.ndarray
-    G: np.ndarray
-    Gt: np.ndarray
-    neg_Gt: np.ndarray
-    H: np.ndarray
-    P: np.ndarray
-
-
-class DMC:
+class DMC(ModelSwap, KnownInputs):
     """Dynamic Matrix Control with thrust and slew constraints, eqs (15)-(20).
 
     Parameters
@@ -165,92 +113,58 @@ class DMC:
         disturbance_response: np.ndarray | None = None,
         disturbance_output_response: np.ndarray | None = None,
     ) -> None:
-        constraints = Constraints() if constraints is None else constraints
-        instance("constraints", constraints, Constraints, "admc.Constraints or None")
-        if output_constraint is not None:
-            instance("output_constraint", output_constraint, OutputConstraint, "OutputConstraint")
-        u0 = real("u0", u0, max_abs=MAX_MAGNITUDE)
-        p = integer("p", p, high=MAX_HORIZON)  # before any array is sized by them
-        c = integer("c", c, high=MAX_HORIZON)
-        s_full = vector("step_response", step_response, min_length=1, max_abs=MAX_MAGNITUDE)
-        instance("solver", solver, str, "a solver name (str)")
-        fast_path = boolean("fast_path", fast_path)
-        solver_settings = settings("solver_settings", solver_settings)
-        if p < 1:
-            raise ProblemError(f"p, c: need 1 <= c <= p <= len(step_response); got p={p}")
-        if n_model is not None:
-            n_model = integer("n_model", n_model)
-            if not p <= n_model <= s_full.size:
-                raise ProblemError(
-                    f"n_model: need p <= n_model <= len(step_response); got n_model={n_model}, "
-                    f"p={p}, len={s_full.size}"
-                )
-            s_full = s_full[: int(n_model)]
-        # DMCProblem validates every field once; the loop then only checks finiteness.
-        proto = DMCProblem(s_full, p, c, r, 0.0, np.zeros(p), 0.0, u0, alpha, constraints)
-        check_solver_name(solver)
-        solver = resolve_solver(solver)
+        args = check_arguments(
+            step_response,
+            p,
+            c,
+            r,
+            alpha,
+            constraints,
+            solver,
+            n_model,
+            u0,
+            fast_path,
+            solver_settings,
+            output_constraint,
+        )
+        proto, constraints, solver = args.proto, args.constraints, args.solver
         self.p, self.c, self.r, self.alpha = proto.p, proto.c, proto.r, proto.alpha
         self.constraints = constraints
         self.solver = solver
-        self.fast_path = bool(fast_path)
+        self.fast_path = bool(args.fast_path)
         self._n = proto.step_response.size
         self._bounded = not constraints.is_unbounded or output_constraint is not None
         self._alpha_pow = proto.alpha ** np.arange(1, proto.p + 1)
-        self._u0 = float(u0)
+        self._u0 = float(args.u0)
         self._A = constraint_matrix(self.c)
-        # feasibility test in absolute terms: rows w = A du (+ u_prev on thrust rows) must lie in
-        # [mid - half, mid + half]; infinite bounds are clipped to 1e30 so mid, half stay finite
-        big = 1e30
-        lo = np.clip(
-            np.r_[np.full(self.c, constraints.u_min), np.full(self.c, constraints.du_min)],
-            -big,
-            big,
-        )
-        hi = np.clip(
-            np.r_[np.full(self.c, constraints.u_max), np.full(self.c, constraints.du_max)],
-            -big,
-            big,
-        )
-        self._mid = 0.5 * (lo + hi)
-        self._half = 0.5 * (hi - lo)
+        self._mid, self._half = box_center_radius(constraints, self.c)  # for _violation
         self._e = np.empty(self.p)
         self._py_check = self.c <= 16  # below this a Python loop beats numpy's call overhead
-        self._set_model(np.array(proto.step_response))
+        self._preparer = ModelPreparer(self._n, self.p, self.c, self.r)
+        self._install(self._preparer.build(np.array(proto.step_response, dtype=np.float64)))
         self._oc = output_constraint
+        self._aux: AuxiliaryOutput | None = None
         if output_constraint is not None:
-            self._setup_output_constraint(output_constraint, z0)
+            self._aux = AuxiliaryOutput(output_constraint, z0, self.c)
         self._d = 0.0
-        self._sd = self._disturbance_vector(
+        self._sd = disturbance_vector(
             "disturbance_response", disturbance_response, self._s_ext.size
         )
-        self._sdz = None
-        if output_constraint is not None:
-            self._sdz = self._disturbance_vector(
-                "disturbance_output_response", disturbance_output_response, self._zg.size
+        if self._aux is not None:
+            self._aux.sd = disturbance_vector(
+                "disturbance_output_response", disturbance_output_response, self._aux.g.size
             )
         self._backend: solvers.Solver | None = None
         if solver not in CLOSED_FORMS:
             lower, upper = constraint_bounds(constraints, self._u0, self.c)
-            if self._oc is not None:
-                self._A = np.vstack([self._A, self._Az])
-                lower, upper = np.r_[lower, self._zl], np.r_[upper, self._zu]
-                self._lower, self._upper = lower, upper
-                self._bind_output_views()
-                self._output_bounds()
-            with translate_errors():
-                try:
-                    self._backend = solvers.get_solver(solver, **solver_settings)
-                except solvers.ProblemError as err:  # name the field: solver_settings
-                    raise ProblemError(f"solver_settings: {err}") from err
-                try:
-                    qp = solvers.QP(self._P, np.zeros(self.c), self._A, lower, upper)
-                    self._backend.setup(qp)
-                except solvers.ProblemError as err:  # validated data the backend refuses
-                    raise ProblemError(
-                        f"solver: {solver!r} refuses this model ({err}); try another backend "
-                        "or rescale the step response"
-                    ) from err
+            if self._aux is not None:
+                self._A = np.vstack([self._A, self._aux.A])
+                lower, upper = np.r_[lower, self._aux.lower], np.r_[upper, self._aux.upper]
+                self._aux.bind(lower, upper, 2 * self.c)
+                self._aux.write_bounds()
+            self._backend = make_backend(
+                solver, args.solver_settings, self._P, self._A, lower, upper
+            )
             self._lower, self._upper = lower, upper
             self._lower_u, self._upper_u = lower[: self.c], upper[: self.c]
             self._t = np.empty(lower.size)
@@ -258,81 +172,11 @@ class DMC:
         self._bounds_step = -1
         self.reset(u=self._u0)
 
-    # -- auxiliary output (e.g. thrust) ------------------------------------------------------
-    def _setup_output_constraint(self, oc: OutputConstraint, z0: float) -> None:
-        z0 = real("z0", z0, max_abs=MAX_MAGNITUDE)
-        h = oc.horizon or self.c
-        g = oc.step_response
-        m = max(g.size, h + 1)
-        self._zg = np.r_[g, np.full(m - g.size, g[-1])]
-        Gz = np.asarray(toeplitz(self._zg[:h], np.zeros(self.c)), dtype=np.float64)
-        rows = [Gz]
-        self._z_rate = oc.n_rows == 2
-        if self._z_rate:  # z(k+i) - z(k+i-1): the first row differs from the measured z(k-1)
-            R = Gz.copy()
-            R[1:] -= Gz[:-1]
-            rows.append(R)
-        self._Az = np.vstack(rows)
-        self._Gz = Gz
-        self._zh = h
-        self._z_init = z0
-        self._zl = np.empty(self._Az.shape[0])
-        self._zu = np.empty(self._Az.shape[0])
-        self._z0 = np.full(m, z0)
-        self._ztmp = np.empty(m)
-        self._z_meas: float | None = None
-
+    # -- auxiliary output (e.g. thrust; admc.dmc.auxiliary) ------------------------------------
     def _z_free(self) -> tuple[np.ndarray, float]:
         r"""Free response :math:`z^{free}(k \dots k+h-1)` and :math:`z(k-1)`, feedback-corrected."""
-        z0 = self._z0
-        if self._z_meas is None:
-            return z0[1 : self._zh + 1], float(z0[0])
-        corr = self._z_meas - z0[0]
-        return z0[1 : self._zh + 1] + corr, self._z_meas
-
-    def _bind_output_views(self) -> None:
-        """Views into the QP bounds and the auxiliary free response, so that the per-sample
-        bounds are written by a few ufuncs with ``out=`` and no temporaries."""
-        h, k = self._zh, 2 * self.c
-        self._zv = self._z0[1 : h + 1]  # z0 is only ever changed in place
-        self._zf_buf = np.empty(h)
-        self._dz_buf = np.empty(h)
-        self._lz, self._uz = self._lower[k : k + h], self._upper[k : k + h]
-        self._lr, self._ur = self._lower[k + h : k + 2 * h], self._upper[k + h : k + 2 * h]
-
-    def _output_bounds(self) -> None:
-        r"""The auxiliary rows' bounds (after the 2c box rows) in ``self._lower``/``_upper``:
-        :math:`z_{min} - z^{free}` and, with rate rows, the same for its first difference."""
-        oc = self._oc
-        assert oc is not None
-        zf = self._zf_buf
-        z0 = self._z0
-        if self._z_meas is None:
-            np.copyto(zf, self._zv)
-            z_prev = float(z0[0])
-        else:
-            np.add(self._zv, self._z_meas - z0[0], out=zf)
-            z_prev = self._z_meas
-        np.subtract(oc.lower, zf, out=self._lz)
-        np.subtract(oc.upper, zf, out=self._uz)
-        if self._z_rate:
-            dz = self._dz_buf
-            np.subtract(zf[1:], zf[:-1], out=dz[1:])
-            dz[0] = zf[0] - z_prev
-            np.subtract(oc.rate_lower, dz, out=self._lr)
-            np.subtract(oc.rate_upper, dz, out=self._ur)
-
-    def _output_violation(self, du: np.ndarray) -> float:
-        oc = self._oc
-        assert oc is not None
-        zf, z_prev = self._z_free()
-        z = self._Gz @ du
-        z += zf
-        worst = max(0.0, oc.lower - z.min(), z.max() - oc.upper)
-        if self._z_rate:
-            dz = _first_difference(z, z_prev)
-            worst = max(worst, oc.rate_lower - dz.min(), dz.max() - oc.rate_upper)
-        return float(worst)
+        assert self._aux is not None
+        return self._aux.free()
 
     def record_output(self, z: float) -> None:
         """The auxiliary output measured this sample (e.g. the thrust the motors applied).
@@ -341,21 +185,8 @@ class DMC:
         eq. (19)'s :math:`y(k) - f(k|k)` does for the output. Non-finite values are ignored.
         """
         z = float(z)
-        if self._oc is not None and math.isfinite(z):
-            self._z_meas = z
-
-    # -- disturbance and known inputs (eq. 17) ------------------------------------------------
-    @staticmethod
-    def _disturbance_vector(name: str, value: np.ndarray | None, m: int) -> np.ndarray | None:
-        if value is None:
-            return None
-        v = vector(name, value, min_length=1, max_abs=MAX_MAGNITUDE)
-        # sd(1..) lands on y0[1..]: y0[i] += sd(i) Δd; y0[0] (now) is not changed
-        out = np.zeros(m)
-        n = min(v.size, m - 1)
-        out[1 : n + 1] = v[:n]
-        out[n + 1 :] = v[n - 1] if n < v.size else v[-1]
-        return out
+        if self._aux is not None and math.isfinite(z):
+            self._aux.z_meas = z
 
     def set_alpha(self, alpha: float) -> None:
         """Change eq. (16)'s reference-trajectory factor, ``0 <= alpha < 1`` (no QP data
@@ -363,181 +194,6 @@ class DMC:
         a = real("alpha", alpha, low=0.0, high=1.0, high_open=True)
         self.alpha = a
         self._alpha_pow = a ** np.arange(1, self.p + 1)
-
-    @property
-    def disturbance(self) -> float:
-        """The disturbance level :math:`d` last given to :meth:`feed_forward` (0 at reset)."""
-        return self._d
-
-    def feed_forward(self, d: float) -> None:
-        r"""Tell the controller the disturbance level :math:`d(k)` before this sample's
-        :meth:`step` (eq. 17's present term).
-
-        The prediction gets :math:`\mathbf s^d\,\Delta d(k)` with
-        :math:`\Delta d(k) = d(k) - d(k-1)`: :math:`y^0(k+i) \mathrel{+}= s^d(i)\Delta d(k)`. Needs
-        ``disturbance_response``; non-finite or huge values are ignored (nothing raises in
-        the loop).
-        """
-        if self._sd is None:
-            return
-        d = float(d)
-        if not abs(d) < MAX_MAGNITUDE:
-            return
-        delta = d - self._d
-        if delta:
-            self._y0 += self._sd * delta
-            if self._sdz is not None:
-                self._z0 += self._sdz * delta
-            self._d = d
-
-    def add_known_input(self, delta: float) -> None:
-        r"""An input change the controller did not choose but the plant gets (e.g. a dither),
-        applied from this sample on: the prediction gets :math:`\mathbf s\,\delta` (and the
-        auxiliary output :math:`\mathbf g\,\delta`), as a move would, but :attr:`u_prev` (the
-        controller's own input) is unchanged. Call it after :meth:`step`."""
-        delta = float(delta)
-        if not (abs(delta) < MAX_MAGNITUDE) or not delta:
-            return
-        tmp = self._tmp
-        np.multiply(self._s_ext, delta, out=tmp)
-        self._y0 += tmp
-        if self._oc is not None:
-            ztmp = self._ztmp
-            np.multiply(self._zg, delta, out=ztmp)
-            self._z0 += ztmp
-        self._hist[self._hpos] += delta
-
-    # -- model -----------------------------------------------------------------------------
-    def prepare_step_response(self, step_response: np.ndarray) -> PreparedModel:
-        r"""Validate a step response and build its matrices, without changing the controller.
-
-        Pure: returns a :class:`PreparedModel` (:math:`\mathbf s`, :math:`G`, :math:`H` of
-        eq. 20 and the QP Hessian :math:`G^\top G + rI`) that :meth:`set_step_response` swaps
-        in with no further factorisation. The adaptive controllers prepare a model on one
-        sample and swap it in on the next, so no single sample pays for both.
-
-        Raises
-        ------
-        ProblemError
-            Too short, non-finite or too large values, or :math:`G^\top G + rI` not positive
-            definite (its Cholesky factorisation fails).
-        """
-        if isinstance(step_response, PreparedModel):
-            if step_response.owner is not self._model_key:
-                raise ProblemError("step_response: prepared for another controller")
-            return step_response
-        s = vector("step_response", step_response, min_length=self._n, max_abs=MAX_MAGNITUDE)
-        return self._prepare(np.array(s[: self._n], dtype=np.float64))
-
-    def _prepare(self, s: np.ndarray) -> PreparedModel:
-        if not float(np.abs(s).max()) < MAX_MAGNITUDE:  # NaN fails too; G'G cannot overflow
-            raise ProblemError(
-                f"step_response: needs finite values below {MAX_MAGNITUDE:g} in magnitude"
-            )
-        s_ext = np.empty(self._m)
-        s_ext[: s.size] = s
-        s_ext[s.size :] = s[-1]
-        self._s0[1:] = s[: self.p]
-        G = self._s0[self._g_index]  # G_ij = s(i - j + 1), 0 above the diagonal (eq. 19)
-        Gt = np.ascontiguousarray(G.T)
-        P = Gt @ G
-        P.flat[:: self.c + 1] += self.r
-        # H = (G'G + rI)^-1 G' (eq. 20) by Cholesky (LAPACK dposv): its success proves the QP
-        # Hessian positive definite, so no eigen-check is needed downstream
-        _, H, info = _dposv(P, Gt)
-        if info != 0 or not math.isfinite(float(np.abs(H).max())):
-            raise ProblemError(
-                "step_response: G'G + rI is not positive definite (r = 0 needs G of full "
-                "column rank)"
-            )
-        s.setflags(write=False)
-        return PreparedModel(self._model_key, s, s_ext, G, Gt, -Gt, H, P)
-
-    def _set_model(self, s: np.ndarray) -> None:
-        # free-response vector covers k ... k+M-1 with M >= p+1; beyond N the response is settled
-        self._m = max(self._n, self.p + 1)
-        self._model_key = object()  # identifies this controller's prepared models
-        self._s0 = np.zeros(self.p + 1)
-        i, j = np.indices((self.p, self.c))
-        self._g_index = np.where(i >= j, i - j + 1, 0)
-        self._install(self._prepare(np.array(s, dtype=np.float64)))
-
-    def _install(self, model: PreparedModel) -> None:
-        self.step_response_ = model.s
-        self._s_ext = model.s_ext
-        self._G, self._Gt, self._neg_Gt = model.G, model.Gt, model.neg_Gt
-        self._H, self._P = model.H, model.P
-        self._model = model
-
-    def set_step_response(
-        self, step_response: np.ndarray | PreparedModel, *, repredict: bool = True
-    ) -> None:
-        r"""Swap in a new step-response model of the same length, keeping the solver.
-
-        ``step_response`` is an array (at least as long as the current model; the rest is
-        ignored) or a :class:`PreparedModel` from :meth:`prepare_step_response`. The QP
-        Hessian is updated in place (same sparsity), so no solver is rebuilt. With
-        ``repredict`` (default) the part of the free response due to the inputs already applied
-        is predicted again with the new model from the input history (the last :math:`N`
-        moves and the sum of older ones, which the truncated model treats as settled):
-
-        .. math:: y^0(k+i) \mathrel{+}= \sum_{j \ge 0}
-            \big(s_{new}(i+j+1) - s_{old}(i+j+1)\big)\,\Delta u(k-1-j)
-
-        so every past move is predicted by one model, not by the models in force when each
-        was made; the disturbance term and eq. (19)'s correction are kept. ``repredict=False``
-        keeps the free response as it is.
-
-        Raises
-        ------
-        ProblemError
-            Wrong length, non-finite values, or :math:`G^\top G + rI` not positive definite.
-        """
-        try:
-            model = self.prepare_step_response(step_response)  # type: ignore[arg-type]
-        except ProblemError as err:
-            raise ProblemError(f"step_response: rejected ({err})") from err
-        old = self._model
-        if self._backend is not None:
-            try:
-                with translate_errors():
-                    # P is positive definite by construction (its Cholesky succeeded)
-                    self._backend.update_trusted_hessian(model.P)
-            except ProblemError as err:
-                raise ProblemError(f"step_response: rejected ({err})") from err
-            except SolverError:
-                # a native update failure leaves the backend unusable: rebuild it on the old model
-                self._rebuild_backend()
-                raise
-        self._install(model)
-        if repredict:
-            self._y0 += self._input_part(model.s_ext - old.s_ext)
-
-    def _input_part(self, s_ext: np.ndarray) -> np.ndarray:
-        r"""The free response's part due to the applied inputs, predicted with ``s_ext``.
-
-        :math:`\sum_{j=0}^{n-1} s_{ext}(\min(i + j, M - 1))\,\Delta u(k-1-j)` plus the settled
-        sum of older moves: one correlation of the padded model with the history.
-        """
-        m = s_ext.size
-        hist = self._hist  # a ring: hist[self._hpos] is the change applied at k-1
-        n = hist.size
-        pos = self._hpos
-        newest_first = np.concatenate((hist[pos::-1], hist[:pos:-1]))
-        padded = np.empty(m + n - 1)
-        padded[:m] = s_ext
-        padded[m:] = s_ext[-1]
-        out = np.correlate(padded, newest_first, "valid")
-        out += s_ext[-1] * self._hist_old
-        return out
-
-    def _rebuild_backend(self) -> None:
-        """Set the backend up again on the current model and bounds (after a native failure)."""
-        assert self._backend is not None
-        with translate_errors():
-            self._backend.setup(
-                solvers.QP(self._P, np.zeros(self.c), self._A, self._lower, self._upper)
-            )
 
     def _violation(self, du: np.ndarray) -> float:
         """Largest bound violation of ``du`` from the current input (cheap: a few numpy calls).
@@ -565,8 +221,8 @@ class DMC:
             for d in du.tolist():
                 u += d
                 worst = max(worst, du_min - d, d - du_max, u_min - u, u - u_max)
-            if self._oc is not None:
-                worst = max(worst, self._output_violation(du))
+            if self._aux is not None:
+                worst = max(worst, self._aux.violation(du))
             return worst
         w = self._A[: 2 * self.c] @ du
         w[: self.c] += self.u_prev
@@ -574,19 +230,9 @@ class DMC:
         np.abs(w, out=w)
         w -= self._half
         worst_np = max(0.0, float(w.max()))
-        if self._oc is not None:
-            worst_np = max(worst_np, self._output_violation(du))
+        if self._aux is not None:
+            worst_np = max(worst_np, self._aux.violation(du))
         return worst_np
-
-    @property
-    def G(self) -> np.ndarray:
-        """The current dynamic matrix (eq. 19)."""
-        return self._G
-
-    @property
-    def H(self) -> np.ndarray:
-        """The current closed-form gain (eq. 20)."""
-        return self._H
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, y: float | None = None, u: float | None = None) -> None:
@@ -606,9 +252,8 @@ class DMC:
         self._hpos = self._hist.size - 1  # where the latest change is (the next goes to 0)
         self._hist_old = 0.0  # sum of the changes older than the history
         self._d = 0.0
-        if self._oc is not None:
-            self._z0[:] = self._z_init
-            self._z_meas = None
+        if self._aux is not None:
+            self._aux.reset()
         self.last_status: Status | ClosedFormStatus | str = "reset"
         self.last_fallback: str | None = None
         self.last_fast_path = False
@@ -624,23 +269,6 @@ class DMC:
     def free_response(self) -> np.ndarray:
         """Model-only prediction :math:`y^0(k) \\dots y^0(k+M-1)` from the applied moves."""
         return self._y0.copy()
-
-    def record_applied(self, u: float) -> None:
-        """Tell the controller the input the plant really applied at the last step.
-
-        Use it when an actuator saturates or overrides the command: the move history then
-        matches the plant, so the free response cannot wind up.
-        """
-        u = float(u)
-        if not math.isfinite(u):
-            return
-        correction = u - self.u_prev
-        if correction:
-            self._y0 += self._s_ext * correction
-            self._hist[self._hpos] += correction
-            if self._oc is not None:
-                self._z0 += self._zg * correction
-            self.u_prev = u
 
     # -- the loop --------------------------------------------------------------------------
     def _reference(self, y: float, setpoint: Any) -> np.ndarray | None:
@@ -662,7 +290,7 @@ class DMC:
             return None
         return reference_trajectory(y, sp_arr, self.alpha)  # eq. (16)
 
-    def step(self, y: float, setpoint: Any) -> float:
+    def step(self, y: float, setpoint: Any) -> float:  # ~100 lines: the hot path, kept flat
         """One sample: take the measured output and set-point, return the input to apply now.
 
         Parameters
@@ -677,6 +305,9 @@ class DMC:
         float
             :math:`u(k) = u(k-1) + \\Delta u(k)`.
         """
+        # One sample in one flat body (`admc bench solve` times it; each call saved counts):
+        # e = y_ref - f, f(k+i|k) = y0(k+i) + (y(k) - y0(k)) (eqs 16, 19); du = H e (eq. 20);
+        # the QP of eq. (15) only when du breaks a bound; u(k) = u(k-1) + du(0), clipped.
         self.n_steps += 1
         y = float(y)
         y0 = self._y0
@@ -765,8 +396,8 @@ class DMC:
         cons = self.constraints
         self._lower_u.fill(cons.u_min - self.u_prev)  # views of the thrust rows' bounds
         self._upper_u.fill(cons.u_max - self.u_prev)
-        if self._oc is not None:
-            self._output_bounds()
+        if self._aux is not None:
+            self._aux.write_bounds()
         self._bounds_step = self.n_steps
 
     def _solve_qp(self, e: np.ndarray, du_unc: np.ndarray) -> np.ndarray:
@@ -797,17 +428,12 @@ class DMC:
         return self._fallback(du_unc)
 
     def _fallback(self, du_unc: np.ndarray) -> np.ndarray:
+        """The first fallback that applies (:func:`admc.dmc.fallbacks.fallback_moves`), counted."""
         self.n_fallbacks += 1
-        cons = self.constraints
-        shifted = np.r_[self._plan[1:], 0.0]
-        if np.isfinite(shifted).all() and self._violation(shifted) <= ITERATE_TOL:
-            self.last_fallback = FALLBACKS[0]
-            return shifted
-        if np.isfinite(du_unc).all():
-            self.last_fallback = FALLBACKS[1]
-            return clip_moves(du_unc, cons, self.u_prev)
-        self.last_fallback = FALLBACKS[2]
-        return np.zeros(self.c)
+        du, self.last_fallback = fallback_moves(
+            self._plan, du_unc, self._violation, self.constraints, self.u_prev, self.c
+        )
+        return du
 
     def _start(self, y: float) -> None:
         """First measurement: the plant at rest at ``y``, plus any disturbance already fed."""
@@ -828,16 +454,9 @@ class DMC:
         self._hist_old += self._hist[pos]
         self._hist[pos] = move
         self._hpos = pos
-        if self._oc is not None:
-            z0 = self._z0
-            if self._z_meas is not None:  # fold the correction in before shifting
-                z0 += self._z_meas - z0[0]
-                self._z_meas = None
-            z0[:-1] = z0[1:]
-            if move:
-                ztmp = self._ztmp
-                np.multiply(self._zg, move, out=ztmp)
-                z0 += ztmp
+        aux = self._aux
+        if aux is not None:
+            aux.shift(move)
         self.u_prev += move
 
     @property

@@ -51,6 +51,27 @@ def constraint_bounds(
     return lower, upper
 
 
+def box_center_radius(constraints: Constraints, c: int) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half-width of :func:`constraint_matrix`'s rows in absolute terms.
+
+    The rows ``w = A du`` (plus :math:`u(k-1)` on the thrust rows) must lie in
+    ``[mid - half, mid + half]``; infinite bounds are clipped to 1e30 so ``mid``, ``half`` stay
+    finite (:meth:`admc.DMC.step`'s feasibility test).
+    """
+    big = 1e30
+    lo = np.clip(
+        np.r_[np.full(c, constraints.u_min), np.full(c, constraints.du_min)],
+        -big,
+        big,
+    )
+    hi = np.clip(
+        np.r_[np.full(c, constraints.u_max), np.full(c, constraints.du_max)],
+        -big,
+        big,
+    )
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
 def build_qp(problem: DMCProblem) -> solvers.QP:
     """The QP whose minimiser is the constrained DMC move sequence :math:`\\Delta\\mathbf u`.
 
