@@ -237,13 +237,32 @@ def solve(
         du_unc = H @ e
     t_cf = time.perf_counter() - t0
     if solver in CLOSED_FORMS:
-        feasible = violation(du_unc, problem.constraints, problem.u_prev) <= CLOSED_FORM_TOL
-        if solver == "closed-form":
-            status = Status.OPTIMAL if feasible else ClosedFormStatus.UNCONSTRAINED_VIOLATES
-            return _solution(problem, du_unc, status, solver, t_cf, 0.0)
-        clipped = clip_moves(du_unc, problem.constraints, problem.u_prev)
-        status = Status.OPTIMAL if feasible else ClosedFormStatus.INFEASIBLE_CLIPPED
-        return _solution(problem, clipped, status, solver, t_cf, 0.0)
+        return _closed_form(problem, solver, du_unc, t_cf)
+    return _backend_solve(problem, solver, du_unc, t_cf, fast_path, settings)
+
+
+def _closed_form(problem: DMCProblem, solver: str, du_unc: np.ndarray, t_cf: float) -> DMCSolution:
+    """:func:`solve` with ``"closed-form"`` or ``"closed-form-clipped"``: eq. (20)'s
+    :math:`H\\mathbf e` as it is, or clipped move by move."""
+    feasible = violation(du_unc, problem.constraints, problem.u_prev) <= CLOSED_FORM_TOL
+    if solver == "closed-form":
+        status = Status.OPTIMAL if feasible else ClosedFormStatus.UNCONSTRAINED_VIOLATES
+        return _solution(problem, du_unc, status, solver, t_cf, 0.0)
+    clipped = clip_moves(du_unc, problem.constraints, problem.u_prev)
+    status = Status.OPTIMAL if feasible else ClosedFormStatus.INFEASIBLE_CLIPPED
+    return _solution(problem, clipped, status, solver, t_cf, 0.0)
+
+
+def _backend_solve(
+    problem: DMCProblem,
+    solver: str,
+    du_unc: np.ndarray,
+    t_cf: float,
+    fast_path: bool,
+    settings: dict[str, Any],
+) -> DMCSolution:
+    """:func:`solve` with a :mod:`solvers` backend: the fast path when :math:`H\\mathbf e` is
+    feasible, else the QP built and solved once."""
     with translate_errors():
         try:
             backend = solvers.get_solver(solver, **settings)
