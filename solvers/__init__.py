@@ -11,8 +11,9 @@ It knows QPs, not DMC, and never imports :mod:`admc`. One module per backend, on
 from .base import Solver
 from .exceptions import ProblemError, QPError, SolverError, SolverNotFound
 from .problem import QP
-from .registry import TOLERANCES, available, get_solver, tolerance
+from .registry import available, get_solver
 from .solution import QPSolution, Status
+from .tolerances import TOLERANCES, tolerance
 
 __all__ = [
     "QP",

@@ -17,12 +17,7 @@ nothing is committed unless everything is valid.
 from __future__ import annotations
 
 import abc
-import contextlib
-import ctypes
 import math
-import os
-import sys
-from collections.abc import Iterator
 from time import perf_counter
 from typing import Any
 
@@ -31,9 +26,8 @@ import numpy as np
 from .exceptions import ProblemError, QPError, SolverError
 from .problem import QP, check_bounds, check_hessian
 from .solution import QPSolution, Status
+from .tolerances import tolerance
 
-#: OSQP's "no solution" value: ``OSQP_NAN`` is an int cast to float in the C layer (osqp#242).
-OSQP_NO_SOLUTION = 2.143289344e9
 #: A ``max_iter``/``time_limit`` iterate larger than this times ``1 + max |q| + max |bound|``
 #: is withheld: qpOASES drifts to ~6e15 on an unbounded QP and reports its iteration limit.
 #: No minimiser of a QP with data of order 1 and a Hessian it can resolve is that far out.
@@ -47,77 +41,6 @@ _min = np.minimum.reduce
 _copyto = np.copyto
 _maximum = np.maximum
 _minimum = np.minimum
-
-
-def usable(x: np.ndarray | None) -> np.ndarray | None:
-    """``x`` if it is a finite iterate, else ``None`` (one dot product on the fast path)."""
-    if x is None:
-        return None
-    if _isfinite(x.dot(x)) or bool(np.isfinite(x).all()):  # x·x may overflow: recheck exactly
-        return x
-    return None
-
-
-def without_sentinel(x: np.ndarray | None) -> np.ndarray | None:
-    """``x`` unless it is non-finite or carries OSQP's 2.143289344e9 "no solution" value.
-
-    OSQP fills the whole vector with the value, so its first entry is enough.
-    """
-    x = usable(x)
-    if x is None or (x.size and x[0] == OSQP_NO_SOLUTION):
-        return None
-    return x
-
-
-class _NullWriter:
-    """A ``sys.stdout`` stand-in that drops everything (OSQP's Python build prints through it)."""
-
-    def write(self, text: str) -> int:
-        return len(text)
-
-    def flush(self) -> None:
-        pass
-
-
-#: Swap in for ``sys.stdout`` around a native call to drop its ``PySys_WriteStdout`` output.
-NULL_WRITER = _NullWriter()
-
-try:  # C stdio buffers must be flushed while the descriptors still point to /dev/null
-    _libc_fflush: Any = ctypes.CDLL(None).fflush
-except (OSError, AttributeError):  # pragma: no cover - no libc symbols
-    _libc_fflush = None
-
-
-@contextlib.contextmanager
-def quiet() -> Iterator[None]:
-    """Silence a native call completely: ``sys.stdout``/``sys.stderr`` and descriptors 1, 2.
-
-    Costs a few system calls (~10 µs): for setups, smoke tests and slow backends, not for the
-    OSQP/DAQP hot path.
-    """
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    saved_streams = sys.stdout, sys.stderr
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    saved: list[tuple[int, int]] = []
-    try:
-        for fd in (1, 2):
-            try:
-                saved.append((fd, os.dup(fd)))
-            except OSError:  # pragma: no cover - descriptor not open
-                continue
-            os.dup2(devnull, fd)
-        sys.stdout = sys.stderr = NULL_WRITER
-        yield
-    finally:
-        sys.stdout, sys.stderr = saved_streams
-        if _libc_fflush is not None:
-            _libc_fflush(None)
-        for fd, copy in saved:
-            os.dup2(copy, fd)
-            os.close(copy)
-        os.close(devnull)
 
 
 def _as_float(name: str, value: object, field: str) -> np.ndarray:
@@ -252,51 +175,13 @@ class Solver(abc.ABC):
         if not self._ready:
             raise SolverError(f"{self.name}: update() called before setup(qp)")
         t0 = perf_counter()
-        qn = ln = un = Pn = An = None
-        if q is not None:
-            qn = self._q_next
-            if type(q) is not np.ndarray or q.shape != self._nshape:
-                q = self._checked_shape(q, self._nshape, "q")
-            try:
-                _copyto(qn, q)
-            except (TypeError, ValueError) as err:
-                raise ProblemError(f"{self.name}: update: q: {err}") from err
-            if not _isfinite(qn.dot(qn)) and not np.isfinite(qn).all():
-                raise ProblemError(f"{self.name}: update: q: contains non-finite values")
+        # stage and check everything first: nothing is committed unless all of it is valid
+        qn = None if q is None else self._staged_q(q)
+        ln = un = None
         if l is not None or u is not None:
-            mshape = self._mshape
-            if l is None:
-                l = self._l  # noqa: E741
-            elif type(l) is not np.ndarray or l.shape != mshape:
-                l = self._checked_shape(l, mshape, "l")  # noqa: E741
-            if u is None:
-                u = self._u
-            elif type(u) is not np.ndarray or u.shape != mshape:
-                u = self._checked_shape(u, mshape, "u")
-            ln, un = self._l_next, self._u_next
-            clip = self._clip
-            try:
-                if clip is None:
-                    _copyto(ln, l)
-                    _copyto(un, u)
-                else:  # copy and clip in one pass each (NaN survives for the check below)
-                    _maximum(l, clip[0], out=ln)
-                    _minimum(u, clip[1], out=un)
-            except (TypeError, ValueError) as err:
-                raise ProblemError(f"{self.name}: update: l, u: {err}") from err
-            try:  # u - l is NaN for l = u = ±inf: numpy warns, and raises under -W error
-                ok = not self._m or _min(_sub(un, ln, out=self._d)) >= 0.0
-            except (FloatingPointError, RuntimeWarning):
-                ok = False
-            if not ok:
-                self._bounds_failure(l, u, "update: ")
-        if P is not None:
-            Pn = np.array(self._checked_shape(P, self._pshape, "P"), dtype=np.float64)
-            check_hessian(Pn, self._n, prefix=f"{self.name}: update: ")
-        if A is not None:
-            An = np.array(self._checked_shape(A, self._ashape, "A"), dtype=np.float64)
-            if not np.isfinite(An).all():
-                raise ProblemError(f"{self.name}: update: A: contains non-finite values")
+            ln, un = self._staged_bounds(l, u)
+        Pn = None if P is None else self._staged_hessian(P)
+        An = None if A is None else self._staged_constraints(A)
         self._native_update(qn, ln, un, Pn, An)
         if qn is not None:
             self._q, self._q_next = qn, self._q
@@ -310,6 +195,62 @@ class Solver(abc.ABC):
             self._A = An
             self._K[self._n :] = An
         self._setup_time = perf_counter() - t0
+
+    def _staged_q(self, q: Any) -> np.ndarray:
+        """``q`` copied into the staging buffer and checked (shape, finite)."""
+        qn = self._q_next
+        if type(q) is not np.ndarray or q.shape != self._nshape:
+            q = self._checked_shape(q, self._nshape, "q")
+        try:
+            _copyto(qn, q)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"{self.name}: update: q: {err}") from err
+        if not _isfinite(qn.dot(qn)) and not np.isfinite(qn).all():
+            raise ProblemError(f"{self.name}: update: q: contains non-finite values")
+        return qn
+
+    def _staged_bounds(self, l: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:  # noqa: E741
+        """``l``, ``u`` (None: the current one) copied, clipped and checked ``l <= u``."""
+        mshape = self._mshape
+        if l is None:
+            l = self._l  # noqa: E741
+        elif type(l) is not np.ndarray or l.shape != mshape:
+            l = self._checked_shape(l, mshape, "l")  # noqa: E741
+        if u is None:
+            u = self._u
+        elif type(u) is not np.ndarray or u.shape != mshape:
+            u = self._checked_shape(u, mshape, "u")
+        ln, un = self._l_next, self._u_next
+        clip = self._clip
+        try:
+            if clip is None:
+                _copyto(ln, l)
+                _copyto(un, u)
+            else:  # copy and clip in one pass each (NaN survives for the check below)
+                _maximum(l, clip[0], out=ln)
+                _minimum(u, clip[1], out=un)
+        except (TypeError, ValueError) as err:
+            raise ProblemError(f"{self.name}: update: l, u: {err}") from err
+        try:  # u - l is NaN for l = u = ±inf: numpy warns, and raises under -W error
+            ok = not self._m or _min(_sub(un, ln, out=self._d)) >= 0.0
+        except (FloatingPointError, RuntimeWarning):
+            ok = False
+        if not ok:
+            self._bounds_failure(l, u, "update: ")
+        return ln, un
+
+    def _staged_hessian(self, P: Any) -> np.ndarray:
+        """A float64 copy of ``P``, checked symmetric PSD."""
+        Pn = np.array(self._checked_shape(P, self._pshape, "P"), dtype=np.float64)
+        check_hessian(Pn, self._n, prefix=f"{self.name}: update: ")
+        return Pn
+
+    def _staged_constraints(self, A: Any) -> np.ndarray:
+        """A float64 copy of ``A``, checked finite."""
+        An = np.array(self._checked_shape(A, self._ashape, "A"), dtype=np.float64)
+        if not np.isfinite(An).all():
+            raise ProblemError(f"{self.name}: update: A: contains non-finite values")
+        return An
 
     def update_trusted_hessian(self, P: np.ndarray) -> None:
         """Replace ``P`` with a Hessian the caller guarantees symmetric positive definite.
@@ -441,11 +382,9 @@ class Solver(abc.ABC):
     def _feasibility_tolerance(self) -> float:
         """Primal residual an optimal answer may have, relative to ``1 + max |A x|``.
 
-        Ten times the backend's comparison tolerance (:data:`solvers.registry.TOLERANCES`,
+        Ten times the backend's comparison tolerance (:data:`solvers.tolerances.TOLERANCES`,
         read at setup); OSQP and DAQP override it to follow their own settings.
         """
-        from .registry import tolerance  # registry imports this module
-
         try:
             return 10.0 * tolerance(self.name)
         except QPError:

@@ -39,8 +39,9 @@ import numpy as np
 
 from ._settings import check_options, loosest_feasibility_option
 from ._status import KEEPS_X, classify, daqp_status
-from .base import Solver, quiet, without_sentinel
+from .base import Solver
 from .exceptions import ProblemError, SolverError
+from .native import quiet, without_sentinel
 from .solution import QPSolution, Status
 
 PREFIX = "casadi:"

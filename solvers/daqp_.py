@@ -34,8 +34,9 @@ import numpy as np
 
 from ._settings import build_settings, require_choice, require_float, require_int
 from ._status import DAQP_EXITFLAGS, KEEPS_X, daqp_status
-from .base import Solver, usable
+from .base import Solver
 from .exceptions import ProblemError, SolverError
+from .native import usable
 from .solution import QPSolution, Status
 
 #: DAQP exit flag -> (name in ``daqp.h`` without the ``DAQP_EXIT_`` prefix, :class:`Status`).

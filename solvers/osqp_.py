@@ -36,8 +36,9 @@ import scipy.sparse as sp
 
 from ._settings import build_settings, require_bool, require_float, require_int
 from ._status import KEEPS_X
-from .base import NULL_WRITER, OSQP_NO_SOLUTION, Solver, without_sentinel
+from .base import Solver
 from .exceptions import ProblemError, SolverError
+from .native import NULL_WRITER, OSQP_NO_SOLUTION, without_sentinel
 from .solution import QPSolution, Status
 
 #: OSQP's infinity: bounds beyond it are infinite (the wrapper clips to it, so do we).

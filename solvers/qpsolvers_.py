@@ -32,8 +32,9 @@ import scipy.sparse as sp
 
 from ._settings import check_options, kind_of, loosest_feasibility_option
 from ._status import classify
-from .base import Solver, quiet, without_sentinel
+from .base import Solver
 from .exceptions import ProblemError, QPError, SolverError
+from .native import quiet, without_sentinel
 from .solution import QPSolution, Status
 
 PREFIX = "qpsolvers:"

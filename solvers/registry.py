@@ -1,8 +1,8 @@
-"""Backend registry: names -> solver classes, what works here, and comparison tolerances.
+"""Backend registry: names -> solver classes, and what works here.
 
 Adding a backend costs one module, one line in :data:`BACKENDS` (or :data:`FAMILIES`) and one
-row in :data:`TOLERANCES`. Modules are imported lazily, so a missing native package only
-removes its backends from :func:`available`.
+row in :data:`solvers.tolerances.TOLERANCES`. Modules are imported lazily, so a missing native
+package only removes its backends from :func:`available`.
 """
 
 from __future__ import annotations
@@ -14,9 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from .base import Solver, quiet
+from .base import Solver
 from .exceptions import QPError, SolverNotFound
+from .native import quiet
 from .problem import QP
+from .tolerances import tolerance
 
 #: Fixed names -> (module, class).
 BACKENDS: dict[str, tuple[str, str]] = {
@@ -29,41 +31,6 @@ FAMILIES: dict[str, tuple[str, str]] = {
     "qpsolvers": ("solvers.qpsolvers_", "QPSolversSolver"),
     "casadi": ("solvers.casadi_", "CasadiSolver"),
 }
-
-#: Recommended tolerance when comparing a backend's ``x`` and objective with an exact reference
-#: on well-scaled problems (data of order 1, P's eigenvalues >= 0.1): what the default settings
-#: deliver, measured on 6000 random QPs (max errors seen: osqp 3e-6, clarabel 1e-6, scs 2e-6,
-#: piqp 2e-7, active-set solvers at the 1e-13 level of their KKT residuals). Experimental rows
-#: are nominal. ``"<family>:*"`` rows cover names not listed.
-TOLERANCES: dict[str, float] = {
-    "osqp": 1e-5,
-    "daqp": 1e-9,
-    "unconstrained": 1e-9,
-    "qpsolvers:clarabel": 1e-5,
-    "qpsolvers:daqp": 1e-9,
-    "qpsolvers:highs": 1e-5,
-    "qpsolvers:osqp": 1e-5,
-    "qpsolvers:scs": 1e-5,
-    "casadi:daqp": 1e-9,
-    "casadi:highs": 1e-5,
-    "casadi:osqp": 1e-5,
-    "casadi:piqp": 1e-6,
-    "casadi:qpoases": 1e-9,
-    "casadi:qrqp": 1e-9,
-    "casadi:proxqp": 1e-3,
-    "qpsolvers:*": 1e-4,
-    "casadi:*": 1e-4,
-}
-
-
-def tolerance(name: str) -> float:
-    """The comparison tolerance of a backend name (:data:`TOLERANCES`, then its family row)."""
-    if name in TOLERANCES:
-        return TOLERANCES[name]
-    family = name.split(":", 1)[0] + ":*"
-    if family in TOLERANCES:
-        return TOLERANCES[family]
-    raise SolverNotFound(f"no tolerance for {name!r}; known: {sorted(TOLERANCES)}")
 
 
 def _factory(name: str) -> Callable[..., Solver]:

@@ -9,7 +9,7 @@ import osqp
 import pytest
 
 import solvers
-from solvers.base import OSQP_NO_SOLUTION, without_sentinel
+from solvers.native import OSQP_NO_SOLUTION, without_sentinel
 from solvers.osqp_ import STATUS_MAP, OSQPSolver, map_status
 from tests.test_solvers_support import make_qp, oracle
 

@@ -22,7 +22,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import solvers
-from solvers.base import LIMIT_ITERATE_CAP, OSQP_NO_SOLUTION
+from solvers.base import LIMIT_ITERATE_CAP
+from solvers.native import OSQP_NO_SOLUTION
 from tests.test_solvers_support import ORACLE_X_TOL, kkt, primal_residual
 
 DATA = Path(__file__).parent / "data"

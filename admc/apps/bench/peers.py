@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from solvers.base import NULL_WRITER, quiet
+from solvers.native import NULL_WRITER, quiet
 
 from ...dmc.controller import DMC
 from ...dmc.problem import dynamic_matrix
