@@ -37,7 +37,8 @@ class AuxiliaryOutput:
     Attributes
     ----------
     g
-        The auxiliary output's step response, extended (settled) to the free response's length.
+        The auxiliary output's step response, extended (settled) to at least :math:`h + 1`
+        samples: the length of its free response.
     Gz
         Its dynamic matrix over the constraint horizon :math:`h`.
     A
@@ -45,7 +46,9 @@ class AuxiliaryOutput:
     lower, upper
         Buffers for the rows' bounds (``A.shape[0]``), concatenated into the QP's bounds.
     z0
-        The model-only free response :math:`z^0(k) \\dots`, changed in place only.
+        The model-only free response :math:`z^0(k) \\dots`, changed in place only (shifted
+        each sample by :meth:`admc.DMC.step` and moved by the known inputs, inline: per-sample
+        paths).
     z_meas
         The value measured this sample (:meth:`admc.DMC.record_output`), or None.
     sd
@@ -132,21 +135,3 @@ class AuxiliaryOutput:
             dz = first_difference(z, z_prev)
             worst = max(worst, oc.rate_lower - dz.min(), dz.max() - oc.rate_upper)
         return float(worst)
-
-    def add(self, delta: float) -> None:
-        """An input change ``delta`` from this sample on: :math:`z^0 \\mathrel{+}= g\\,\\delta`."""
-        tmp = self.tmp
-        np.multiply(self.g, delta, out=tmp)
-        self.z0 += tmp
-
-    def shift(self, move: float) -> None:
-        """One sample on: fold in the measured correction, shift, add the applied ``move``."""
-        z0 = self.z0
-        if self.z_meas is not None:  # fold the correction in before shifting
-            z0 += self.z_meas - z0[0]
-            self.z_meas = None
-        z0[:-1] = z0[1:]
-        if move:
-            tmp = self.tmp
-            np.multiply(self.g, move, out=tmp)
-            z0 += tmp

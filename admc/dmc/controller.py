@@ -455,8 +455,16 @@ class DMC(ModelSwap, KnownInputs):
         self._hist[pos] = move
         self._hpos = pos
         aux = self._aux
-        if aux is not None:
-            aux.shift(move)
+        if aux is not None:  # the auxiliary free response, shifted the same way (inline: hot)
+            z0 = aux.z0
+            if aux.z_meas is not None:  # fold the correction in before shifting
+                z0 += aux.z_meas - z0[0]
+                aux.z_meas = None
+            z0[:-1] = z0[1:]
+            if move:
+                ztmp = aux.tmp
+                np.multiply(aux.g, move, out=ztmp)
+                z0 += ztmp
         self.u_prev += move
 
     @property

@@ -82,8 +82,11 @@ class KnownInputs:
         tmp = self._tmp
         np.multiply(self._s_ext, delta, out=tmp)
         self._y0 += tmp
-        if self._aux is not None:
-            self._aux.add(delta)
+        aux = self._aux
+        if aux is not None:
+            ztmp = aux.tmp
+            np.multiply(aux.g, delta, out=ztmp)
+            aux.z0 += ztmp
         self._hist[self._hpos] += delta
 
     def record_applied(self, u: float) -> None:
@@ -99,6 +102,7 @@ class KnownInputs:
         if correction:
             self._y0 += self._s_ext * correction
             self._hist[self._hpos] += correction
-            if self._aux is not None:
-                self._aux.add(correction)
+            aux = self._aux
+            if aux is not None:
+                aux.z0 += aux.g * correction
             self.u_prev = u
