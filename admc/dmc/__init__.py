@@ -1,5 +1,7 @@
 """The DMC core (§3.2, eqs 15-20): the problem, the QP build, one solve, the receding-horizon
-controller and its prepared models, the bounded history.
+controller (``controller``) with its prepared models (``prepared``), auxiliary output
+(``auxiliary``), known inputs (``known_inputs``), fallbacks (``fallbacks``), free-response
+repredict (``free_response``) and constructor checks (``construct``), the bounded history.
 
 Imports only :mod:`solvers` and admc's foundation (:mod:`admc.exceptions`,
 :mod:`admc._validate`); docs/architecture.md draws the layers.
