@@ -110,6 +110,11 @@ class PhysicalAdaptation:
         """Sample indices and the mode entered at each switch."""
         return list(self.supervisor.switches)
 
+    @staticmethod
+    def feed_forward_tau(sigma_y: float) -> float:
+        """The nominal mode's low-pass time constant (s) for a declared noise ``sigma_y``."""
+        return FEED_FORWARD_TAU * sigma_y / 0.02
+
     def swap(self, estimator: Any) -> Any:
         """The estimator to use from this sample on: the one prepared last sample, if any."""
         pending, self._pending = self._pending, None
@@ -150,7 +155,7 @@ class PhysicalAdaptation:
             if mode == DISTURBANCE:
                 self._force_ff = force
             else:
-                tau = FEED_FORWARD_TAU * estimator.sigma_y / 0.02
+                tau = self.feed_forward_tau(estimator.sigma_y)
                 self._force_ff += self.dt / (self.dt + tau) * (force - self._force_ff)
             u0 = m * self.params.gravity - self._force_ff
             if math.isfinite(u0):

@@ -68,6 +68,11 @@ class VerticalKalman:
     force_rate_fast
         :math:`q_F` of the *fast* gain, used while :attr:`fast` is set (a supervisor sets it
         when it detects a change, :class:`admc.adaptive.ChangeSupervisor`); >= ``force_rate``.
+    rate_noise
+        :math:`q_v`, a random-walk step of the rate per sample (m/s, >= 0; default 0): the
+        loop-transfer-recovery knob — larger trusts the sensor more at the loop's crossover,
+        restoring the margins at the sensor break at the cost of more noise
+        (docs/adaptive.md, "Margins").
     gate
         :math:`g`, the innovation gate in standard deviations of the innovation.
     min_gate
@@ -91,6 +96,7 @@ class VerticalKalman:
         sigma_y: float = 0.02,
         force_rate: float = 0.05,
         force_rate_fast: float = 0.4,
+        rate_noise: float = 0.0,
         gate: float = 5.0,
         min_gate: float = 0.05,
         stuck_samples: int = 3,
@@ -106,6 +112,7 @@ class VerticalKalman:
         self.min_gate = real("min_gate", min_gate, low=0.0, max_abs=MAX_MAGNITUDE)
         self.stuck_samples = integer("stuck_samples", stuck_samples, low=2, high=10**6)
         self.resync_samples = integer("resync_samples", resync_samples, low=1, high=10**6)
+        self.rate_noise = real("rate_noise", rate_noise, low=0.0, max_abs=1e6)
         self.force_rate_fast = real(
             "force_rate_fast", force_rate_fast, low=self.force_rate, max_abs=1e6
         )
@@ -129,7 +136,7 @@ class VerticalKalman:
     def _design(self, force_rate: float) -> tuple[np.ndarray, np.ndarray, float]:
         """The DARE prior covariance, the gain and the innovation variance for one :math:`q_F`."""
         A, C = self.A, self.C
-        Q = np.diag([0.0, 0.0, force_rate**2])
+        Q = np.diag([0.0, self.rate_noise**2, force_rate**2])
         R = np.array([[self.sigma_y**2]])
         try:
             with np.errstate(all="ignore"):
@@ -158,6 +165,7 @@ class VerticalKalman:
             sigma_y=self.sigma_y,
             force_rate=self.force_rate,
             force_rate_fast=self.force_rate_fast,
+            rate_noise=self.rate_noise,
             gate=self.gate,
             min_gate=self.min_gate,
             stuck_samples=self.stuck_samples,

@@ -175,6 +175,44 @@ def observer_state_space(observer: Any) -> control.StateSpace:
     return control.ss(Ao, Bo, Co, Do, observer.dt)
 
 
+def filter_state_space(estimator: Any, fast: bool = False) -> control.StateSpace:
+    r"""The :class:`admc.estimation.vertical.VerticalKalman` (no fault) as a state-space system.
+
+    Inputs ``[y, u1]`` (altitude, applied thrust deviation), outputs ``[h, F]``
+    (:math:`\hat h(k)`, :math:`\hat F(k)`); state the prior :math:`x^-(k)`:
+
+    .. math::
+
+        \hat x(k) = (I - KC)\,x^-(k) + K y(k), \qquad
+        x^-(k+1) = A\hat x(k) + B u_1(k),
+
+    with the slow gain, or the fast one (``fast``, the ``disturbance`` mode)."""
+    import control
+
+    A, B, C = estimator.A, estimator.B, estimator.C
+    K = estimator.K_fast if fast else estimator.K
+    IKC = np.eye(3) - np.outer(K, C)
+    Af = A @ IKC
+    Bf = np.column_stack([A @ K, B])
+    Cf = np.vstack([C @ IKC, IKC[2]])
+    Df = np.array([[C @ K, 0.0], [K[2], 0.0]])
+    return control.ss(Af, Bf, Cf, Df, estimator.dt)
+
+
+def feed_forward_state_space(adaptation: Any, estimator: Any, fast: bool) -> control.StateSpace:
+    r"""The force fed forward by :class:`admc.adaptive.physical.PhysicalAdaptation` as a system
+    from :math:`\hat F` to the thrust's feed-forward change :math:`-F_{ff}`: the low-pass of
+    nominal mode, or :math:`-\hat F` itself in ``disturbance`` mode (``fast``)."""
+    import control
+
+    dt = estimator.dt
+    if fast:
+        return control.ss([], [], [], [[-1.0]], dt)
+    tau = adaptation.feed_forward_tau(estimator.sigma_y)
+    b = dt / (dt + tau)  # q(k+1) = (1 - b) q(k) + b F(k); output (1 - b) q + b F
+    return control.ss([[1.0 - b]], [[b]], [[-(1.0 - b)]], [[-b]], dt)
+
+
 # --------------------------------------------------------------------------- margins
 
 
@@ -249,7 +287,7 @@ def cascade_margins(
     feed_forward: bool | None = None,
     n_freq: int = 800,
 ) -> CascadeMargins:
-    """Margins of a :class:`admc.sim.loops.Cascade` (DMC or ADMC on the PID) on the linear loop.
+    r"""Margins of a :class:`admc.sim.loops.Cascade` (DMC or ADMC on the PID) on the linear loop.
 
     Parameters
     ----------
@@ -259,7 +297,17 @@ def cascade_margins(
     feed_forward
         For an ADMC with a force observer: analyse the disturbance mode (the estimate fed
         forward on every sample, with that mode's α, ``True``) or the nominal mode (``False``);
-        default: the state it is in. Ignored for a plain DMC.
+        default: the state it is in. For a cascade with the filter in the loop and the
+        ``physical`` adaptation: ``True`` is the ``disturbance`` mode (the filter's fast gain,
+        :math:`\hat F` fed forward as it is), ``False`` the ``nominal`` mode (the slow gain,
+        the low-passed force); default: the mode it is in. Ignored for a plain DMC.
+
+    Notes
+    -----
+    With an estimator (``dmc_loop(sigma_y=...)``, ``admc_loop()``), the filter sits between
+    the sensor and both controllers (:func:`filter_state_space`), its thrust input taken from
+    the PID's output: the ``sensor`` break cuts the measurement before the filter, so its
+    margins include the filter's dynamics.
     """
     import control
 
@@ -272,6 +320,9 @@ def cascade_margins(
     feed_forward, mode_alpha = _analysed_mode(outer, observer, feed_forward)
     dmc_ss = dmc_state_space(dmc, dt, alpha=mode_alpha)
     syss, conns = _cascade_blocks(dmc_ss, gains, params, observer if feed_forward else None, dt)
+    estimator = getattr(cascade, "estimator", None)
+    if estimator is not None:
+        _insert_filter(syss, conns, cascade, estimator, feed_forward)
     loops = {
         "outer": _open_loop(syss, conns, ("dmc.cmd", "pid_r.cmd"), dt),
         "sensor": _open_loop(syss, conns, ("plant.h", "sensor.h"), dt),
@@ -337,6 +388,37 @@ def _cascade_blocks(
         conns += [["dmc.d", "observer.d"], ["observer.y", "sensor.y"], ["observer.u1", "pid.u1"]]
     # with no observer, dmc.d is left as an external input (zero) and ignored below
     return syss, conns
+
+
+def _insert_filter(
+    syss: list[Any], conns: list[list[str]], cascade: Any, estimator: Any, mode: bool | None
+) -> None:
+    """Put the filter (and the physical adaptation's force feed-forward) between the sensor
+    and the controllers of :func:`_cascade_blocks`'s blocks, in place."""
+    import control
+
+    adaptation = getattr(cascade, "adaptation", None)
+    fast = bool(mode) if mode is not None else getattr(adaptation, "mode", "nominal") != "nominal"
+    syss.append(
+        control.ss(
+            filter_state_space(estimator, fast), inputs=["y", "u1"], outputs=["h", "f"], name="kf"
+        )
+    )
+    rewired = {"dmc.y": "kf.h"}
+    if getattr(cascade, "filter_pid", True):
+        rewired["pid_y.y"] = "kf.h"
+    for c in conns:
+        if c[0] in rewired:
+            c[1] = rewired[c[0]]
+    conns += [["kf.y", "sensor.y"], ["kf.u1", "pid.u1"]]
+    if adaptation is not None and getattr(adaptation, "feed_forward", False):
+        ff = feed_forward_state_space(adaptation, estimator, fast)
+        syss.append(control.ss(ff, inputs=["f"], outputs=["uf"], name="ff"))
+        i = next(i for i, b in enumerate(syss) if b.name == "pid")
+        syss[i] = control.summing_junction(
+            inputs=["ur", "-uy", "uf"], output="u1", name="pid", dt=estimator.dt
+        )
+        conns += [["ff.f", "kf.f"], ["pid.uf", "ff.uf"]]
 
 
 def _open_loop(
