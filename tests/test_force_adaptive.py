@@ -39,7 +39,7 @@ def _step(amplitude: float) -> Scenario:
 
 @pytest.mark.parametrize("seed", range(16))
 def test_no_switch_at_hover_with_2cm_noise(seed: int) -> None:
-    ctl = admc_loop(solver=SOLVER)
+    ctl = admc_loop(variant="force", solver=SOLVER)
     trace = run(Quadrotor(), ctl, Scenario("hover", noise_std=0.02, t_end=30.0), seed=seed)
     assert ctl.outer.switch_times == []
     assert set(trace.extra["mode"].tolist()) == {NOMINAL}
@@ -47,7 +47,7 @@ def test_no_switch_at_hover_with_2cm_noise(seed: int) -> None:
 
 @pytest.mark.parametrize("amplitude", [0.01, 0.05, 2.0])
 def test_no_switch_on_noise_free_setpoint_steps(amplitude: float) -> None:
-    ctl = admc_loop(solver=SOLVER)
+    ctl = admc_loop(variant="force", solver=SOLVER)
     run(Quadrotor(), ctl, _step(amplitude))
     assert ctl.outer.switch_times == []
 
@@ -97,9 +97,9 @@ def force_runs():
     sc = SCENARIOS["disturbance"].with_(noise_std=0.0)
     out = {}
     for key, make in (
-        ("admc", lambda: admc_loop(solver=SOLVER)),
+        ("admc", lambda: admc_loop(variant="force", solver=SOLVER)),
         ("dmc", lambda: dmc_loop(solver=SOLVER)),
-        ("off", lambda: admc_loop(solver=SOLVER, adapt=False)),
+        ("off", lambda: admc_loop(variant="force", solver=SOLVER, adapt=False)),
     ):
         ctl = make()
         out[key] = (ctl, run(Quadrotor(), ctl, sc))
@@ -257,7 +257,7 @@ WILD = st.one_of(
 def test_step_never_raises_and_stays_inside_the_command_limits(samples) -> None:
     """Measurements, set-points and thrusts from anywhere (NaN, inf, 1e308): every command is
     finite, inside 0-20 m and moves at most 2 m/s * dt from the previous one."""
-    outer = admc_loop(solver=SOLVER).outer
+    outer = admc_loop(variant="force", solver=SOLVER).outer
     u_prev = 1.0  # h0
     with np.errstate(all="ignore"):
         for y, sp, thrust in samples:

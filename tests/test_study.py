@@ -302,7 +302,7 @@ def test_study_tables_become_the_factory_objects() -> None:
     np.testing.assert_array_equal(est.P, 1e3 * np.eye(3))
     ctl = build_controller("admc", {"variant": "paper", "supervisor.dwell": 7}, 0.025)
     assert ctl.outer.supervisor.config == dataclasses.replace(MEASURED_RULE, dwell=7)
-    ctl = build_controller("admc", {"supervisor.z_on": 5.0}, 0.025)  # the force variant
+    ctl = build_controller("admc", {"variant": "force", "supervisor.z_on": 5.0}, 0.025)
     assert ctl.outer.supervisor.config == dataclasses.replace(ForceSupervisorConfig(), z_on=5.0)
     with pytest.raises(admc.ProblemError, match=r"^rls: only the 'rls' and 'paper'"):
         build_controller("admc", {"rls.lam": 0.9}, 0.025)

@@ -282,7 +282,7 @@ def soak_closed_loop(
     progress: Callable[[int, int], None] | None = None,
     history_length: int | None = None,
 ) -> SoakReport:
-    """The default ADMC cascade on the nonlinear quadrotor for ``steps`` samples (40 Hz)."""
+    """The force-variant ADMC cascade on the nonlinear quadrotor for ``steps`` samples (40 Hz)."""
     from ..models.quadrotor import Quadrotor
     from ..sim.loops import admc_loop
 
@@ -290,7 +290,8 @@ def soak_closed_loop(
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
     dt = 0.025
     rng = np.random.default_rng(seed)
-    ctl = admc_loop(dt=dt, history_length=history_length or DEFAULT_HISTORY_LENGTH)
+    # the force variant: its supervisor and bounded history are what the contract checks
+    ctl = admc_loop(dt=dt, variant="force", history_length=history_length or DEFAULT_HISTORY_LENGTH)
     plant = Quadrotor()
     nominal_mass = plant.mass
     max_thrust = plant.params.max_thrust

@@ -238,7 +238,7 @@ def admc_loop(
     model: ARXModel | str | None = None,
     dt: float = 0.025,
     *,
-    variant: str = "force",
+    variant: str = "physical",
     p: int = 20,
     c: int = 5,
     r: float = 0.01,

@@ -27,7 +27,7 @@ def simulate(
     t_end: float | None = None,
     seed: int | None = None,
     *,
-    preview: bool = False,
+    preview: bool | None = None,
     deadline: Literal["flag", "hold"] = "flag",
     name: str | None = None,
 ) -> Trace:
@@ -60,6 +60,9 @@ def simulate(
     preview
         Give controllers that have a prediction horizon ``p`` the set-point over the next
         ``p`` samples (eq. 19's :math:`y^{sp}(k+1 \\dots k+p)`) instead of the current value.
+        ``None`` (default): preview whenever the controller has a horizon — the scenario knows
+        its reference, as a flight plan does (docs/adaptive.md, "Set-point preview");
+        ``False``: the current set-point only, as the paper's Figs 7-8.
     deadline
         ``"flag"`` only marks samples whose compute time exceeded ``dt``; ``"hold"`` also makes
         the plant keep, for a late sample, the command computed at the sample before (as a
@@ -78,6 +81,8 @@ def simulate(
     dt = real("dt", dt, low=0.0, low_open=True)
     duration = scenario.t_end if t_end is None else real("t_end", t_end, low=0.0, low_open=True)
     choice("deadline", deadline, ("flag", "hold"))
+    if preview is None:
+        preview = getattr(controller, "p", None) is not None
     preview = boolean("preview", preview)
     if name is not None:
         instance("name", name, str, "a str or None")

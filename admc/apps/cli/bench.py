@@ -8,10 +8,34 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import CliError, _check_solver, _horizon_pair, _positive_float, _positive_int, _sub
+from .common import (
+    CliError,
+    _check_output_file,
+    _check_solver,
+    _horizon_pair,
+    _positive_float,
+    _positive_int,
+    _Progress,
+    _sub,
+)
+
+
+def _bench_cases(args: argparse.Namespace) -> int:
+    """The adaptive benchmark (docs/adaptive.md): rows to ``--csv`` as they finish, resumed."""
+    from ..bench import cases
+
+    out = args.csv or "results/adaptive_benchmark.csv"
+    _check_output_file("--csv", out)
+    seeds = args.seeds or 16
+    print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
+    rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))
+    print(cases.to_markdown(cases.summary(rows)))
+    return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.what == "cases":
+        return _bench_cases(args)
     if args.what == "simulate":
         return _bench_simulate(args)
     if args.what == "plant":
@@ -155,13 +179,16 @@ def add_parser(sub: Any) -> None:
         "admc bench solve --solver daqp --solver osqp --horizons 5,5 20,10 --steps 500\n"
         "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
         "admc bench peers --scaling --plot docs/scaling.png\n"
-        "admc bench simulate --repeats 5\nadmc bench plant --calls 20000",
+        "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
+        "admc bench cases --seeds 32 --csv results/adaptive_benchmark.csv",
         _bench,
     )
     bench.add_argument(
         "what",
-        choices=["solve", "adaptive", "peers", "simulate", "plant"],
+        choices=["solve", "adaptive", "peers", "simulate", "plant", "cases"],
         help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
+        "cases: PID/DMC/ADMC over the plant-change, no-change and sensor-fault cases at 0, 1 "
+        "and 2 cm of noise (docs/adaptive.md); "
         "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
         "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call",
     )
@@ -192,3 +219,6 @@ def add_parser(sub: Any) -> None:
     bench.add_argument(
         "--calls", type=_positive_int, default=20000, help="plant: timed calls (default 20000)"
     )
+    bench.add_argument("--seeds", type=_positive_int, help="cases: seeds per case (default 16)")
+    bench.add_argument("--csv", metavar="FILE", help="cases: the result file (resumed)")
+    bench.add_argument("--workers", type=_positive_int, help="cases: processes (default: cores)")

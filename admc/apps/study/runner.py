@@ -112,7 +112,7 @@ def run_point(run: Run) -> dict[str, Any]:
     status, error = "ok", ""
     try:
         settings = dict(run.settings)
-        if run.controller == "admc" and settings.get("variant", "force") in ("rls", "paper"):
+        if run.controller == "admc" and settings.get("variant", "physical") in ("rls", "paper"):
             settings.setdefault("dither_seed", run.dither_seed)
         ctl = build_controller(run.controller, settings, run.dt)
         scenario = SCENARIOS[run.scenario]

@@ -40,8 +40,11 @@ def valid_settings(controller: str) -> dict[str, set[str]]:
         ForceSupervisorConfig,
         SupervisorConfig,
     )
+    from ...adaptive.change_supervisor import ChangeSupervisorConfig
+    from ...adaptive.physical import PhysicalAdaptation
     from ...dmc.controller import DMC
     from ...estimation.rls import RLS
+    from ...estimation.vertical import VerticalKalman
     from ...models.pid import tune_altitude_pid
     from ...sim.loops import admc_loop, dmc_loop
 
@@ -57,12 +60,16 @@ def valid_settings(controller: str) -> dict[str, set[str]]:
         names |= _params(admc_loop, ("params", "constraints"))
         names |= _params(AdaptiveDMC.__init__, (*internal, *objects, "disturbance_model"))
         names |= _params(ForceAdaptiveDMC.__init__, (*internal, *objects))
+        names |= _params(PhysicalAdaptation.__init__, ("params", "dt", "supervisor"))
     names |= set(STUDY_SETTINGS)
     fields: dict[str, set[str]] = {"": names, "pid_tuning": pid_fields, "solver_settings": set()}
     if controller == "admc":
-        fields["supervisor"] = {f.name for f in dataclasses.fields(SupervisorConfig)} | {
-            f.name for f in dataclasses.fields(ForceSupervisorConfig)
-        }
+        fields["supervisor"] = (
+            {f.name for f in dataclasses.fields(SupervisorConfig)}
+            | {f.name for f in dataclasses.fields(ForceSupervisorConfig)}
+            | {f.name for f in dataclasses.fields(ChangeSupervisorConfig)}
+        )
+        fields["filter"] = _params(VerticalKalman.__init__, ("params", "dt", "sigma_y"))
         fields["rls"] = _params(RLS.__init__, ("n_params", "theta0"))
     return fields
 
