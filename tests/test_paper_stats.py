@@ -62,17 +62,18 @@ def test_deterministic_baseline_is_broadcast_to_every_seed() -> None:
 
 def test_seed_run_records_the_supervisor_against_the_known_force() -> None:
     """The 1 N step force of the `disturbance` case acts from 2 s to 10 s (its definition):
-    the ADMC run's delays are measured from those instants, and it makes no false switch."""
+    the force-variant ADMC run's delays are measured from those instants, and it makes no false
+    switch."""
     from admc.apps.paper import _stat_run
     from admc.sim.scenarios import SCENARIOS
 
     sc = SCENARIOS["disturbance"]
-    row = _stat_run(("disturbance", "ADMC", 0, 0.025, 0.0))
+    row = _stat_run(("disturbance", "ADMC-force", 0, 0.025, 0.0))
     assert row["switches"] == 2 and row["false_switches"] == 0
     assert 0.0 < row["detection_delay"] <= 0.5
     assert 0.0 < row["return_time"] <= 1.5
     assert sc.t_dist == 2.0 and sc.dist_duration == 8.0
-    quiet = _stat_run(("hover", "ADMC", 3, 0.025, 0.0))
+    quiet = _stat_run(("hover", "ADMC-force", 3, 0.025, 0.0))
     assert quiet["switches"] == 0 and math.isnan(quiet["detection_delay"])
 
 

@@ -290,7 +290,7 @@ def test_lean_loop_gives_the_trace_of_the_step_by_step_formula(case: str, which:
     sc = SHORT_CASES[case]
     if case == "payload" and which != "PID":
         sc = sc.with_(thrust_efficiency=0.8, t_thrust=3.0)
-    tr = simulate(Quadrotor(), make(), sc, seed=5)
+    tr = simulate(Quadrotor(), make(), sc, seed=5, preview=False)
     assert_same_trace(tr, reference_simulate(Quadrotor(), make(), sc, 0.025, seed=5))
     np.testing.assert_array_equal(tr.deadline_miss, tr.compute_time > tr.dt)
 

@@ -94,7 +94,7 @@ class AdaptiveDMC(_SupervisedDMC):
     themselves swap a model prepared at construction.
     """
 
-    def __init__(
+    def __init__(  # ~130 lines: 20 validated options wired once; the checks read in order
         self,
         nominal: ARXModel | None = None,
         p: int = 20,

@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
-    pass
 import numpy as np
 
 from .._validate import real
@@ -283,8 +281,6 @@ def admc_loop(
     and for ``"rls"``/``"paper"`` ``rls`` a mapping of :class:`admc.RLS` keyword arguments
     (``lam``, ``rho``, ``trace_max``), sized for the model with the default initial estimate.
     """
-    from ..adaptive import AdaptiveDMC, ForceAdaptiveDMC
-
     if variant == "physical":
         return _physical_loop(
             model,
@@ -304,38 +300,82 @@ def admc_loop(
         )
     if sigma_y is not None:
         raise ProblemError(f"sigma_y: only the 'physical' variant has a filter, not {variant!r}")
-    alpha = DEFAULT_TUNING["alpha"] if alpha is None else alpha
-    pid = altitude_pid(params, dt, **(pid_tuning or {}))
-    if variant == "force":
-        from ..estimation.kalman import ForceObserver
-        from ..models.linear import force_responses
-
-        model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
-        n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
-        if thrust_limits:
-            _add_thrust_limits(adaptive_kwargs, pid, params, p)
-        sd, sdz = force_responses(pid.gains, params, n=max(n, 400))
-        adaptive_kwargs.setdefault("observer", ForceObserver(params, dt))
-        _config_from_mapping(adaptive_kwargs, "force", None)
-        if thrust_limits:
-            adaptive_kwargs.setdefault("disturbance_output_response", sdz)
-        ctl: Any = ForceAdaptiveDMC(
-            model.step_response(n),
-            p,
-            c,
-            r,
-            alpha=alpha,
-            constraints=constraints,
-            solver=solver,
-            u0=h0,
-            disturbance_response=sd,
-            **adaptive_kwargs,
-        )
-        return Cascade(ctl, pid, name=f"ADMC({ctl.dmc.solver})")
-    if variant not in ("rls", "paper"):
+    if variant not in ("force", "rls", "paper"):
         raise ProblemError(
             f"variant: expected 'physical', 'force', 'rls' or 'paper', got {variant!r}"
         )
+    build = _force_loop if variant == "force" else _arx_loop
+    return build(
+        variant,
+        model,
+        dt,
+        DEFAULT_TUNING["alpha"] if alpha is None else alpha,
+        dict(p=p, c=c, r=r, constraints=constraints, solver=solver, h0=h0),
+        params,
+        thrust_limits,
+        pid_tuning,
+        adaptive_kwargs,
+    )
+
+
+def _force_loop(
+    variant: str,
+    model: ARXModel | str | None,
+    dt: float,
+    alpha: float,
+    tuning: dict[str, Any],
+    params: QuadrotorParams | None,
+    thrust_limits: bool,
+    pid_tuning: dict[str, float] | None,
+    adaptive_kwargs: dict[str, Any],
+) -> Cascade:
+    """The ``force`` ADMC of :func:`admc_loop`."""
+    from ..adaptive import ForceAdaptiveDMC
+    from ..estimation.kalman import ForceObserver
+    from ..models.linear import force_responses
+
+    p, c, r, constraints = tuning["p"], tuning["c"], tuning["r"], tuning["constraints"]
+    pid = altitude_pid(params, dt, **(pid_tuning or {}))
+    model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
+    n = adaptive_kwargs.pop("n_model", None) or max(p + 1, settling_samples(model))
+    if thrust_limits:
+        _add_thrust_limits(adaptive_kwargs, pid, params, p)
+    sd, sdz = force_responses(pid.gains, params, n=max(n, 400))
+    adaptive_kwargs.setdefault("observer", ForceObserver(params, dt))
+    _config_from_mapping(adaptive_kwargs, "force", None)
+    if thrust_limits:
+        adaptive_kwargs.setdefault("disturbance_output_response", sdz)
+    ctl = ForceAdaptiveDMC(
+        model.step_response(n),
+        p,
+        c,
+        r,
+        alpha=alpha,
+        constraints=constraints,
+        solver=tuning["solver"],
+        u0=tuning["h0"],
+        disturbance_response=sd,
+        **adaptive_kwargs,
+    )
+    return Cascade(ctl, pid, name=f"ADMC({ctl.dmc.solver})")
+
+
+def _arx_loop(
+    variant: str,
+    model: ARXModel | str | None,
+    dt: float,
+    alpha: float,
+    tuning: dict[str, Any],
+    params: QuadrotorParams | None,
+    thrust_limits: bool,
+    pid_tuning: dict[str, float] | None,
+    adaptive_kwargs: dict[str, Any],
+) -> Cascade:
+    """The ``rls`` and ``paper`` ADMCs of :func:`admc_loop` (RLS on an ARX)."""
+    from ..adaptive import AdaptiveDMC
+
+    p, c, r, constraints = tuning["p"], tuning["c"], tuning["r"], tuning["constraints"]
+    pid = altitude_pid(params, dt, **(pid_tuning or {}))
     reference = adaptive_kwargs.pop("reference", "identified")
     if reference == "identified":
         reference = identified_model(dt)
@@ -360,9 +400,9 @@ def admc_loop(
         r,
         alpha=alpha,
         constraints=constraints,
-        solver=solver,
+        solver=tuning["solver"],
         n_model=n,
-        u0=h0,
+        u0=tuning["h0"],
         reference=reference,
         **adaptive_kwargs,
     )
@@ -404,7 +444,15 @@ def _physical_loop(
     filter_options = options.pop("filter", None) or {}
     if not isinstance(filter_options, Mapping):
         raise ProblemError("filter: expected a mapping of VerticalKalman options")
-    cascade = dmc_loop(model, dt, params=params, **kwargs)
+    if "rls" in kwargs:
+        raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
+    try:
+        cascade = dmc_loop(model, dt, params=params, **kwargs)
+    except TypeError as err:  # a keyword no part of the physical variant takes
+        raise ProblemError(
+            f"{err}; the 'physical' variant takes dmc_loop's keywords and "
+            f"{', '.join(PHYSICAL_OPTIONS)}"
+        ) from err
     try:
         cascade.estimator = vertical_filter(sigma_y, dt, params, **filter_options)
     except TypeError as err:

@@ -19,7 +19,7 @@ from .trace import Trace
 MAX_SAMPLES = 10**8
 
 
-def simulate(
+def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no calls per sample)
     plant: Quadrotor,
     controller: Any,
     scenario: Scenario,
@@ -76,26 +76,7 @@ def simulate(
     deadline statistics of the sampling-time case would otherwise measure the collector.
     Reference counting still frees every per-sample object.
     """
-    instance("plant", plant, Quadrotor, "an admc.Quadrotor")
-    instance("scenario", scenario, Scenario, "an admc.Scenario")
-    dt = real("dt", dt, low=0.0, low_open=True)
-    duration = scenario.t_end if t_end is None else real("t_end", t_end, low=0.0, low_open=True)
-    choice("deadline", deadline, ("flag", "hold"))
-    if preview is None:
-        preview = getattr(controller, "p", None) is not None
-    preview = boolean("preview", preview)
-    if name is not None:
-        instance("name", name, str, "a str or None")
-    if not callable(getattr(controller, "step", None)):
-        raise InputTypeError("controller: needs a step(y, setpoint) method")
-    ratio = duration / dt  # both finite and > 0; the ratio may still overflow
-    if not (math.isfinite(ratio) and 0.5 <= ratio < MAX_SAMPLES + 0.5):
-        raise ProblemError(f"dt: t_end / dt = {ratio:.3g} samples; need 1 to {MAX_SAMPLES:.0e}")
-    n = round(ratio)
-    if seed is not None and (
-        isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
-    ):
-        raise ProblemError(f"seed: must be None or an integer >= 0, got {seed!r}")
+    dt, n, preview = _checked(plant, controller, scenario, dt, t_end, seed, preview, deadline, name)
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
     gust_rng = np.random.default_rng(seeds.spawn(1)[0])
@@ -211,3 +192,38 @@ def simulate(
         info={"seed": seed, "preview": preview, "deadline": deadline, "scenario": scenario},
         **cols,
     )
+
+
+def _checked(
+    plant: Any,
+    controller: Any,
+    scenario: Any,
+    dt: float,
+    t_end: float | None,
+    seed: int | None,
+    preview: bool | None,
+    deadline: str,
+    name: str | None,
+) -> tuple[float, int, bool]:
+    """:func:`simulate`'s arguments checked before the run: ``(dt, samples, preview)``."""
+    instance("plant", plant, Quadrotor, "an admc.Quadrotor")
+    instance("scenario", scenario, Scenario, "an admc.Scenario")
+    dt = real("dt", dt, low=0.0, low_open=True)
+    duration = scenario.t_end if t_end is None else real("t_end", t_end, low=0.0, low_open=True)
+    choice("deadline", deadline, ("flag", "hold"))
+    if preview is None:
+        preview = getattr(controller, "p", None) is not None
+    preview = boolean("preview", preview)
+    if name is not None:
+        instance("name", name, str, "a str or None")
+    if not callable(getattr(controller, "step", None)):
+        raise InputTypeError("controller: needs a step(y, setpoint) method")
+    ratio = duration / dt  # both finite and > 0; the ratio may still overflow
+    if not (math.isfinite(ratio) and 0.5 <= ratio < MAX_SAMPLES + 0.5):
+        raise ProblemError(f"dt: t_end / dt = {ratio:.3g} samples; need 1 to {MAX_SAMPLES:.0e}")
+    n = round(ratio)
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0
+    ):
+        raise ProblemError(f"seed: must be None or an integer >= 0, got {seed!r}")
+    return dt, n, preview

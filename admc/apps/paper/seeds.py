@@ -35,12 +35,18 @@ STAT_CASES = (
 STAT_CONTROLLERS: dict[str, Callable[[float, int], Any]] = {
     "PID": lambda dt, seed: pid_loop(dt),
     "DMC": lambda dt, seed: dmc_loop(dt=dt, solver="daqp"),
+    "DMC+filter": lambda dt, seed: dmc_loop(dt=dt, solver="daqp", sigma_y=0.02, alpha=0.7),
     "ADMC": lambda dt, seed: admc_loop(dt=dt, solver="daqp"),
+    "ADMC-force": lambda dt, seed: admc_loop(dt=dt, solver="daqp", variant="force"),
     "DMC-paper": lambda dt, seed: dmc_loop("paper", dt=dt, solver="daqp", p=5, c=5, alpha=0.0),
     "ADMC-paper": lambda dt, seed: admc_loop(
         dt=dt, variant="paper", solver="daqp", p=5, c=5, alpha=0.0, dither_seed=seed
     ),
 }
+
+
+#: The controllers of the report's statistics (the force variant is kept for its own tests).
+DEFAULT_STAT_CONTROLLERS = tuple(c for c in STAT_CONTROLLERS if c != "ADMC-force")
 
 
 def _event_window(sc: Scenario) -> tuple[float, float] | None:
@@ -103,7 +109,7 @@ def seed_statistics(
     noise_levels: tuple[float, ...] = (0.0, 0.01),
     dt: float = 0.025,
     cases: tuple[str, ...] = STAT_CASES,
-    controllers: tuple[str, ...] = tuple(STAT_CONTROLLERS),
+    controllers: tuple[str, ...] = DEFAULT_STAT_CONTROLLERS,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Any:
