@@ -18,9 +18,10 @@ under a constant force, so the loop is offset-free on :math:`\hat h`).
 **Sensor faults.** Each measurement goes through three checks before the correction:
 
 - *invalid*: NaN, ±inf or :math:`|y| \ge 10^{100}` (a dropout);
-- *stuck*: the same value, bitwise, as the last ``stuck_samples`` readings (a frozen sensor; a
-  sensor with noise never repeats itself; a noise-free one at rest is indistinguishable, and the
-  model prediction then equals the measurement anyway);
+- *stuck*: ``stuck_samples`` identical readings in a row, bitwise, away from the prediction
+  by more than ``stuck_tolerance`` (a frozen sensor: a sensor with noise never repeats itself;
+  a noise-free one on a vehicle at rest repeats itself where the model predicts it, and is not
+  flagged);
 - *outlier*: the innovation :math:`\nu = y - \hat h^-` outside the gate
   :math:`|\nu| > \nu_{max} = \max(g\sqrt{S}, \nu_{min})`, :math:`S = \bar P_{hh} +
   \sigma_y^2` (a spike): the correction uses the clipped innovation
@@ -79,6 +80,8 @@ class VerticalKalman:
         :math:`\nu_{min}` (m): no innovation smaller than this is an outlier.
     stuck_samples
         Identical readings in a row that make the sensor *stuck*.
+    stuck_tolerance
+        How far (m) a repeated reading must be from the prediction to count as stuck.
     resync_samples
         Consecutive outliers after which the sensor is believed again.
 
@@ -100,6 +103,7 @@ class VerticalKalman:
         gate: float = 5.0,
         min_gate: float = 0.05,
         stuck_samples: int = 3,
+        stuck_tolerance: float = 1e-4,
         resync_samples: int = 8,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
@@ -111,6 +115,7 @@ class VerticalKalman:
         self.gate = real("gate", gate, low=1.0, max_abs=1e6)
         self.min_gate = real("min_gate", min_gate, low=0.0, max_abs=MAX_MAGNITUDE)
         self.stuck_samples = integer("stuck_samples", stuck_samples, low=2, high=10**6)
+        self.stuck_tolerance = real("stuck_tolerance", stuck_tolerance, low=0.0, max_abs=1e6)
         self.resync_samples = integer("resync_samples", resync_samples, low=1, high=10**6)
         self.rate_noise = real("rate_noise", rate_noise, low=0.0, max_abs=1e6)
         self.force_rate_fast = real(
@@ -169,6 +174,7 @@ class VerticalKalman:
             gate=self.gate,
             min_gate=self.min_gate,
             stuck_samples=self.stuck_samples,
+            stuck_tolerance=self.stuck_tolerance,
             resync_samples=self.resync_samples,
         )
         h, v, f = self._x
@@ -254,7 +260,7 @@ class VerticalKalman:
             self._repeats += 1
         else:
             self._repeats, self._last_y = 0, y
-        if self._repeats >= self.stuck_samples - 1:
+        if self._repeats >= self.stuck_samples - 1 and abs(y - p0) > self.stuck_tolerance:
             return self._predict(p0, p1, p2, "stuck")
         nu = y - p0
         fast = 1 if self.fast else 0
