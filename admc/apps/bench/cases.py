@@ -142,7 +142,9 @@ def run_metrics(trace: Any, scenario: Any, sigma: float) -> dict[str, float]:
     ``back_2cm`` the time from the onset to the last sample outside the band before the event
     ends (0: never left it; the trace's end: never back); ``limit_share`` the share of samples
     with the applied thrust on 0 or :math:`T_{max}` from 2 s after the onset; ``oscillating``
-    1 if the altitude's standard deviation over the last 8 s exceeds :math:`3\sigma_y + 1` cm.
+    1 if the tracking error's standard deviation over the last 8 s exceeds
+    :math:`3\sigma_y + 1` cm (the altitude's own, for a constant set-point: a moving reference
+    is not an oscillation).
     """
     from ...models.quadrotor import QuadrotorParams
 
@@ -175,7 +177,7 @@ def run_metrics(trace: Any, scenario: Any, sigma: float) -> dict[str, float]:
         "back_5cm": back(0.05),
         "back_2cm": back(0.02),
         "limit_share": limit,
-        "oscillating": float(np.std(h[last]) > 3.0 * sigma + 0.01),
+        "oscillating": float(np.std((h - sp)[last]) > 3.0 * sigma + 0.01),
     }
 
 
