@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -100,45 +101,165 @@ def test_unknown_names_are_attribute_errors_and_dir_lists_the_public_names() -> 
     assert set(admc.__all__) <= set(dir(admc))
 
 
-@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
-@pytest.mark.parametrize("delay", [0.5, 1.8])
-def test_ctrl_c_while_a_command_imports_is_one_line(delay: float) -> None:
-    """SIGINT while the command imports CasADi, python-control and the solvers, or simulates:
-    exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
-    crossed an extension's import; cli._forget_interrupt) and one line on stderr."""
-    proc = subprocess.Popen(
-        # 6000 s of flight: ~10 s of work, so the signal lands before it ends
-        [
-            sys.executable,
-            "-m",
-            "admc",
-            "simulate",
-            "--controller",
-            "admc",
-            "--scenario",
-            "step",
-            "--t-end",
-            "6000",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        # a runner started in the background ignores SIGINT, and its children inherit that
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    time.sleep(delay)
+#: A run long enough (6000 s of flight: ~10 s of work, more on a busy machine) that it is still
+#: going when its Ctrl-C arrives, whatever the machine's speed.
+SIMULATE = ("simulate", "--controller", "admc", "--scenario", "step", "--t-end", "6000")
+
+#: Safety net against a hung child only: no verdict depends on it.
+HANG = 180.0
+
+
+def _sigint_default() -> None:
+    # a runner started in the background ignores SIGINT, and its children inherit that
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _read_until(fd: int, done: bytes, proc: subprocess.Popen[bytes]) -> bytes:
+    """Read ``fd`` until ``done`` appears in what was read (the event a test waits for)."""
+    seen = b""
+    deadline = time.monotonic() + HANG
+    while done not in seen:
+        left = deadline - time.monotonic()
+        ready, _, _ = select.select([fd], [], [], max(left, 0.0))
+        chunk = os.read(fd, 4096) if ready else b""
+        if not chunk:  # EOF (the child died or closed it) or the safety net
+            proc.kill()
+            _, err = proc.communicate(timeout=60)
+            pytest.fail(f"never saw {done!r}; read {seen!r}; stderr {err!r}")
+        seen += chunk
+    return seen
+
+
+def _interrupt_until_it_exits(proc: subprocess.Popen[bytes]) -> str:
+    """Ctrl-C now, and again while the child runs on: about one run in ten loses the first
+    SIGINT (it lands inside an extension's call, which swallows it; noted in the issue), and a
+    user presses Ctrl-C again. Returns the rest of stderr."""
+    deadline = time.monotonic() + HANG
     proc.send_signal(signal.SIGINT)
-    # about one run in ten loses the first SIGINT (it lands inside an extension's call, which
-    # swallows it; noted in the issue): a user presses Ctrl-C again
-    for _ in range(5):
+    while True:
         try:
             proc.wait(timeout=2.0)
             break
         except subprocess.TimeoutExpired:
+            if time.monotonic() > deadline:
+                proc.kill()
+                break
             proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
+    return err.decode()
+
+
+def _check_one_line(proc: subprocess.Popen[bytes], err: str, line: str) -> list[str]:
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    lines = err.strip().splitlines()  # a long run first says what it simulates
-    assert lines[-1] == "admc simulate: interrupted"
+    lines = err.strip().splitlines()
+    assert lines[-1] == line, lines
+    return lines
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
+def test_ctrl_c_while_a_command_imports_is_one_line() -> None:
+    """SIGINT once ``main`` has parsed the command, while it imports CasADi, python-control
+    and the solvers (it waits for the CLI's ``ADMC_TEST_READY_FD`` byte, not for a delay):
+    exit 130 (not death by SIGINT, which CPython chooses at exit when a KeyboardInterrupt
+    crossed an extension's import; cli._forget_interrupt) and one line on stderr."""
+    read_end, write_end = os.pipe()
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "admc", *SIMULATE],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            env={**os.environ, "ADMC_TEST_READY_FD": str(write_end)},
+            pass_fds=(write_end,),
+            preexec_fn=_sigint_default,
+        )
+        os.close(write_end)  # the child holds the only write end: EOF if it dies first
+        assert _read_until(read_end, b"\n", proc) == b"simulate\n"
+    finally:
+        os.close(read_end)
+    err = _interrupt_until_it_exits(proc)
+    lines = _check_one_line(proc, err, "admc simulate: interrupted")
+    # Ctrl-C is held until the imports end and then stops the command before it starts, but a
+    # lost first SIGINT lets it start: it first says what it simulates
     assert all(line.startswith("simulating ") for line in lines[:-1]), lines
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
+def test_ctrl_c_while_a_command_simulates_is_one_line() -> None:
+    """SIGINT once the command has said on stderr what it simulates (an event, not a delay):
+    exit 130 and the one line ``admc simulate: interrupted`` after that progress line."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "admc", *SIMULATE],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        preexec_fn=_sigint_default,
+    )
+    assert proc.stderr is not None
+    # the raw descriptor, not proc.stderr's buffer, so that select sees every byte
+    head = _read_until(proc.stderr.fileno(), b"\n", proc).decode()
+    assert head.startswith("simulating admc on step"), head
+    err = head + _interrupt_until_it_exits(proc)
+    lines = _check_one_line(proc, err, "admc simulate: interrupted")
+    assert all(line.startswith("simulating ") for line in lines[:-1]), lines
+
+
+#: Run ``python -m admc simulate`` in a child that stops, before ``main`` parses anything, in
+#: ``stop_here``: it tells the test on the ready descriptor, then blocks reading a pipe that
+#: nobody writes to, where the test's SIGINT raises KeyboardInterrupt.
+_STOPPED_EARLY = """
+import os, runpy, sys
+READY, BLOCK = {ready}, {block}
+def stop_here():
+    os.write(READY, b"stopped\\n")
+    os.close(READY)
+    os.read(BLOCK, 1)
+{where}
+sys.argv = ["admc", *{args!r}]
+runpy.run_module("admc", run_name="__main__", alter_sys=True)
+"""
+
+_WHERE = {
+    # the guard of admc/__main__.py: Ctrl-C while it imports admc.apps.cli
+    "importing the cli": (
+        "class Stop:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'admc.apps.cli':\n"
+        "            stop_here()\n"
+        "sys.meta_path.insert(0, Stop())\n"
+    ),
+    # main's own guard: Ctrl-C while it builds the parser, before the command is known
+    "building the parser": (
+        "import admc.apps.cli as cli\n"
+        "build = cli.build_parser\n"
+        "def stopped():\n"
+        "    stop_here()\n"
+        "    return build()\n"
+        "cli.build_parser = stopped\n"
+    ),
+}
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT, a POSIX signal")
+@pytest.mark.parametrize("where", sorted(_WHERE))
+def test_ctrl_c_before_the_command_is_parsed_is_one_line(where: str) -> None:
+    """SIGINT before the command is known (the child is stopped there until it arrives):
+    exit 130 and exactly ``admc: interrupted``, no traceback."""
+    ready_r, ready_w = os.pipe()
+    block_r, block_w = os.pipe()
+    code = _STOPPED_EARLY.format(ready=ready_w, block=block_r, where=_WHERE[where], args=SIMULATE)
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", code],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            pass_fds=(ready_w, block_r),
+            preexec_fn=_sigint_default,
+        )
+        os.close(ready_w)
+        os.close(block_r)
+        assert _read_until(ready_r, b"\n", proc) == b"stopped\n"
+        err = _interrupt_until_it_exits(proc)
+    finally:
+        os.close(ready_r)
+        os.close(block_w)
+    assert _check_one_line(proc, err, "admc: interrupted") == ["admc: interrupted"]

@@ -29,6 +29,7 @@ from .common import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
     CliError,
+    _announce_parsed,
     _describe,
     _forget_interrupt,
     _no_second_interrupt,
@@ -84,7 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``admc`` console script; returns the exit code."""
+    """Entry point of the ``admc`` console script; returns the exit code.
+
+    Test hook: with ``ADMC_TEST_READY_FD=N`` the command's name is written to file descriptor
+    N once the arguments are parsed, before the command's imports (``common._announce_parsed``).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
@@ -99,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = bool(args.debug)
     try:
         with deferred_sigint():  # an extension interrupted in its import can crash CPython
+            _announce_parsed(args.command)  # test hook: ADMC_TEST_READY_FD (docs/cli.md)
             _preload(args.command)
         return int(args.func(args))
     except KeyboardInterrupt:

@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -169,6 +170,35 @@ _PRELOAD = {
 def _preload(command: str) -> None:
     for name in _PRELOAD.get(command, ()):
         importlib.import_module(name)
+
+
+#: Test hook (docs/cli.md): the number of an open file descriptor to tell when the command line
+#: is parsed; tests/test_import.py waits on it instead of guessing a delay before its Ctrl-C.
+_READY_FD_ENV = "ADMC_TEST_READY_FD"
+
+
+def _announce_parsed(command: str) -> None:
+    """With ``ADMC_TEST_READY_FD=N`` set: write ``COMMAND\\n`` to file descriptor N and close it.
+
+    :func:`admc.apps.cli.main` calls it once the arguments are parsed, with Ctrl-C already
+    deferred and before :func:`_preload`, so that a test can send SIGINT at a known stage.
+    The variable is removed (an in-process second ``main`` or a child process writes nothing);
+    unset, this costs one dictionary lookup; a bad value, stdin/stdout/stderr (0-2) or a
+    closed descriptor is ignored.
+    """
+    value = os.environ.pop(_READY_FD_ENV, None)
+    if value is None:
+        return
+    try:
+        fd = int(value)
+        if fd < 3:
+            return
+        try:
+            os.write(fd, f"{command}\n".encode())
+        finally:
+            os.close(fd)
+    except (ValueError, OSError):
+        pass
 
 
 @contextlib.contextmanager
