@@ -24,7 +24,7 @@ def _bench_cases(args: argparse.Namespace) -> int:
     """The adaptive benchmark (docs/adaptive.md): rows to ``--csv`` as they finish, resumed."""
     from ..bench import cases
 
-    out = args.csv or "results/adaptive_benchmark.csv"
+    out = args.csv or "studies/results/adaptive_benchmark.csv"
     _check_output_file("--csv", out)
     seeds = args.seeds or 16
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
@@ -180,7 +180,7 @@ def add_parser(sub: Any) -> None:
         "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
         "admc bench peers --scaling --plot docs/scaling.png\n"
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
-        "admc bench cases --seeds 32 --csv results/adaptive_benchmark.csv",
+        "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv",
         _bench,
     )
     bench.add_argument(
