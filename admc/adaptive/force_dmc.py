@@ -1,4 +1,4 @@
-"""The force-adaptive ADMC, the default of :func:`admc.admc_loop`: a Kalman observer's force
+"""The force-adaptive ADMC, ``admc_loop(variant="force")``: a Kalman observer's force
 estimate fed forward through eq. (17)'s disturbance step response when the force supervisor
 says a force acts."""
 
@@ -18,7 +18,7 @@ from .modes import DISTURBANCE, NOMINAL, _SupervisedDMC
 
 
 class ForceAdaptiveDMC(_SupervisedDMC):
-    r"""ADMC that adapts the prediction to the disturbance (the default of :func:`admc.admc_loop`).
+    r"""ADMC that adapts the prediction to the disturbance (``admc_loop(variant="force")``).
 
     A :class:`admc.DMC` on the nominal step-response model of the loop, a
     :class:`admc.estimation.kalman.ForceObserver` estimating the vertical force from the

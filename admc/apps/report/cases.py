@@ -42,8 +42,8 @@ def judge(s4_table: Any) -> dict[str, dict[str, str]]:
             "holds" if a < p else "does not hold",
             ""
             if a < p
-            else "The PID's set-point zero tracks a ramp well; the DMC has no set-point preview "
-            "and α = 0.9.",
+            else "The PID's set-point zero tracks a ramp well; DMC and ADMC see the ramp's next "
+            "p set-points (simulate's preview).",
         )
     p, d, a = (iae("disturbance", n) for n in ("PID", "DMC", "ADMC"))
     out["disturbance"] = verdict(
@@ -51,7 +51,8 @@ def judge(s4_table: Any) -> dict[str, dict[str, str]]:
         "ADMC rejects a disturbance faster than DMC, DMC faster than PID.",
         f"IAE PID {p:.3g}, DMC {d:.3g}, ADMC {a:.3g} m·s (noise free).",
         "holds" if a < d < p else "does not hold",
-        "With 1 cm of sensor noise DMC and ADMC are about equal (seed statistics below).",
+        "The ADMC declares σ_y = 2 cm here, so its filter is slower than a noise-free case "
+        "needs; the benchmark at matched noise is docs/adaptive_benchmark.md.",
     )
     sp, sa = s4[("noise", "PID")], s4[("noise", "ADMC")]
     alt_ok = sa["altitude_std_tail"] < sp["altitude_std_tail"]
@@ -75,8 +76,9 @@ def judge(s4_table: Any) -> dict[str, dict[str, str]]:
             f"IAE PID {iae(case, 'PID'):.3g}, DMC {d:.3g}, ADMC {a:.3g} m·s "
             f"(ADMC/DMC = {a / d:.2f}).",
             "met" if a <= 0.5 * d else ("better than DMC, target not met" if a < d else "not met"),
-            "The supervisor needs ~0.35 s to be sure, and the command acts through the PID "
-            "loop's 1 s time constant under its 2 m/s rate limit (docs/adaptive.md).",
+            "The force estimate lags the change (the filter is tuned for 2 cm of noise) and "
+            "the thrust has a limited reserve; the oracle that knows the truth reaches "
+            "0.05-0.45 of DMC (docs/adaptive.md, the benchmark).",
         )
     return out
 
