@@ -281,8 +281,10 @@ def soak_closed_loop(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     history_length: int | None = None,
+    variant: str = "physical",
 ) -> SoakReport:
-    """The force-variant ADMC cascade on the nonlinear quadrotor for ``steps`` samples (40 Hz)."""
+    """The ADMC cascade (``variant``: the default ``physical``, or ``force``) on the nonlinear
+    quadrotor for ``steps`` samples (40 Hz)."""
     from ..models.quadrotor import Quadrotor
     from ..sim.loops import admc_loop
 
@@ -290,14 +292,20 @@ def soak_closed_loop(
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
     dt = 0.025
     rng = np.random.default_rng(seed)
-    # the force variant: its supervisor and bounded history are what the contract checks
-    ctl = admc_loop(dt=dt, variant="force", history_length=history_length or DEFAULT_HISTORY_LENGTH)
+    if variant not in ("physical", "force"):
+        raise ProblemError(f"variant: expected 'physical' or 'force', got {variant!r}")
+    if variant == "force":  # its supervisor's dwell and bounded history are in the contract
+        ctl = admc_loop(
+            dt=dt, variant="force", history_length=history_length or DEFAULT_HISTORY_LENGTH
+        )
+        dwell = ctl.outer.supervisor.config.dwell
+    else:  # the CUSUM enters on an alarm and leaves ``hold`` samples after the last one
+        ctl = admc_loop(dt=dt, sigma_y=0.01)
+        dwell = 1
     plant = Quadrotor()
     nominal_mass = plant.mass
     max_thrust = plant.params.max_thrust
-    report = SoakReport(
-        "ADMC cascade on the quadrotor", steps, 0.0, dwell=ctl.outer.supervisor.config.dwell
-    )
+    report = SoakReport(f"ADMC ({variant}) cascade on the quadrotor", steps, 0.0, dwell=dwell)
     sp, force = 0.0, 0.0
     thrust_prev = float(plant.last_applied[0])
     lowest, highest = math.inf, -math.inf
@@ -334,11 +342,16 @@ def soak_closed_loop(
         if not (ENVELOPE[0] <= h <= ENVELOPE[1]):
             report.outside_envelope += 1
         _checkpoint(report, k, steps, progress, 10_000)
-    _finish(report, t0, ctl.outer.switch_times)
+    adaptation = getattr(ctl, "adaptation", None)
+    _finish(report, t0, (adaptation or ctl.outer).switch_times)
     report.notes = {
         "lowest_altitude": lowest,
         "highest_altitude": highest,
-        "dmc_fallbacks": ctl.outer.dmc.n_fallbacks,
-        "history_held": len(ctl.outer.history),
+        "dmc_fallbacks": getattr(ctl.outer, "dmc", ctl.outer).n_fallbacks,
     }
+    if adaptation is None:
+        report.notes["history_held"] = len(ctl.outer.history)
+    else:
+        report.notes["model_refreshes"] = adaptation.n_refresh
+        report.notes["rejected_readings"] = ctl.n_faults
     return report
