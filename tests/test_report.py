@@ -226,3 +226,20 @@ def test_a_tuning_study_feeds_the_report(tmp_path: Path) -> None:
     r_best, p_best = medians.idxmin()
     assert (best[0]["r"], best[0]["p"]) == (r_best, p_best)
     assert best[0]["iae_median"] == pytest.approx(medians.min(), rel=1e-5)  # json: 6 digits
+
+
+def test_the_saturation_share_is_the_applied_thrust_on_its_limits(tmp_path: Path) -> None:
+    """The "thrust saturated (share)" of the QP-vs-closed-form table, recomputed from the traces
+    by hand: the share of samples whose applied thrust is on 0 or T_max (it used to count
+    commands beyond the limits after the PID had clamped them: always 0)."""
+    from admc.apps.report.common import Build
+    from admc.apps.report.qp_vs_closed_form import run
+    from admc.models.quadrotor import QuadrotorParams
+
+    rows, traces = run(Build(tmp_path, None, {}))
+    t_max = QuadrotorParams().max_thrust
+    for row in rows:
+        thrust = traces[row["solver"]].thrust
+        on_limit = sum(1 for f in thrust if f >= t_max - 1e-6 or f <= 1e-6)
+        assert row["thrust_saturated_share"] == pytest.approx(on_limit / len(thrust), abs=1e-12)
+    assert max(r["thrust_saturated_share"] for r in rows) > 0.01  # the figure's saturation

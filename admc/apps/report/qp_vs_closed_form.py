@@ -12,6 +12,8 @@ from .common import TIMING_KEYS, Build, verdict
 from .figures import solver_figure
 from .html import figure, table, verdict_box
 
+#: How close (N) the applied thrust must be to 0 or T_max to count as saturated.
+SATURATION_TOL = 1e-6
 #: Closed loop under active limits: the eq. (20) closed form, its clipped variant and a QP.
 SOLVER_COMPARISON = ("closed-form", "closed-form-clipped", "daqp")
 
@@ -41,8 +43,13 @@ def run(b: Build) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                 "settling_time": m["settling_time"],
                 "max_altitude": float(tr.altitude.max()),
                 "max_abs_du": float(np.abs(du).max()),
+                # the applied thrust on a motor limit (the PID's command is already clamped,
+                # so a command beyond the limits never occurs and would count nothing)
                 "thrust_saturated_share": float(
-                    np.mean((tr.thrust_cmd > params.max_thrust + 1e-9) | (tr.thrust_cmd < 0))
+                    np.mean(
+                        (tr.thrust >= params.max_thrust - SATURATION_TOL)
+                        | (tr.thrust <= SATURATION_TOL)
+                    )
                 ),
                 "qp_steps": int(sum(s not in ("fast_path",) for s in tr.status)),
                 "thrust_tv": m["thrust_tv"],
