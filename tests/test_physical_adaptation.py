@@ -15,7 +15,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.signal import lfilter
 
-from admc import SCENARIOS, ProblemError, Quadrotor, QuadrotorParams, admc_loop, simulate
+from admc import (
+    SCENARIOS,
+    ProblemError,
+    Quadrotor,
+    QuadrotorParams,
+    admc_loop,
+    dmc_loop,
+    simulate,
+)
 from admc.adaptive.change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
 from admc.adaptive.modes import DISTURBANCE, NOMINAL
 from admc.estimation.effective_mass import EffectiveMassEstimator
@@ -397,3 +405,18 @@ def test_physical_loop_unknown_supervisor_field() -> None:
         admc_loop(variant="physical", supervisor={"nope": 1})
     with pytest.raises(ProblemError, match="threshold"):
         admc_loop(variant="physical", supervisor={"threshold": -1.0})
+
+
+@pytest.mark.parametrize(
+    ("make", "key"),
+    [
+        (lambda: admc_loop(variant="force", dither=0.02), "dither"),
+        (lambda: admc_loop(variant="rls", nope=1), "nope"),
+        (lambda: admc_loop(variant="paper", nope=1), "nope"),
+        (lambda: admc_loop(nope=1), "nope"),
+        (lambda: dmc_loop(nope=1), "nope"),
+    ],
+)
+def test_a_keyword_the_variant_does_not_take_is_a_problem_error_naming_it(make, key) -> None:
+    with pytest.raises(ProblemError, match=rf"^{key}: not a keyword of"):
+        make()

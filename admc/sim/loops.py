@@ -195,17 +195,20 @@ def dmc_loop(
     n = n_model or max(p + 1, settling_samples(model))
     if thrust_limits:
         _add_thrust_limits(dmc_kwargs, pid, params, p)
-    dmc = DMC(
-        model.step_response(n),
-        p,
-        c,
-        r,
-        alpha=alpha,
-        constraints=constraints,
-        solver=solver,
-        u0=h0,
-        **dmc_kwargs,
-    )
+    try:
+        dmc = DMC(
+            model.step_response(n),
+            p,
+            c,
+            r,
+            alpha=alpha,
+            constraints=constraints,
+            solver=solver,
+            u0=h0,
+            **dmc_kwargs,
+        )
+    except TypeError as err:
+        raise _keyword_error(err, "dmc_loop") from err
     if sigma_y is None:
         return Cascade(dmc, pid, name=f"DMC({dmc.solver})")
     return Cascade(
@@ -305,17 +308,31 @@ def admc_loop(
             f"variant: expected 'physical', 'force', 'rls' or 'paper', got {variant!r}"
         )
     build = _force_loop if variant == "force" else _arx_loop
-    return build(
-        variant,
-        model,
-        dt,
-        DEFAULT_TUNING["alpha"] if alpha is None else alpha,
-        dict(p=p, c=c, r=r, constraints=constraints, solver=solver, h0=h0),
-        params,
-        thrust_limits,
-        pid_tuning,
-        adaptive_kwargs,
-    )
+    try:
+        return build(
+            variant,
+            model,
+            dt,
+            DEFAULT_TUNING["alpha"] if alpha is None else alpha,
+            dict(p=p, c=c, r=r, constraints=constraints, solver=solver, h0=h0),
+            params,
+            thrust_limits,
+            pid_tuning,
+            adaptive_kwargs,
+        )
+    except TypeError as err:
+        raise _keyword_error(err, f"the {variant!r} variant") from err
+
+
+def _keyword_error(err: TypeError, what: str) -> Exception:
+    """A keyword the factory does not take, as admc's own error naming it (other TypeErrors
+    are not the caller's input: they pass through)."""
+    import re
+
+    found = re.search(r"unexpected keyword argument '(\w+)'", str(err))
+    if found is None:
+        return err
+    return ProblemError(f"{found.group(1)}: not a keyword of {what} ({err})")
 
 
 def _force_loop(
@@ -448,10 +465,12 @@ def _physical_loop(
         raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
     try:
         cascade = dmc_loop(model, dt, params=params, **kwargs)
-    except TypeError as err:  # a keyword no part of the physical variant takes
+    except ProblemError as err:  # a keyword no part of the physical variant takes
+        if ": not a keyword of dmc_loop" not in str(err):
+            raise
         raise ProblemError(
-            f"{err}; the 'physical' variant takes dmc_loop's keywords and "
-            f"{', '.join(PHYSICAL_OPTIONS)}"
+            f"{str(err).split(':')[0]}: not a keyword of the 'physical' variant (it takes "
+            f"dmc_loop's keywords and {', '.join(PHYSICAL_OPTIONS)})"
         ) from err
     try:
         cascade.estimator = vertical_filter(sigma_y, dt, params, **filter_options)
