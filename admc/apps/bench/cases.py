@@ -49,6 +49,8 @@ FIELDS = (
     "faults",
     "status",
 )
+#: The fields that hold numbers (the CSV reads back as strings).
+NUMERIC_FIELDS = tuple(f for f in FIELDS if f not in ("case", "group", "controller", "status"))
 
 
 def _cases() -> dict[str, str]:
@@ -79,7 +81,6 @@ class OracleAdaptation:
         self.mode = "nominal"
         self.model_mass = self.params.mass
         self.switch_times: list[tuple[int, str]] = []
-        self.feed_forward = True
         self._gust = np.zeros(round(scenario.t_end / dt) + 2)
 
     def set_gust(self, gust: np.ndarray) -> None:
@@ -268,17 +269,7 @@ def summary(rows: Iterable[dict[str, Any]]) -> Any:
     import pandas as pd
 
     df = pd.DataFrame(list(rows))
-    for c in (
-        "noise",
-        "iae",
-        "peak",
-        "back_5cm",
-        "back_2cm",
-        "limit_share",
-        "oscillating",
-        "switches",
-        "faults",
-    ):
+    for c in NUMERIC_FIELDS:
         df[c] = pd.to_numeric(df[c], errors="coerce")
     df["seed"] = df["seed"].astype(int)
     idx = ["case", "noise", "seed"]
