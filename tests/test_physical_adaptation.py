@@ -26,6 +26,7 @@ from admc import (
 )
 from admc.adaptive.change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
 from admc.adaptive.modes import DISTURBANCE, NOMINAL
+from admc.adaptive.physical import QUIET_SIGMA
 from admc.estimation.effective_mass import EffectiveMassEstimator
 from admc.models.pid import PID, PIDGains, tune_altitude_pid
 
@@ -357,12 +358,16 @@ TRUE_MASS = {
 }
 
 
+@pytest.mark.parametrize("sigma_y", [0.005, 0.02])  # the full and the quiet adaptation
 @pytest.mark.parametrize("noise", [0.0, 0.02])
 @pytest.mark.parametrize("name", ["payload50", "thrust_loss"])
-def test_physical_model_mass_converges_to_the_true_effective_mass(name: str, noise: float) -> None:
+def test_physical_model_mass_converges_to_the_true_effective_mass(
+    name: str, noise: float, sigma_y: float
+) -> None:
     assert TRUE_MASS["payload50"] == pytest.approx(0.55 * 1.5)
     assert TRUE_MASS["thrust_loss"] == pytest.approx(0.55 / 0.75)
-    cascade = admc_loop(variant="physical")
+    cascade = admc_loop(variant="physical", sigma_y=sigma_y)
+    assert cascade.adaptation.quiet(sigma_y) == (sigma_y > QUIET_SIGMA)
     simulate(Quadrotor(), cascade, SCENARIOS[name].with_(noise_std=noise), seed=4)
     np.testing.assert_allclose(cascade.adaptation.model_mass, TRUE_MASS[name], rtol=0.05)
     assert cascade.adaptation.n_refresh >= 1
@@ -384,6 +389,58 @@ def test_physical_no_sustained_oscillation(name: str) -> None:
         last = trace.altitude[trace.t >= trace.t[-1] - 8.0]
         assert np.isfinite(trace.altitude).all()
         assert last.std() < 3 * noise + 0.01, (noise, seed, last.std())
+
+
+# --------------------------------------------------------------------------- noise schedule
+
+
+def test_quiet_adaptation_flies_as_the_filtered_dmc_while_the_mass_holds() -> None:
+    """Above QUIET_SIGMA a 1 N force (no mass change) leaves the model at m0, so the quiet
+    ADMC must apply exactly the thrust of the filtered DMC built by dmc_loop (another code
+    path: no adaptation object at all), sample for sample."""
+    case = SCENARIOS["disturbance"].with_(noise_std=0.02)
+    admc = admc_loop(variant="physical", sigma_y=0.02)
+    assert admc.adaptation.quiet(0.02)
+    a = simulate(Quadrotor(), admc, case, seed=3)
+    b = simulate(Quadrotor(), dmc_loop(sigma_y=0.02, alpha=0.7), case, seed=3)
+    assert admc.adaptation.n_refresh == 0
+    assert admc.adaptation.switch_times == []
+    np.testing.assert_allclose(a.thrust, b.thrust, rtol=0, atol=1e-12)
+
+
+def test_full_adaptation_below_quiet_sigma_feeds_the_force_forward() -> None:
+    """On a quiet sensor the force estimate reaches the thrust: after the 1 N step the PID's
+    feed-forward has left the hover thrust by about the force (the filter's estimate of a
+    known 1 N push down), and the supervisor switched; above QUIET_SIGMA it stays put."""
+    case = SCENARIOS["disturbance"].with_(noise_std=0.0, t_end=8.0)
+    full = admc_loop(variant="physical", sigma_y=0.005)
+    simulate(Quadrotor(), full, case, seed=0)
+    assert full.adaptation.switch_times
+    assert full.inner.offset - P.hover_thrust == pytest.approx(1.0, abs=0.1)
+    quiet = admc_loop(variant="physical", sigma_y=0.02)
+    simulate(Quadrotor(), quiet, case, seed=0)
+    assert quiet.inner.offset == P.hover_thrust
+    never = admc_loop(variant="physical", sigma_y=0.02, quiet_sigma=None)
+    simulate(Quadrotor(), never, case, seed=0)
+    assert never.inner.offset - P.hover_thrust == pytest.approx(1.0, abs=0.1)
+
+
+def test_quiet_adaptation_still_follows_a_large_mass_change() -> None:
+    """Payload +80 % at 2 cm: the quiet adaptation refreshes the model and ends within 10 % of
+    the scenario's mass (0.99 kg by construction)."""
+    cascade = admc_loop(variant="physical", sigma_y=0.02)
+    simulate(Quadrotor(), cascade, SCENARIOS["payload80"].with_(noise_std=0.02), seed=1)
+    assert cascade.adaptation.n_refresh >= 1
+    assert cascade.adaptation.model_mass == pytest.approx(0.55 * 1.8, rel=0.1)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("quiet_sigma", -0.01), ("quiet_sigma", math.nan), ("quiet_tolerance", 0.0)],
+)
+def test_noise_schedule_bad_input_names_the_field(field: str, value: float) -> None:
+    with pytest.raises(ProblemError, match=field):
+        admc_loop(variant="physical", **{field: value})
 
 
 # --------------------------------------------------------------------------- bad input

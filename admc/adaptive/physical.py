@@ -25,6 +25,16 @@ measurement, :meth:`PhysicalAdaptation.update`
    again the nominal one, so the DMC's step response :math:`\mathbf s^u` of the loop stays
    valid and needs no refresh.
 
+**The noise schedule.** Steps 1 and 4 (the fast gain and the force feed-forward) pay only on
+a quiet sensor: measured over the benchmark's plant changes (docs/adaptive.md, "The noise
+schedule"), they cut the error at 3 mm of noise and cost 10-25 % against the filter alone at 1
+and 2 cm, where the force estimate's noise reaches the thrust faster than the change it
+follows. Above a declared noise of :data:`QUIET_SIGMA` the adaptation is *quiet*: no bandwidth
+switch, no feed-forward, and the model refreshed only once the effective mass is off by more
+than ``quiet_tolerance`` (the large payloads and thrust losses, where the PID's gains must
+follow the mass; once refreshed, the model follows the estimate at ``tolerance``). Until then
+the cascade is exactly the filtered DMC.
+
 Nothing here raises once constructed.
 """
 
@@ -37,11 +47,13 @@ from .._validate import MAX_MAGNITUDE, boolean, instance, real
 from ..estimation.effective_mass import EffectiveMassEstimator
 from ..models.quadrotor import QuadrotorParams
 from .change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
-from .modes import DISTURBANCE
+from .modes import DISTURBANCE, NOMINAL
 
 #: The feed-forward low-pass time constant (s) in nominal mode at 2 cm of declared noise; it
 #: scales with the noise (docs/adaptive.md, "Choices").
 FEED_FORWARD_TAU = 0.5
+#: Declared sensor noise (m) above which the adaptation is quiet (module docstring).
+QUIET_SIGMA = 0.0075
 
 
 class PhysicalAdaptation:
@@ -64,6 +76,12 @@ class PhysicalAdaptation:
         Feed :math:`M g - \hat F` to the PID (default); ``False`` keeps the nominal hover thrust.
     estimate_mass
         Refresh the effective mass (default); ``False`` keeps :math:`m_0`.
+    quiet_sigma
+        The declared noise (m) above which the adaptation is quiet (default
+        :data:`QUIET_SIGMA`); ``None``: never quiet (the fast gain and the feed-forward at
+        every noise level), ``0``: always quiet.
+    quiet_tolerance
+        The refresh threshold of the quiet adaptation (relative change of :math:`\hat M`).
     """
 
     def __init__(
@@ -76,6 +94,8 @@ class PhysicalAdaptation:
         adapt: bool = True,
         feed_forward: bool = True,
         estimate_mass: bool = True,
+        quiet_sigma: float | None = QUIET_SIGMA,
+        quiet_tolerance: float = 0.2,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
         instance("params", self.params, QuadrotorParams, "admc.QuadrotorParams or None")
@@ -85,6 +105,14 @@ class PhysicalAdaptation:
         self.adapt = boolean("adapt", adapt)
         self.feed_forward = boolean("feed_forward", feed_forward)
         self.estimate_mass = boolean("estimate_mass", estimate_mass)
+        self.quiet_sigma = (
+            math.inf
+            if quiet_sigma is None
+            else real("quiet_sigma", quiet_sigma, low=0.0, max_abs=MAX_MAGNITUDE)
+        )
+        self.quiet_tolerance = real(
+            "quiet_tolerance", quiet_tolerance, low=0.0, low_open=True, high=1.0
+        )
         self.mass_estimator = EffectiveMassEstimator(
             self.params.mass, self.dt, g=self.params.gravity
         )
@@ -110,6 +138,11 @@ class PhysicalAdaptation:
         """Sample indices and the mode entered at each switch."""
         return list(self.supervisor.switches)
 
+    def quiet(self, sigma_y: float) -> bool:
+        """Whether the adaptation is quiet for a filter declaring ``sigma_y`` (module
+        docstring)."""
+        return sigma_y > self.quiet_sigma
+
     @staticmethod
     def feed_forward_tau(sigma_y: float) -> float:
         """The nominal mode's low-pass time constant (s) for a declared noise ``sigma_y``."""
@@ -130,16 +163,23 @@ class PhysicalAdaptation:
         prediction) and the last feed-forward and gains stay."""
         if estimator.faulty:
             return
-        mode = self.supervisor.update(estimator.innovation)
+        quiet = estimator.sigma_y > self.quiet_sigma
+        mode = NOMINAL if quiet else self.supervisor.update(estimator.innovation)
         mass = self.mass_estimator.update(estimator._u_prev, estimator.rate)
         if not self.adapt:
             return
         estimator.fast = mode == DISTURBANCE
+        # quiet: a refresh needs a large change; once the model has left m0 it follows finely
+        tolerance = (
+            self.quiet_tolerance
+            if quiet and self.model_mass == self.params.mass
+            else self.tolerance
+        )
         if (
             self.estimate_mass
             and self._pending is None
             and self.mass_estimator.trusted
-            and abs(mass / self.model_mass - 1.0) > self.tolerance
+            and abs(mass / self.model_mass - 1.0) > tolerance
         ):
             try:
                 self._pending = estimator.with_mass(mass)
@@ -147,7 +187,7 @@ class PhysicalAdaptation:
                 self.n_refresh_rejected += 1
         m = self.model_mass
         pid.set_gain_scale(m / self.params.mass)
-        if self.feed_forward:
+        if self.feed_forward and not quiet:  # quiet: the PID's integral carries the change
             # nominal mode: the estimate through a low-pass whose time constant grows with the
             # declared noise (0.5 s at 2 cm), so its noise stays out of the thrust;
             # disturbance mode: the estimate itself, following the change with the fast gain

@@ -399,6 +399,9 @@ def _insert_filter(
 
     adaptation = getattr(cascade, "adaptation", None)
     fast = bool(mode) if mode is not None else getattr(adaptation, "mode", "nominal") != "nominal"
+    quiet = getattr(adaptation, "quiet", None)
+    if quiet is not None and quiet(estimator.sigma_y):  # no fast gain, no feed-forward
+        fast = False
     syss.append(
         control.ss(
             filter_state_space(estimator, fast), inputs=["y", "u1"], outputs=["h", "f"], name="kf"
@@ -411,7 +414,11 @@ def _insert_filter(
         if c[0] in rewired:
             c[1] = rewired[c[0]]
     conns += [["kf.y", "sensor.y"], ["kf.u1", "pid.u1"]]
-    if adaptation is not None and getattr(adaptation, "feed_forward", False):
+    if (
+        adaptation is not None
+        and getattr(adaptation, "feed_forward", False)
+        and not (quiet is not None and quiet(estimator.sigma_y))
+    ):
         ff = feed_forward_state_space(adaptation, estimator, fast)
         syss.append(control.ss(ff, inputs=["f"], outputs=["uf"], name="ff"))
         i = next(i for i, b in enumerate(syss) if b.name == "pid")
