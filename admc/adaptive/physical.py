@@ -95,7 +95,7 @@ class PhysicalAdaptation:
         feed_forward: bool = True,
         estimate_mass: bool = True,
         quiet_sigma: float | None = QUIET_SIGMA,
-        quiet_tolerance: float = 0.2,
+        quiet_tolerance: float = 0.5,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
         instance("params", self.params, QuadrotorParams, "admc.QuadrotorParams or None")
