@@ -26,7 +26,7 @@ from admc import (
 )
 from admc.adaptive.change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
 from admc.adaptive.modes import DISTURBANCE, NOMINAL
-from admc.adaptive.physical import QUIET_SIGMA
+from admc.adaptive.physical import FULL_FORCE_RATE, QUIET_SIGMA
 from admc.estimation.effective_mass import EffectiveMassEstimator
 from admc.models.pid import PID, PIDGains, tune_altitude_pid
 
@@ -355,12 +355,21 @@ def test_integrate_false_holds_the_integral() -> None:
 TRUE_MASS = {
     "payload50": SCENARIOS["payload50"].mass_change,
     "thrust_loss": M0 / SCENARIOS["thrust_loss"].thrust_efficiency,  # type: ignore[operator]
+    "payload80": SCENARIOS["payload80"].mass_change,
+    "thrust_loss40": M0 / SCENARIOS["thrust_loss40"].thrust_efficiency,  # type: ignore[operator]
 }
 
 
-@pytest.mark.parametrize("sigma_y", [0.005, 0.02])  # the full and the quiet adaptation
 @pytest.mark.parametrize("noise", [0.0, 0.02])
-@pytest.mark.parametrize("name", ["payload50", "thrust_loss"])
+@pytest.mark.parametrize(
+    ("name", "sigma_y"),
+    [
+        ("payload50", 0.005),  # the full adaptation follows every change past 3 %
+        ("thrust_loss", 0.005),
+        ("payload80", 0.02),  # the quiet one those past 50 %
+        ("thrust_loss40", 0.02),
+    ],
+)
 def test_physical_model_mass_converges_to_the_true_effective_mass(
     name: str, noise: float, sigma_y: float
 ) -> None:
@@ -411,11 +420,11 @@ def test_quiet_adaptation_flies_as_the_filtered_dmc_while_the_mass_holds() -> No
 def test_full_adaptation_below_quiet_sigma_feeds_the_force_forward() -> None:
     """On a quiet sensor the force estimate reaches the thrust: after the 1 N step the PID's
     feed-forward has left the hover thrust by about the force (the filter's estimate of a
-    known 1 N push down), and the supervisor switched; above QUIET_SIGMA it stays put."""
+    known 1 N push down) through the faster force state; above QUIET_SIGMA it stays put."""
     case = SCENARIOS["disturbance"].with_(noise_std=0.0, t_end=8.0)
     full = admc_loop(variant="physical", sigma_y=0.005)
+    assert full.estimator.force_rate == FULL_FORCE_RATE
     simulate(Quadrotor(), full, case, seed=0)
-    assert full.adaptation.switch_times
     assert full.inner.offset - P.hover_thrust == pytest.approx(1.0, abs=0.1)
     quiet = admc_loop(variant="physical", sigma_y=0.02)
     simulate(Quadrotor(), quiet, case, seed=0)

@@ -27,13 +27,15 @@ measurement, :meth:`PhysicalAdaptation.update`
 
 **The noise schedule.** Steps 1 and 4 (the fast gain and the force feed-forward) pay only on
 a quiet sensor: measured over the benchmark's plant changes (docs/adaptive.md, "The noise
-schedule"), they cut the error at 3 mm of noise and cost 10-25 % against the filter alone at 1
-and 2 cm, where the force estimate's noise reaches the thrust faster than the change it
-follows. Above a declared noise of :data:`QUIET_SIGMA` the adaptation is *quiet*: no bandwidth
-switch, no feed-forward, and the model refreshed only once the effective mass is off by more
-than ``quiet_tolerance`` (the large payloads and thrust losses, where the PID's gains must
-follow the mass; once refreshed, the model follows the estimate at ``tolerance``). Until then
-the cascade is exactly the filtered DMC.
+schedule"), they cut the error at 3 mm of noise and cost 10-25 % against the filter alone
+from 6 mm to 2 cm, where the force estimate's noise reaches the thrust faster than the change
+it follows. Under the *full* adaptation (a declared noise up to :data:`QUIET_SIGMA`) the
+filter's force state is also faster (:data:`FULL_FORCE_RATE`, set by :func:`admc.admc_loop`).
+Above it the adaptation is *quiet*: no bandwidth switch, no feed-forward, and the model
+refreshed only once the effective mass is off by more than ``quiet_tolerance`` (the large
+payloads and thrust losses, where the PID's gains must follow the mass; once refreshed, the
+model follows the estimate at ``tolerance``). Until then the cascade is exactly the filtered
+DMC.
 
 Nothing here raises once constructed.
 """
@@ -53,7 +55,10 @@ from .modes import DISTURBANCE, NOMINAL
 #: scales with the noise (docs/adaptive.md, "Choices").
 FEED_FORWARD_TAU = 0.5
 #: Declared sensor noise (m) above which the adaptation is quiet (module docstring).
-QUIET_SIGMA = 0.0075
+QUIET_SIGMA = 0.005
+#: The filter's force random walk :math:`q_F` (N per sample) under the full adaptation: on a
+#: quiet sensor the force estimate can follow a change in ~0.1 s (docs/adaptive.md).
+FULL_FORCE_RATE = 0.3
 
 
 class PhysicalAdaptation:
