@@ -98,7 +98,12 @@ def test_load_of_a_toml_gives_the_current_rows_and_report_writes_files(
     old = Study("q", "dmc", ("step",), grid={"r": (0.01, 1.0), "p": (10, 20)}, t_end=3.0,
                 fixed={"solver": "daqp", "thrust_limits": False})  # fmt: skip
     run_study(old, Path("results/q.csv"), workers=1)
-    assert len(load("results/q.csv")) == 8 and len(load(toml)) == 4
+    notes: list[str] = []
+    latest = load("results/q.csv", notify=notes.append)  # the last row's generation
+    assert len(latest) == 4 and set(latest["t_end"]) == {3.0}
+    assert len(notes) == 1 and "set aside 4 rows of other generations" in notes[0]
+    assert len(load("results/q.csv", all_generations=True, notify=notes.append)) == 8
+    assert len(load(toml)) == 4
     assert set(load(toml)["t_end"]) == {2.0}
     assert main(["study", "report", str(toml), "--out", "rep"]) == 0
     for name in ("heatmap.png", "pareto_effort.png", "pareto_compute.png", "summary.md"):

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import csv
 import random
 import signal
 import subprocess
@@ -41,24 +42,31 @@ def _lines(data: bytes) -> list[bytes]:
     return data.split(b"\n")[:-1]
 
 
-@pytest.mark.parametrize("cut", ["mid-line", "no-newline", "short-row"])
+@pytest.mark.parametrize("cut", ["mid-line", "no-newline"])
 def test_a_partial_last_row_is_dropped_and_run_again(whole, tmp_path: Path, cut: str) -> None:
-    """What a kill during a write leaves: the last row cut anywhere. The resume truncates
-    it, runs that run again, and the file ends with each key exactly once."""
+    """What a kill during a write leaves: the last row cut anywhere before its newline. A
+    reader leaves it out and says so; the resume (the file's only writer: it holds the lock)
+    cuts it off, says so with its line number, runs that run again, and the file ends with
+    each key exactly once."""
     _, data = whole
     lines = _lines(data)
     last = lines[-1]
     partial = {
         "mid-line": last[: len(last) // 2],
         "no-newline": last,  # the whole row but its newline
-        "short-row": b",".join(last.split(b",")[:5]) + b"\n",  # a newline, too few fields
     }[cut]
     path = tmp_path / "r.csv"
     path.write_bytes(b"\n".join(lines[:-1]) + b"\n" + partial)
     found = read(path)
-    assert len(found.rows) == 2 and found.dropped == 1
-    assert len(load(path)) == 2  # a reader leaves the partial row out
-    df = run_study(_study(), path, workers=1)
+    assert len(found.rows) == 2 and found.dropped == 1 and found.tail is not None
+    notes: list[str] = []
+    assert len(load(path, notify=notes.append)) == 2  # a reader leaves the partial row out
+    assert len(notes) == 1 and "line 4: an incomplete last line" in notes[0]
+    notes.clear()
+    df = run_study(_study(), path, workers=1, notify=notes.append)
+    assert (
+        len(notes) == 1 and "line 4: an incomplete last line" in notes[0] and "cut off" in notes[0]
+    )
     assert len(df) == 3 and df["key"].is_unique
     after = path.read_bytes()
     assert after.startswith(b"\n".join(lines[:-1]) + b"\n")  # the good rows kept as they were
@@ -67,22 +75,43 @@ def test_a_partial_last_row_is_dropped_and_run_again(whole, tmp_path: Path, cut:
     assert keys == {r.key for r in _study().runs()}
 
 
+def _metric_abc(line: bytes) -> bytes:
+    """The iae cell of a row edited to "abc" (the header says where it is)."""
+    header = _study_header()
+    fields = next(csv.reader([line.decode()]))
+    fields[header.index("iae")] = "abc"
+    return ",".join(fields).encode()
+
+
+def _study_header() -> list[str]:
+    return columns(_study())
+
+
 @pytest.mark.parametrize(
-    "damage, message",
+    "damage, where, message",
     [
-        (lambda ln: ln[:20], "line 2: "),  # a short row that is not the last
-        (lambda ln: b"\xff\xfe" + ln, "line 2: not UTF-8"),
-        (lambda ln: b"x" * 64 + ln[64:], "line 2: bad key"),
-        (lambda ln: ln.replace(b",", b',"', 1), "line 2: "),  # an unclosed quote
+        (lambda ln: ln[:20], 1, "line 2: 1 fields"),  # a short row
+        (lambda ln: b"\xff\xfe" + ln, 1, "line 2: not UTF-8"),
+        (lambda ln: b"x" * 64 + ln[64:], 1, "line 2: bad key"),
+        (lambda ln: ln.replace(b",", b',"', 1), 1, "line 2: "),  # an unclosed quote
+        (lambda ln: b"x" * 64 + ln[64:], -1, "line 4: bad key"),  # the last line, complete
+        (lambda ln: b",".join(ln.split(b",")[:5]), -1, "line 4: 5 fields"),
+        (_metric_abc, 1, "line 2: iae = 'abc' is not a number"),
+        (_metric_abc, -1, "line 4: iae = 'abc' is not a number"),
+        (lambda ln: ln + b"\nnote: r = 10 looked odd, rerun", -1, "line 5: 2 fields"),
     ],
-    ids=["short", "not-utf8", "bad-key", "quote"],
-)
-def test_a_corrupt_line_in_the_middle_is_reported_with_its_number(
-    whole, tmp_path: Path, damage, message: str
+    ids=["short", "not-utf8", "bad-key", "quote", "last-key", "last-short", "abc", "last-abc",
+         "note"],
+)  # fmt: skip
+def test_a_bad_line_is_reported_with_its_number_and_never_deleted(
+    whole, tmp_path: Path, damage, where: int, message: str
 ) -> None:
+    """A complete line this writer did not write, anywhere (the last one too: a hand-edited
+    key, a trailing note, a metric edited to "abc"): the resume refuses with its number and
+    changes nothing; ``load`` too, or with ``bad_lines="skip"`` sets it aside and says so."""
     _, data = whole
     lines = _lines(data)
-    lines[1] = damage(lines[1])
+    lines[where] = damage(lines[where])
     path = tmp_path / "c.csv"
     path.write_bytes(b"\n".join(lines) + b"\n")
     before = path.read_bytes()
@@ -90,7 +119,13 @@ def test_a_corrupt_line_in_the_middle_is_reported_with_its_number(
         run_study(_study(), path, workers=1)
     with pytest.raises(admc.ProblemError, match=message):
         load(path)
+    notes: list[str] = []
+    kept = load(path, bad_lines="skip", notify=notes.append)
+    good = 3 - (where == 1 or message.startswith("line 4"))
+    assert len(kept) == good
+    assert len(notes) == 1 and message in notes[0] and "set aside" in notes[0]
     assert path.read_bytes() == before  # nothing glued on, nothing cut
+    assert not Path(f"{path}.lock").exists()
 
 
 def test_a_file_of_other_columns_is_refused(whole, tmp_path: Path) -> None:

@@ -9,47 +9,197 @@ summary.
 from __future__ import annotations
 
 import io
-from collections.abc import Collection, Sequence
+import os
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ...exceptions import ProblemError
+from ..._validate import boolean, choice, describe
+from ...exceptions import InputTypeError, ProblemError
 from .schema import IDENTITY, METRICS, OUTCOME
-from .store import read
+from .store import StudyFileWarning, check_file_path, read
 
 
-def load(path: str | Path, keys: Collection[str] | None = None) -> Any:
-    """The rows of a result file as a :class:`pandas.DataFrame`.
+def load(
+    path: str | Path,
+    keys: Collection[str] | None = None,
+    *,
+    study: str | None = None,
+    generation: str | None = None,
+    all_studies: bool = False,
+    all_generations: bool = False,
+    bad_lines: str = "error",
+    notify: Callable[[str], None] | None = None,
+) -> Any:
+    """The rows of one study and one generation in a result file, as a
+    :class:`pandas.DataFrame` (the last row of a key wins).
 
-    ``path`` is a result CSV, or a study TOML file (then its default result file,
-    ``results/<name>.csv``, restricted to the study's current runs). A partial last line (a
-    run in progress, or interrupted) is left out; a corrupt line raises
-    :class:`~admc.ProblemError` with its line number. The last row of a key wins.
+    Parameters
+    ----------
+    path
+        A result CSV, or a study TOML file (then its default result file,
+        ``results/<name>.csv``, restricted to the study's current runs).
+    keys
+        Keep only these run keys (a collection of strings); then ``study`` and ``generation``
+        are not applied.
+    study
+        The study (name) to keep; default: the study of the file's last row. A file of several
+        studies is never pooled unless ``all_studies``.
+    generation
+        The definition hash (:attr:`Study.definition`, or a prefix) to keep; default: each
+        kept study's latest (that of its last row). Rows of earlier definitions (an edited
+        ``t_end``...) are kept only with ``all_generations``.
+    all_studies, all_generations
+        Pool every study / every generation instead.
+    bad_lines
+        ``"error"``: a line that is not a row of the writer (a hand-edited key, a note, a
+        metric that is not a number) is a :class:`~admc.ProblemError` with its number;
+        ``"skip"``: it is set aside and said so.
+    notify
+        Told, one line each, what was set aside and why (other studies, other generations, bad
+        lines, an incomplete last line); default :class:`~admc.apps.study.store.StudyFileWarning`.
+        The same lines are in ``frame.attrs["set_aside"]``.
     """
     import pandas as pd
 
-    path = Path(path)
+    path = _file_path("path", path)
+    if keys is not None:
+        keys = _keys(keys)
+    all_studies = boolean("all_studies", all_studies)
+    all_generations = boolean("all_generations", all_generations)
+    bad_lines = choice("bad_lines", bad_lines, ("error", "skip"))
+    if study is not None and not isinstance(study, str):
+        raise InputTypeError(f"study: expected a study name (str), got {describe(study)}")
+    if generation is not None and not isinstance(generation, str):
+        raise InputTypeError(
+            f"generation: expected a definition hash (str), got {describe(generation)}"
+        )
     if path.suffix == ".toml":
         from .spec import load_study
 
-        study = load_study(path)
-        keys = {r.key for r in study.runs()} if keys is None else keys
-        path = Path("results") / f"{study.name}.csv"
+        declared = load_study(path)
+        keys = {r.key for r in declared.runs()} if keys is None else keys
+        path = Path("results") / f"{declared.name}.csv"
+    if path.is_dir():
+        raise ProblemError(f"path: {path} is a folder; expected a result CSV or a study TOML")
+    check_file_path(path, "path", reading=True)
     if not path.exists():
-        raise ProblemError(f"results: {path} does not exist (run the study first)")
-    found = read(path)
+        raise ProblemError(f"path: {path} does not exist (run the study first)")
+    found = read(path, "path")
     if not found.header:
-        raise ProblemError(f"results: {path} is empty")
-    text = path.read_bytes()[: found.good_bytes].decode("utf-8")
-    frame = pd.read_csv(io.StringIO(text), keep_default_na=True)
+        raise ProblemError(f"path: {path} is empty (no header line)")
+    notes: list[str] = []
+    if found.bad:
+        if bad_lines == "error":
+            raise found.corrupt(path, what="path", hint="or load(..., bad_lines='skip')")
+        notes += [f"{path} {b}: set aside" for b in found.bad[:20]]
+        if len(found.bad) > 20:
+            notes.append(f"{path}: {len(found.bad) - 20} more bad lines set aside")
+    if found.tail is not None:
+        notes.append(
+            f"{path} {found.tail}: left out (a row being written, or an interrupted write)"
+        )
+    text = b"\n".join([found.head, *found.raw, b""]).decode("utf-8")
+    text_cols = {c: str for c in ("key", "study", "definition", "error") if c in found.header}
+    frame = pd.read_csv(io.StringIO(text), keep_default_na=True, dtype=text_cols)
     frame = frame.drop_duplicates("key", keep="last")
     if "error" in frame:
         frame["error"] = frame["error"].astype(object).fillna("").astype(str)  # "" not NaN
     if keys is not None:
-        frame = frame[frame["key"].isin(set(keys))]
-    return frame.reset_index(drop=True)
+        frame = frame[frame["key"].isin(keys)]
+    else:
+        frame = _one_study(frame, path, study, generation, all_studies, all_generations, notes)
+    frame = frame.reset_index(drop=True)
+    frame.attrs["set_aside"] = list(notes)
+    tell = notify if notify is not None else _warn
+    for note in notes:
+        tell(note)
+    return frame
+
+
+def _warn(text: str) -> None:
+    import warnings
+
+    warnings.warn(text, StudyFileWarning, stacklevel=3)
+
+
+def _file_path(name: str, value: Any) -> Path:
+    if isinstance(value, bytes) or not isinstance(value, str | os.PathLike):
+        raise InputTypeError(
+            f"{name}: expected a file path (str or os.PathLike), got {describe(value)}"
+        )
+    if not str(value):
+        raise ProblemError(f"{name}: an empty path")
+    return Path(value)
+
+
+def _keys(keys: Any) -> set[str]:
+    if isinstance(keys, str | bytes) or not isinstance(keys, Collection):
+        raise InputTypeError(
+            f"keys: expected a collection of run keys (strings), got {describe(keys)}"
+        )
+    bad = [k for k in keys if not isinstance(k, str)]
+    if bad:
+        raise InputTypeError(f"keys: run keys are strings, got {describe(bad[0])}")
+    return set(keys)
+
+
+def _counts(frame: Any, column: str) -> str:
+    counts = frame[column].value_counts(sort=False)
+    return ", ".join(f"{k} ({v} rows)" for k, v in counts.items())
+
+
+def _one_study(
+    frame: Any,
+    path: Path,
+    study: str | None,
+    generation: str | None,
+    all_studies: bool,
+    all_generations: bool,
+    notes: list[str],
+) -> Any:
+    """``frame`` cut to one study and one generation (see :func:`load`), ``notes`` told why."""
+    if not len(frame):
+        return frame
+    if study is not None:
+        if not (frame["study"] == study).any():
+            raise ProblemError(
+                f"study: no rows of {study!r} in {path} (it holds {_counts(frame, 'study')})"
+            )
+        all_studies = False
+    elif not all_studies:
+        study = str(frame["study"].iloc[-1])
+    if not all_studies:
+        other = frame[frame["study"] != study]
+        if len(other):
+            notes.append(
+                f"{path}: set aside {len(other)} rows of other studies: {_counts(other, 'study')} "
+                f"(kept {study!r}, the last row's; choose with study= / --name, pool with "
+                "all_studies=True / --all-studies)"
+            )
+        frame = frame[frame["study"] == study]
+    if "definition" not in frame or all_generations:
+        return frame
+    if generation is not None:
+        chosen = frame["definition"].astype(str).str.startswith(generation)
+        if not chosen.any():
+            raise ProblemError(
+                f"generation: no rows of definition {generation!r} in {path} (it holds "
+                f"{_counts(frame, 'definition')})"
+            )
+    else:
+        last = frame.groupby("study", sort=False)["definition"].last()
+        chosen = frame["definition"] == frame["study"].map(last)
+    other = frame[~chosen]
+    if len(other):
+        notes.append(
+            f"{path}: set aside {len(other)} rows of other generations (an edited definition): "
+            f"{_counts(other, 'definition')} (kept the latest; choose with generation= / "
+            "--generation, keep all with all_generations=True / --all-generations)"
+        )
+    return frame[chosen]
 
 
 def setting_columns(frame: Any) -> list[str]:

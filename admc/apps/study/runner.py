@@ -13,6 +13,7 @@ import os
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -20,12 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from ...exceptions import AdmcError, ProblemError
+from ..._validate import boolean, describe, instance, integer, optional
+from ...exceptions import AdmcError, InputTypeError, ProblemError
 from ..interrupt import deferred_sigint, ignore_sigint
 from .schema import ADAPTIVE, MARGINS, METRICS
 from .settings import build_controller, check_settings
 from .spec import Run, Study
-from .store import ResultFile, columns
+from .store import ResultFile, StudyFileWarning, check_file_path, columns
 
 
 class StudyError(AdmcError, RuntimeError):
@@ -199,6 +201,8 @@ def run_study(
     executor: Executor | None = None,
     chunk: int = 1,
     retry_failed: bool = False,
+    wait: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> Any:
     """Run every run of ``study`` not yet in ``out``, appending one row per run.
 
@@ -225,6 +229,21 @@ def run_study(
     retry_failed
         Run again the keys whose row is not ``ok`` (the new row is appended; :func:`load`
         keeps the last row of a key).
+    wait
+        If another process is writing ``out`` (it holds the file's lock, :mod:`.lock`): False
+        raises :class:`~admc.apps.study.lock.StudyBusy` at once, naming it (pid, host, since);
+        True waits for it to finish, then runs what it left.
+    notify
+        Told what the runner changed or waits for, one line each (a cut incomplete last line,
+        the holder waited for); default: :class:`~admc.apps.study.store.StudyFileWarning`.
+
+    Raises
+    ------
+    ProblemError
+        A bad argument or study (before anything is written), a result file of other
+        columns or with lines this writer did not write (their numbers; nothing changed).
+    StudyBusy
+        Another process writes ``out`` and ``wait`` is False.
 
     Returns
     -------
@@ -233,10 +252,20 @@ def run_study(
     """
     from .results import load
 
+    instance("study", study, Study, "a Study (admc.study.load_study)")
+    out = check_file_path(_path("out", out))
+    workers = optional(integer, "workers", workers, low=1)
+    chunk = integer("chunk", chunk, low=1)
+    retry_failed = boolean("retry_failed", retry_failed)
+    wait = boolean("wait", wait)
+    tell = notify if notify is not None else _warn
     check_settings(study)
     runs = study.runs()
-    chunk = max(1, int(chunk))
-    with ResultFile(out, columns(study)) as store:
+    with ResultFile(
+        out, columns(study), wait=wait, on_wait=lambda h: tell(_waiting(out, h))
+    ) as store:
+        for note in store.notes:
+            tell(note)
         skip = {k for k, s in store.statuses.items() if s == "ok" or not retry_failed}
         todo = [r for r in runs if r.key not in skip]
         done = failed = 0
@@ -253,7 +282,25 @@ def run_study(
         if progress is not None:
             progress(0, 0, len(todo))
         _dispatch(todo, write, workers, scheduler, executor, chunk)
-    return load(out, keys={r.key for r in runs})
+    return load(out, keys={r.key for r in runs}, notify=tell)
+
+
+def _path(name: str, value: Any) -> Path:
+    if not isinstance(value, str | os.PathLike) or isinstance(value, bytes):
+        raise InputTypeError(
+            f"{name}: expected a file path (str or os.PathLike), got {describe(value)}"
+        )
+    if not str(value):
+        raise ProblemError(f"{name}: an empty path")
+    return Path(value)
+
+
+def _warn(text: str) -> None:
+    warnings.warn(text, StudyFileWarning, stacklevel=3)
+
+
+def _waiting(out: Path, holder: str) -> str:
+    return f"{out} is being written by {holder}: waiting for it (--wait)"
 
 
 def _dispatch(

@@ -10,6 +10,7 @@ from __future__ import annotations
 IDENTITY = (
     "key",
     "study",
+    "definition",
     "controller",
     "scenario",
     "replicate",

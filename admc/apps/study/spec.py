@@ -13,6 +13,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import re
 import tomllib
 from collections.abc import Iterator, Mapping
@@ -22,14 +23,19 @@ from typing import Any
 
 import numpy as np
 
-from ...exceptions import ProblemError
+from ...exceptions import InputTypeError, ProblemError
 
 CONTROLLERS = ("pid", "dmc", "admc")
 
 #: TOML integers are 64-bit; Python's ``tomllib`` reads any size. Larger ones are rejected.
 INT_LIMIT = 2**63 - 1
-#: The most runs one study may declare (grid points × scenarios × replicates).
-MAX_RUNS = 1_000_000
+#: The most runs one study may declare (grid points × scenarios × replicates): at the 40 runs/s
+#: of ``admc study bench`` on two cores, about 40 minutes; a larger sweep is several studies.
+MAX_RUNS = 100_000
+#: The largest study file read (bytes): a declaration, not data.
+MAX_FILE_BYTES = 1_000_000
+#: Hex digits of a study's definition hash (:attr:`Study.definition`).
+DEFINITION_DIGITS = 12
 #: Settings the study itself consumes (not passed to the controller factory).
 STUDY_SETTINGS = {
     "dt": "sampling time of this run (s); overrides the study's dt",
@@ -126,6 +132,7 @@ class Run:
 
     key: str
     study: str
+    definition: str
     controller: str
     scenario: str
     replicate: int
@@ -145,6 +152,7 @@ class Run:
         return {
             "key": self.key,
             "study": self.study,
+            "definition": self.definition,
             "controller": self.controller,
             "scenario": self.scenario,
             "replicate": self.replicate,
@@ -231,12 +239,28 @@ class Study:
         if not isinstance(self.fixed, Mapping):
             raise ProblemError(f"fixed: expected a table, got {type(self.fixed).__name__}")
         grid: dict[str, tuple[Any, ...]] = {}
-        for key, values in _flatten("grid", self.grid).items():
+        flat = _flatten("grid", self.grid)
+        n_points = 1
+        for key, values in flat.items():  # the size first: refused before any value is read
             if isinstance(values, str) or not isinstance(values, tuple | list) or not values:
                 raise ProblemError(f"grid.{key}: needs a non-empty list of values")
+            n_points *= len(values)
+            if n_points > MAX_RUNS:
+                raise ProblemError(
+                    f"grid.{key}: the grid has more than {MAX_RUNS} points (at most {MAX_RUNS} "
+                    "runs a study)"
+                )
+        for key, values in flat.items():
             checked = tuple(_check_value(f"grid.{key}", v) for v in values)
-            if len({_canonical(v) for v in checked}) != len(checked):
-                raise ProblemError(f"grid.{key}: a value is listed twice in {list(checked)}")
+            seen: dict[Any, Any] = {}
+            for v in checked:
+                if _same(v) in seen:
+                    same = seen[_same(v)]
+                    raise ProblemError(
+                        f"grid.{key}: {same!r} and {v!r} are the same value listed twice "
+                        "(identical runs); give each value once"
+                    )
+                seen[_same(v)] = v
             grid[key] = checked
         fixed = {k: _check_value(f"fixed.{k}", v) for k, v in _flatten("fixed", self.fixed).items()}
         both = sorted(set(grid) & set(fixed))
@@ -267,7 +291,33 @@ class Study:
             raise ProblemError("description: expected a string")
         n_runs = self.n_points * len(self.scenarios) * self.replicates
         if n_runs > MAX_RUNS:
-            raise ProblemError(f"grid: {n_runs} runs declared, at most {MAX_RUNS}")
+            raise ProblemError(
+                f"grid: {self.n_points} grid points x {len(self.scenarios)} scenarios x "
+                f"{self.replicates} replicates = {n_runs} runs, at most {MAX_RUNS} a study"
+            )
+
+    @property
+    def definition(self) -> str:
+        """A short hash (:data:`DEFINITION_DIGITS` hex digits) of what sets every run's result
+        apart from the point swept: the controller, ``fixed``, the grid's setting names, seed,
+        ``dt``, ``t_end``, ``time_limit``, ``envelope``, ``margins`` and admc's version. Editing
+        any of them starts a new generation; adding a grid value, a scenario or a replicate
+        does not (the runs already done are still this study's)."""
+        from ... import __version__
+
+        ident = {
+            "controller": self.controller,
+            "fixed": self.fixed,
+            "grid": sorted(self.grid),
+            "seed": self.seed,
+            "dt": self.dt,
+            "t_end": self.t_end,
+            "time_limit": self.time_limit,
+            "envelope": self.envelope,
+            "margins": self.margins,
+            "version": __version__,
+        }
+        return run_key(ident)[:DEFINITION_DIGITS]
 
     @property
     def n_points(self) -> int:
@@ -299,6 +349,7 @@ class Study:
         """Every run: grid point × scenario × replicate, each with its key and seeds."""
         from ... import __version__
 
+        definition = self.definition
         children = np.random.SeedSequence(self.seed).spawn(self.replicates)
         words = [child.generate_state(2, dtype=np.uint64) for child in children]
         out = []
@@ -310,6 +361,8 @@ class Study:
             for scenario in self.scenarios:
                 for i, word in enumerate(words):
                     ident = {
+                        "study": self.name,
+                        "definition": definition,
                         "controller": self.controller,
                         "settings": settings,
                         "scenario": scenario,
@@ -325,6 +378,7 @@ class Study:
                         Run(
                             key=run_key(ident),
                             study=self.name,
+                            definition=definition,
                             controller=self.controller,
                             scenario=scenario,
                             replicate=i,
@@ -341,6 +395,16 @@ class Study:
                         )
                     )
         return out
+
+
+def _same(value: Any) -> Any:
+    """What makes two grid values give identical runs: numbers by value (``1`` and ``1.0``),
+    booleans and strings as they are."""
+    if isinstance(value, bool):
+        return ("bool", value)
+    if isinstance(value, int | float):
+        return ("number", value)  # 1 == 1.0, and they hash alike
+    return (type(value).__name__, value)
 
 
 def _canonical(value: Any) -> str:
@@ -362,7 +426,19 @@ def load_study(path: str | Path) -> Study:
         The file cannot be read, is not UTF-8 or not TOML, or a key is missing, unknown or of
         the wrong type: the message names the key (and the file).
     """
-    path = Path(path)
+    from .store import check_file_path
+
+    if not isinstance(path, str | os.PathLike):
+        raise InputTypeError(f"study: expected a file path, got {type(path).__name__}")
+    path = check_file_path(path, "study", reading=True)
+    try:
+        size = path.stat().st_size
+    except OSError as err:
+        raise ProblemError(f"study: cannot read {path}: {err.strerror or err}") from err
+    if size > MAX_FILE_BYTES:
+        raise ProblemError(
+            f"study: {path} is {size} bytes; a study file is at most {MAX_FILE_BYTES} bytes"
+        )
     try:
         raw = path.read_bytes()
     except OSError as err:
