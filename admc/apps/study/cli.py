@@ -7,11 +7,14 @@ and exit code 2.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ...exceptions import ProblemError
+from .store import check_file_path
 
 ACTIONS = ("run", "check", "plot", "report", "bench")
 
@@ -37,15 +40,48 @@ def _need_file(args: argparse.Namespace) -> str:
     return str(args.file)
 
 
+#: Grid points ``admc study check`` builds at most (a sample beyond; ``run`` builds them all).
+CHECK_POINTS = 200
+
+
+def _say(text: str) -> None:
+    print(f"admc study: {text}", file=sys.stderr, flush=True)
+
+
+def _plan(study: Any, workers: int) -> str:
+    from .estimate import duration, run_seconds, samples
+
+    return (
+        f"study {study.name} ({study.definition}): {study.n_points} grid points x "
+        f"{len(study.scenarios)} scenarios x {study.replicates} replicates = {study.n_runs} runs, "
+        f"{samples(study)} samples: about {duration(run_seconds(study, workers))} on {workers} "
+        f"worker{'s' if workers > 1 else ''} (a rough estimate)"
+    )
+
+
 def _check(args: argparse.Namespace) -> int:
-    from .settings import check_settings
+    from .estimate import check_seconds, duration
+    from .settings import check_names, check_settings, sample_points
     from .spec import load_study
 
     study = load_study(_need_file(args))
-    n = check_settings(study)
+    print(_plan(study, args.workers or os.cpu_count() or 1), flush=True)
+    check_names(study)
+    points = sample_points(study, CHECK_POINTS)
+    if len(points) < study.n_points:
+        longest = max(len(v) for v in study.grid.values())
+        cover = "every value of every setting and " if longest <= CHECK_POINTS else ""
+        print(
+            f"checking {len(points)} of {study.n_points} grid points ({cover}a random sample; "
+            f"admc study run builds all {study.n_points} before the first run: about "
+            f"{duration(check_seconds(study))})",
+            flush=True,
+        )
+    n = check_settings(study, points=points)
+    built = "" if n == study.n_points else f" ({n} of them built here, all by admc study run)"
     print(
-        f"study {study.name}: valid; {n} grid points x {len(study.scenarios)} scenarios x "
-        f"{study.replicates} replicates = {study.n_runs} runs"
+        f"study {study.name}: valid; {study.n_points} grid points{built} x "
+        f"{len(study.scenarios)} scenarios x {study.replicates} replicates = {study.n_runs} runs"
     )
     return 0
 
@@ -58,7 +94,9 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else _default_out(study)
     if out.is_dir():
         raise ProblemError(f"--out: {out} is a folder, expected a CSV file name")
-    print(f"study {study.name}: {study.n_runs} runs -> {out}{_left(study, out)}", flush=True)
+    check_file_path(out, "--out")
+    workers = args.workers or os.cpu_count() or 1
+    print(f"{_plan(study, workers)} -> {out}{_left(study, out)}", flush=True)
     df = run_study(
         study,
         out,
@@ -66,6 +104,8 @@ def _run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         progress=ProgressBar(every=10),
         retry_failed=args.retry_failed,
+        wait=args.wait,
+        notify=_say,
     )
     counts = summarize_statuses(df["status"])
     text = ", ".join(f"{k} {v}" for k, v in counts.items())
@@ -89,11 +129,23 @@ def _frame(args: argparse.Namespace) -> Any:
     from .results import load
 
     path = Path(_need_file(args))
+    options: dict[str, Any] = {
+        "bad_lines": "skip" if args.skip_bad_lines else "error",
+        "notify": _say,
+    }
     if path.suffix == ".toml" and args.out_csv:
         from .spec import load_study
 
-        return load(args.out_csv, keys={r.key for r in load_study(path).runs()})
-    return load(path)
+        keys = {r.key for r in load_study(path).runs()}
+        return load(args.out_csv, keys=keys, **options)
+    if path.suffix != ".toml":
+        options.update(
+            study=args.name,
+            generation=args.generation,
+            all_studies=args.all_studies,
+            all_generations=args.all_generations,
+        )
+    return load(path, **options)
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -103,7 +155,8 @@ def _plot(args: argparse.Namespace) -> int:
         raise ProblemError(f"--out: admc study {args.action} needs a folder (--out DIR)")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise ProblemError(f"--out: {out} is a file, expected a folder")
+        kind = "a file" if out.is_file() else "not a folder (a device, FIFO...)"
+        raise ProblemError(f"--out: {out} is {kind}, expected a folder")
     paths = write_report(
         _frame(args),
         out,
@@ -150,6 +203,30 @@ def add_parser(sub: Any, make: Callable[..., argparse.ArgumentParser], positive:
     std.add_argument("--workers", type=positive, help="processes (default: one per core)")
     std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); bench: local")
     std.add_argument("--retry-failed", action="store_true", help="run: redo rows not 'ok'")
+    std.add_argument(
+        "--wait",
+        action="store_true",
+        help="run: if another runner writes the CSV, wait for it (default: refuse at once)",
+    )
+    std.add_argument(
+        "--name", help="plot/report of a CSV: the study to keep (default: the last row's)"
+    )
+    std.add_argument(
+        "--generation", help="plot/report of a CSV: the definition hash to keep (default: latest)"
+    )
+    std.add_argument(
+        "--all-studies", action="store_true", help="plot/report: pool every study in the CSV"
+    )
+    std.add_argument(
+        "--all-generations",
+        action="store_true",
+        help="plot/report: keep rows of earlier definitions too",
+    )
+    std.add_argument(
+        "--skip-bad-lines",
+        action="store_true",
+        help="plot/report: set aside lines that are not rows (default: refuse the file)",
+    )
     std.add_argument("--metric", default="iae", help="plot/report: the metric (default iae)")
     std.add_argument("--x", help="plot/report: the heatmap's x setting")
     std.add_argument("--y", help="plot/report: the heatmap's y setting")

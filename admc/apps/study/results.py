@@ -223,6 +223,7 @@ def summary(frame: Any, metrics: Sequence[str] = ("iae", "thrust_tv", "compute_m
     the replicates (ok rows only)."""
     import pandas as pd
 
+    _check_frame(frame)
     by = ["scenario", *swept(frame)]
     rows = []
     for values, part in frame.groupby(by, dropna=False, sort=True):
@@ -260,6 +261,18 @@ def pareto_front(x: Any, y: Any) -> np.ndarray:
         if not np.any((x[idx] <= x[i]) & (y[idx] <= y[i]) & ((x[idx] < x[i]) | (y[idx] < y[i])))
     ]
     return np.asarray(sorted(front, key=lambda i: (x[i], y[i])), dtype=int)
+
+
+def _check_frame(frame: Any) -> None:
+    import pandas as pd
+
+    if not isinstance(frame, pd.DataFrame):
+        raise InputTypeError(
+            f"frame: expected the DataFrame of admc.study.load, got {describe(frame)}"
+        )
+    missing = [c for c in ("key", "study", "scenario", "status") if c not in frame.columns]
+    if missing:
+        raise ProblemError(f"frame: not a study's result frame (no {', '.join(missing)} column)")
 
 
 def _check_metric(frame: Any, metric: str) -> None:
@@ -405,9 +418,17 @@ def write_report(
     into the folder ``out``. Returns the paths."""
     import matplotlib.pyplot as plt
 
+    _check_frame(frame)
+    out = _file_path("out", out)
+    if out.exists() and not out.is_dir():
+        raise ProblemError(f"out: {out} exists and is not a folder")
+    for name, value in (("metric", metric), ("x", x), ("y", y)):
+        if value is not None and not isinstance(value, str):
+            raise InputTypeError(f"{name}: expected a column name (str), got {describe(value)}")
+    summary_md = boolean("summary_md", summary_md)
     if not len(frame):
         raise ProblemError("results: no rows to plot")
-    out = Path(out)
+    _check_metric(frame, metric)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
     for name, fig in (

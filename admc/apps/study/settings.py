@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from ...exceptions import ProblemError
@@ -132,9 +132,34 @@ def _describe_point(point: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={_short(v)}" for k, v in point.items()) or "(no grid)"
 
 
-def check_settings(study: Study, max_report: int = 3) -> int:
+def sample_points(study: Study, limit: int, seed: int = 0) -> list[dict[str, Any]]:
+    """At most ``limit`` grid points (all of them if there are no more): first a cover in
+    which every value of every setting appears at least once (point ``i`` takes value
+    ``i mod n`` of each setting), then points drawn at random (``seed``) from the rest."""
+    import random
+
+    if study.n_points <= limit:
+        return list(study.grid_points())
+    keys = sorted(study.grid)
+    longest = max((len(study.grid[k]) for k in keys), default=1)
+    chosen: dict[tuple[int, ...], None] = {}
+    for i in range(min(longest, limit)):
+        chosen[tuple(i % len(study.grid[k]) for k in keys)] = None
+    rng = random.Random(seed)
+    sizes = [len(study.grid[k]) for k in keys]
+    tries = 0
+    while len(chosen) < limit and tries < 20 * limit:
+        chosen[tuple(rng.randrange(n) for n in sizes)] = None
+        tries += 1
+    picked = list(chosen)[:limit]  # a setting of more than ``limit`` values: its first ones
+    return [{k: study.grid[k][j] for k, j in zip(keys, idx, strict=True)} for idx in picked]
+
+
+def check_settings(
+    study: Study, max_report: int = 3, points: Iterable[Mapping[str, Any]] | None = None
+) -> int:
     """Validate the settings before any run: names (:func:`check_names`), then every grid
-    point's controller is built.
+    point's controller is built (or only ``points``, e.g. :func:`sample_points`).
 
     Returns the number of grid points checked.
 
@@ -149,7 +174,7 @@ def check_settings(study: Study, max_report: int = 3) -> int:
     check_names(study)
     failures = []
     n = 0
-    for point in study.grid_points():
+    for point in study.grid_points() if points is None else points:
         n += 1
         settings = study.settings(point)
         try:
