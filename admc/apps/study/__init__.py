@@ -19,19 +19,22 @@ scenarios, fixed settings, a grid and the replicates:
 
 :func:`load_study` checks the file's shape, :func:`check_settings` the setting names and every
 grid point's controller; :func:`run_study` writes one row per run (:mod:`.store`: append-only
-CSV, fsync per row, resumed by key after a kill) through local processes, a Dask scheduler or
-any executor; :func:`load` reads the rows back and :mod:`.results` summarises and plots them.
+CSV, fsync per row, one writer at a time by :mod:`.lock`, resumed by key after a kill) through
+local processes, a Dask scheduler or any executor; :func:`load` reads one study's rows back
+(one generation of its definition) and :mod:`.results` summarises and plots them.
 
 Modules: :mod:`.spec` (declaration, identity), :mod:`.settings` (setting names, controllers),
-:mod:`.schema` (the result columns), :mod:`.store` (the result file), :mod:`.runner` (runs,
-faults, executors), :mod:`.results` (summaries, figures), :mod:`.cli`.
+:mod:`.schema` (the result columns), :mod:`.store` (the result file), :mod:`.lock` (one
+writer), :mod:`.estimate` (run counts and times), :mod:`.runner` (runs, faults, executors),
+:mod:`.results` (summaries, figures), :mod:`.cli`.
 """
 
+from .lock import StudyBusy, StudyLock
 from .results import best, heatmap, load, markdown, pareto, pareto_front, summary, write_report
 from .runner import ProgressBar, StudyError, run_chunk, run_point, run_study
 from .settings import build_controller, check_names, check_settings, valid_settings
 from .spec import CONTROLLERS, Run, Study, load_study, study_from_dict
-from .store import ResultFile, columns
+from .store import ResultFile, StudyFileWarning, columns
 
 __all__ = [
     "CONTROLLERS",
@@ -39,7 +42,10 @@ __all__ = [
     "ResultFile",
     "Run",
     "Study",
+    "StudyBusy",
     "StudyError",
+    "StudyFileWarning",
+    "StudyLock",
     "best",
     "build_controller",
     "check_names",

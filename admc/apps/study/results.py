@@ -132,6 +132,8 @@ def _file_path(name: str, value: Any) -> Path:
         )
     if not str(value):
         raise ProblemError(f"{name}: an empty path")
+    if "\x00" in str(value):
+        raise ProblemError(f"{name}: a path with a NUL character")
     return Path(value)
 
 

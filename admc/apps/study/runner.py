@@ -292,6 +292,8 @@ def _path(name: str, value: Any) -> Path:
         )
     if not str(value):
         raise ProblemError(f"{name}: an empty path")
+    if "\x00" in str(value):
+        raise ProblemError(f"{name}: a path with a NUL character")
     return Path(value)
 
 

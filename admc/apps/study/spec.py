@@ -428,7 +428,7 @@ def load_study(path: str | Path) -> Study:
     """
     from .store import check_file_path
 
-    if not isinstance(path, str | os.PathLike):
+    if not isinstance(path, str | os.PathLike) or isinstance(path, bytes):
         raise InputTypeError(f"study: expected a file path, got {type(path).__name__}")
     path = check_file_path(path, "study", reading=True)
     try:

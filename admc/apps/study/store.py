@@ -163,8 +163,9 @@ def check_file_path(path: str | Path, what: str = "out", reading: bool = False) 
         mode = path.stat().st_mode
     except FileNotFoundError:
         return path
-    except OSError as err:
-        raise ProblemError(f"{what}: cannot use {path}: {err.strerror or err}") from None
+    except (OSError, ValueError) as err:  # ValueError: a NUL in the path
+        text = getattr(err, "strerror", None) or err
+        raise ProblemError(f"{what}: cannot use {path}: {text}") from None
     if not stat.S_ISREG(mode):
         kind = (
             "a folder"
