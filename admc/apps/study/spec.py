@@ -426,7 +426,7 @@ def load_study(path: str | Path) -> Study:
         The file cannot be read, is not UTF-8 or not TOML, or a key is missing, unknown or of
         the wrong type: the message names the key (and the file).
     """
-    from .store import check_file_path
+    from .paths import check_file_path
 
     if not isinstance(path, str | os.PathLike) or isinstance(path, bytes):
         raise InputTypeError(f"study: expected a file path, got {type(path).__name__}")

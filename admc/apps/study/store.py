@@ -20,13 +20,13 @@ import json
 import math
 import os
 import re
-import stat
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ...exceptions import ProblemError
+from .paths import check_file_path
 from .schema import ADAPTIVE, IDENTITY, MARGINS, METRICS, OUTCOME
 
 if TYPE_CHECKING:
@@ -152,34 +152,6 @@ class Contents:
 def _preview(line: bytes) -> str:
     text = line.decode("utf-8", errors="replace")
     return text if len(text) <= 60 else text[:57] + "..."
-
-
-def check_file_path(path: str | Path, what: str = "out", reading: bool = False) -> Path:
-    """``path`` if it is a regular file or does not exist yet; a folder, device, FIFO or
-    socket is a :class:`ProblemError` naming ``what`` (before anything opens it: a FIFO
-    would block, ``/dev/zero`` never ends)."""
-    path = Path(path)
-    try:
-        mode = path.stat().st_mode
-    except FileNotFoundError:
-        return path
-    except (OSError, ValueError) as err:  # ValueError: a NUL in the path
-        text = getattr(err, "strerror", None) or err
-        raise ProblemError(f"{what}: cannot use {path}: {text}") from None
-    if not stat.S_ISREG(mode):
-        kind = (
-            "a folder"
-            if stat.S_ISDIR(mode)
-            else "a FIFO"
-            if stat.S_ISFIFO(mode)
-            else "a device"
-            if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-            else "not a regular file"
-        )
-        if reading:
-            raise ProblemError(f"{what}: cannot read {path}: it is {kind}, not a regular file")
-        raise ProblemError(f"{what}: {path} is {kind}; expected a regular file or a new name")
-    return path
 
 
 def read(path: str | Path, what: str = "out") -> Contents:
