@@ -70,9 +70,13 @@ def _check(args: argparse.Namespace) -> int:
     points = sample_points(study, CHECK_POINTS)
     if len(points) < study.n_points:
         longest = max(len(v) for v in study.grid.values())
-        cover = "every value of every setting and " if longest <= CHECK_POINTS else ""
+        cover = (
+            "every value of every setting and a random sample"
+            if longest <= CHECK_POINTS
+            else f"the first {len(points)} values of the longest setting, with the others"
+        )
         print(
-            f"checking {len(points)} of {study.n_points} grid points ({cover}a random sample; "
+            f"checking {len(points)} of {study.n_points} grid points ({cover}; "
             f"admc study run builds all {study.n_points} before the first run: about "
             f"{duration(check_seconds(study))})",
             flush=True,
