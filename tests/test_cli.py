@@ -482,6 +482,7 @@ def test_report_passes_the_study_files(tmp_path: Path, monkeypatch, capsys) -> N
         return Path(out) / "index.html"
 
     _fake_report(monkeypatch, write_report)
-    argv = ["report", "--out", str(tmp_path), "--study", "a.csv", "--study", "b.csv"]
+    a, b = _write(tmp_path / "a.csv", "x\n"), _write(tmp_path / "b.csv", "x\n")
+    argv = ["report", "--out", str(tmp_path / "report"), "--study", a, "--study", b]
     assert main(argv) == 0
-    assert calls == [["a.csv", "b.csv"]]
+    assert calls == [[a, b]]

@@ -37,6 +37,7 @@ from .common import (
     _Parser,
     _positive_int,
     _preload,
+    _quiet_warnings,
     _silence_stdout,
     _sub,
 )
@@ -105,8 +106,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with deferred_sigint():  # an extension interrupted in its import can crash CPython
             _announce_parsed(args.command)  # test hook: ADMC_TEST_READY_FD (docs/cli.md)
+            check = getattr(args, "check", None)
+            if check is not None:  # the command's own input checks, before the heavy imports
+                check(args)
             _preload(args.command)
-        return int(args.func(args))
+        with _quiet_warnings(debug):
+            return int(args.func(args))
     except KeyboardInterrupt:
         with _no_second_interrupt():
             _forget_interrupt()

@@ -5,19 +5,65 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 from .common import (
+    MAX_CALLS,
+    MAX_REPEATS,
+    MAX_SEEDS,
+    MAX_STEPS,
+    MAX_WORKERS,
+    T_END_RANGE,
     CliError,
+    _check_figure_format,
     _check_output_file,
     _check_solver,
+    _float_in,
     _horizon_pair,
-    _positive_float,
-    _positive_int,
+    _int_in,
     _Progress,
     _sub,
+    _writing,
 )
+
+#: The options each ``bench`` benchmark reads (``--solver`` and ``--horizons`` are checked
+#: by the ones that take them): any other is an error rather than silently unused.
+_OPTIONS = {
+    "solve": {"solver", "horizons", "steps", "no_check"},
+    "adaptive": {"steps"},
+    "peers": {"contender", "steps", "horizons", "scaling", "plot"},
+    "simulate": {"solver", "repeats", "t_end", "calls"},
+    "plant": {"calls"},
+    "cases": {"seeds", "csv", "workers"},
+}
+
+#: Each option's value when it is not given (``store_true`` flags: False).
+_UNSET: dict[str, Any] = {
+    "solver": None,
+    "horizons": None,
+    "steps": None,
+    "no_check": False,
+    "contender": None,
+    "scaling": False,
+    "plot": None,
+    "repeats": None,
+    "t_end": None,
+    "calls": None,
+    "seeds": None,
+    "csv": None,
+    "workers": None,
+}
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """An option the chosen benchmark does not read is refused, naming it."""
+    for name, unset in _UNSET.items():
+        if name not in _OPTIONS[args.what] and getattr(args, name) != unset:
+            flag = "--" + name.replace("_", "-")
+            users = [w for w, names in _OPTIONS.items() if name in names]
+            raise CliError(
+                f"{flag}: not an option of bench {args.what} (only of bench {' / '.join(users)})"
+            )
 
 
 def _bench_cases(args: argparse.Namespace) -> int:
@@ -85,6 +131,9 @@ def _bench_simulate(args: argparse.Namespace) -> int:
         raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
     solver = args.solver[0] if args.solver else None
     _check_solver(solver)
+    args.repeats = args.repeats or 5
+    args.t_end = args.t_end or 60.0
+    args.calls = args.calls or 20000
     print(f"admc bench simulate — {machine()}")
     print(
         f"admc.simulate at dt = 25 ms, {args.t_end:g} s per run, median of {args.repeats} "
@@ -106,6 +155,7 @@ def _bench_plant(args: argparse.Namespace) -> int:
     from ..bench import plant as bench
     from ..bench.common import machine
 
+    args.calls = args.calls or 20000
     if args.what == "plant":
         print(f"admc bench plant — {machine()}")
     print(f"Quadrotor.step per call (perf_counter_ns), {args.calls} calls after 500 warm-up\n")
@@ -132,14 +182,18 @@ def _bench_peers(args: argparse.Namespace) -> int:
     from ..bench import peers as bench_peers
     from ..bench.common import machine
 
+    if args.scaling and args.horizons:
+        raise CliError("--horizons: not with --scaling (it sweeps c = 1 … 100, p = 4c)")
     names = tuple(args.contender) if args.contender else None
     for name in names or ():
         if name not in bench_peers.CONTENDERS:
             raise ProblemError(
                 f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
             )
-    if args.plot and not Path(args.plot).resolve().parent.is_dir():  # before the sweep
-        raise ProblemError(f"--plot: the folder of {args.plot} does not exist")
+    if args.plot and not args.scaling:
+        raise CliError("--plot: only with --scaling (the plot is the scaling sweep's)")
+    _check_output_file("--plot", args.plot)  # before the sweep
+    _check_figure_format("--plot", args.plot)
     print(f"admc bench peers — {machine()}")
     if args.scaling:
         steps = args.steps or 400
@@ -156,12 +210,15 @@ def _bench_peers(args: argparse.Namespace) -> int:
             steps=steps, contenders=names or bench_peers.SCALING_CONTENDERS, on_row=on_row
         )
         if args.plot:
-            fig = bench_peers.plot_scaling(rows, args.plot)
             import matplotlib.pyplot as plt
 
+            with _writing("--plot", args.plot):
+                fig = bench_peers.plot_scaling(rows, args.plot)
             plt.close(fig)
             print(f"\nplot written to {args.plot}")
         return 0
+    if args.horizons and len(args.horizons) > 1:
+        raise CliError("--horizons: bench peers takes one P,C pair")
     steps = args.steps or 1000
     p, c = args.horizons[0] if args.horizons else (5, 5)
     print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
@@ -182,6 +239,7 @@ def add_parser(sub: Any) -> None:
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
         "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv",
         _bench,
+        _check_options,
     )
     bench.add_argument(
         "what",
@@ -198,9 +256,10 @@ def add_parser(sub: Any) -> None:
     )
     bench.add_argument(
         "--steps",
-        type=_positive_int,
+        type=_int_in(1, MAX_STEPS),
         default=None,
-        help="closed-loop steps per row (default: solve 2000, adaptive 4000, peers 1000)",
+        help=f"closed-loop steps per row, 1 to {MAX_STEPS:,} "
+        "(default: solve 2000, adaptive 4000, peers 1000, peers --scaling 400)",
     )
     bench.add_argument("--no-check", action="store_true", help="skip the exact-reference check")
     bench.add_argument(
@@ -211,14 +270,28 @@ def add_parser(sub: Any) -> None:
     )
     bench.add_argument("--plot", metavar="FILE", help="peers --scaling: the log-log plot")
     bench.add_argument(
-        "--repeats", type=_positive_int, default=5, help="simulate: runs per row (default 5)"
+        "--repeats",
+        type=_int_in(1, MAX_REPEATS),
+        help=f"simulate: runs per row, 1 to {MAX_REPEATS} (default 5)",
     )
     bench.add_argument(
-        "--t-end", type=_positive_float, default=60.0, help="simulate: seconds per run (60)"
+        "--t-end",
+        type=_float_in(*T_END_RANGE, unit="s"),
+        help=f"simulate: seconds per run, {T_END_RANGE[0]:g} to {T_END_RANGE[1]:g} (default 60)",
     )
     bench.add_argument(
-        "--calls", type=_positive_int, default=20000, help="plant: timed calls (default 20000)"
+        "--calls",
+        type=_int_in(1, MAX_CALLS),
+        help=f"plant, simulate: timed calls, 1 to {MAX_CALLS:,} (default 20000)",
     )
-    bench.add_argument("--seeds", type=_positive_int, help="cases: seeds per case (default 16)")
+    bench.add_argument(
+        "--seeds",
+        type=_int_in(1, MAX_SEEDS),
+        help=f"cases: seeds per case, 1 to {MAX_SEEDS} (default 16)",
+    )
     bench.add_argument("--csv", metavar="FILE", help="cases: the result file (resumed)")
-    bench.add_argument("--workers", type=_positive_int, help="cases: processes (default: cores)")
+    bench.add_argument(
+        "--workers",
+        type=_int_in(1, MAX_WORKERS),
+        help=f"cases: processes, 1 to {MAX_WORKERS} (default: cores)",
+    )

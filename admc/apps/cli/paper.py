@@ -9,7 +9,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import CliError, _int, _positive_int, _Progress, _save_csv, _sub
+from .common import (
+    MAX_SEEDS,
+    CliError,
+    _check_output_folder,
+    _int_in,
+    _Progress,
+    _save_csv,
+    _seed,
+    _sub,
+)
 
 #: The columns of the §4 table.
 SECTION4_COLUMNS = [
@@ -64,13 +73,18 @@ SEED_STATISTICS_COLUMNS = [
 ]
 
 
+def _check(args: argparse.Namespace) -> None:
+    _check_output_folder("--out", args.out)
+
+
 def _paper(args: argparse.Namespace) -> int:
     from .. import paper
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out: {out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CliError(f"--out: cannot create {out}: {err.strerror or err}") from err
 
     def stage(i: int, name: str) -> None:
         print(f"[{i}/7] {name}", file=sys.stderr, flush=True)
@@ -134,9 +148,13 @@ def add_parser(sub: Any) -> None:
         "the paper's §4 comparison, margins, seed statistics and Figs 4-5 (docs/adaptive.md)",
         "admc paper --out results/paper --seeds 4",
         _paper,
+        _check,
     )
     pap.add_argument("--out", default="results/paper", help="folder for the CSV files")
     pap.add_argument(
-        "--seeds", type=_positive_int, default=16, help="seeds per comparison (default 16)"
+        "--seeds",
+        type=_int_in(1, MAX_SEEDS),
+        default=16,
+        help=f"seeds per comparison, 1 to {MAX_SEEDS} (default 16)",
     )
-    pap.add_argument("--seed", type=_int, default=1, help="measurement-noise seed")
+    pap.add_argument("--seed", type=_seed, default=1, help="measurement-noise seed (default 1)")

@@ -7,7 +7,21 @@ import importlib
 import sys
 from typing import Any
 
-from .common import EXIT_USAGE, _positive_int, _sub
+from .common import (
+    EXIT_USAGE,
+    MAX_SEEDS,
+    _check_input_file,
+    _check_output_folder,
+    _int_in,
+    _sub,
+)
+
+
+def _check(args: argparse.Namespace) -> None:
+    """The folder and the study files, before anything is imported or computed."""
+    _check_output_folder("--out", args.out)
+    for path in args.study or ():
+        _check_input_file("--study", path)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -43,9 +57,15 @@ def add_parser(sub: Any) -> None:
         "the comparison report as a self-contained HTML folder (DIR/index.html)",
         "admc report --out results/report --seeds 16",
         _report,
+        _check,
     )
     rep.add_argument("--out", required=True, metavar="DIR", help="folder for index.html")
-    rep.add_argument("--seeds", type=_positive_int, default=16, help="seeds (default 16)")
+    rep.add_argument(
+        "--seeds",
+        type=_int_in(1, MAX_SEEDS),
+        default=16,
+        help=f"seeds, 1 to {MAX_SEEDS} (default 16)",
+    )
     rep.add_argument(
         "--study",
         action="append",

@@ -4,22 +4,37 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
-from ..interrupt import deferred_sigint
 from .common import (
+    DT_RANGE,
+    MAX_SAMPLES,
+    T_END_RANGE,
     CliError,
+    _check_figure_format,
     _check_output_file,
     _check_solver,
-    _int,
-    _positive_float,
+    _float_in,
     _save_csv,
+    _seed,
     _sub,
+    _writing,
 )
 
 
-def _simulate(args: argparse.Namespace) -> int:
+def _check_samples(t_end: float, dt: float) -> None:
+    """``--t-end / --dt`` must be 1 to :data:`MAX_SAMPLES` samples."""
+    samples = t_end / dt
+    if not 1 <= round(samples) <= MAX_SAMPLES:
+        hint = "a longer --t-end" if samples < 1 else "a shorter --t-end or a larger --dt"
+        raise CliError(
+            f"--t-end: {t_end:g} s at --dt {dt:g} s is {samples:.3g} samples; "
+            f"need 1 to {MAX_SAMPLES:,} ({hint})"
+        )
+
+
+def _check(args: argparse.Namespace) -> None:
+    """Every option, before the controllers are imported and built."""
     from ...sim.scenarios import SCENARIOS
 
     if args.scenario not in SCENARIOS:
@@ -28,38 +43,36 @@ def _simulate(args: argparse.Namespace) -> int:
         )
     if args.controller == "pid" and args.solver is not None:
         raise CliError("--solver: only for --controller dmc or admc (the PID solves no QP)")
-    _check_solver(args.solver)
+    t_end = SCENARIOS[args.scenario].t_end if args.t_end is None else args.t_end
+    _check_samples(t_end, args.dt)
     _check_output_file("--csv", args.csv)
     _check_output_file("--plot", args.plot)
-    if args.plot is not None:
-        import matplotlib
+    _check_figure_format("--plot", args.plot)
 
-        if "matplotlib.pyplot" not in sys.modules:
-            matplotlib.use("Agg")
-        from matplotlib.figure import Figure
 
-        kinds = Figure().canvas.get_supported_filetypes()
-        ext = Path(args.plot).suffix.lstrip(".").lower()
-        if ext not in kinds:
-            raise CliError(
-                f"--plot: unknown figure format {ext or '(none)'!r} of {args.plot} "
-                f"(known: {', '.join(sorted(kinds))})"
-            )
+def _simulate(args: argparse.Namespace) -> int:
+    from ...sim.scenarios import SCENARIOS
 
+    _check_solver(args.solver)
+    scenario = SCENARIOS[args.scenario]
+    if args.t_end is not None:
+        scenario = scenario.with_(t_end=args.t_end)
+
+    from ...exceptions import ProblemError
     from ...models.quadrotor import Quadrotor
     from ...sim.loops import admc_loop, dmc_loop, pid_loop
     from ...sim.simulate import simulate
 
     dt = args.dt
     ctl: Any
-    if args.controller == "pid":
-        ctl = pid_loop(dt)
-    else:
-        factory = dmc_loop if args.controller == "dmc" else admc_loop
-        ctl = factory(dt=dt, **({"solver": args.solver} if args.solver else {}))
-    scenario = SCENARIOS[args.scenario]
-    if args.t_end is not None:
-        scenario = scenario.with_(t_end=args.t_end)
+    try:
+        if args.controller == "pid":
+            ctl = pid_loop(dt)
+        else:
+            factory = dmc_loop if args.controller == "dmc" else admc_loop
+            ctl = factory(dt=dt, **({"solver": args.solver} if args.solver else {}))
+    except ProblemError as err:  # the controller at this --dt: say which option set it
+        raise CliError(f"--dt {dt:g}: the {args.controller} controller: {err}") from err
     print(
         f"simulating {args.controller} on {args.scenario} ({scenario.t_end:g} s, dt = {dt:g} s)",
         file=sys.stderr,
@@ -75,15 +88,17 @@ def _simulate(args: argparse.Namespace) -> int:
     for key, value in metrics.items():
         print(f"{key:{width}s}  {value:.6g}")
     if args.csv is not None:
-        _save_csv(tr.to_pandas(), args.csv, index=True)
+        _save_csv(tr.to_pandas(), args.csv, index=True, option="--csv")
         print(f"\ntrace written to {args.csv}")
     if args.plot is not None:
         fig = tr.plot()["fig"]
-        with deferred_sigint():
-            fig.savefig(args.plot)
         import matplotlib.pyplot as plt
 
-        plt.close(fig)
+        try:
+            with _writing("--plot", args.plot):
+                fig.savefig(args.plot)
+        finally:
+            plt.close(fig)
         print(f"figure written to {args.plot}")
     return 0
 
@@ -96,12 +111,25 @@ def add_parser(sub: Any) -> None:
         "one closed-loop run on the nonlinear quadrotor; prints its metrics",
         "admc simulate --controller dmc --scenario ramp --plot ramp.png --csv ramp.csv",
         _simulate,
+        _check,
     )
     sim.add_argument("--controller", required=True, choices=["pid", "dmc", "admc"])
     sim.add_argument("--scenario", required=True, help="a name of admc.SCENARIOS (e.g. ramp)")
     sim.add_argument("--solver", help="QP backend of dmc/admc (default auto: DAQP, else OSQP)")
-    sim.add_argument("--seed", type=_int, default=1, help="seed of noise and gusts (default 1)")
-    sim.add_argument("--dt", type=_positive_float, default=0.025, help="sampling time in s")
-    sim.add_argument("--t-end", type=_positive_float, help="duration in s (default: scenario's)")
+    sim.add_argument(
+        "--seed", type=_seed, default=1, help="seed of noise and gusts, 0 to 2**32-1 (default 1)"
+    )
+    sim.add_argument(
+        "--dt",
+        type=_float_in(*DT_RANGE, unit="s"),
+        default=0.025,
+        help=f"sampling time in s, {DT_RANGE[0]:g} to {DT_RANGE[1]:g} (the paper's §4 range; "
+        "default 0.025)",
+    )
+    sim.add_argument(
+        "--t-end",
+        type=_float_in(*T_END_RANGE, unit="s"),
+        help=f"duration in s (default: the scenario's; at most {MAX_SAMPLES:,} samples)",
+    )
     sim.add_argument("--plot", metavar="FILE", help="figure file (.png, .svg, .pdf…)")
     sim.add_argument("--csv", metavar="FILE", help="the trace as CSV")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from .common import _int, _positive_int, _sub
+from .common import MAX_SOAK_STEPS, _int_in, _seed, _sub
 
 
 def _soak(args: argparse.Namespace) -> int:
@@ -48,6 +48,8 @@ def add_parser(sub: Any) -> None:
     )
     sk.add_argument("--loop", choices=["adaptive", "closed", "both"], default="both")
     sk.add_argument(
-        "--steps", type=_positive_int, help="samples (default 1e6 adaptive, 1e5 closed loop)"
+        "--steps",
+        type=_int_in(10, MAX_SOAK_STEPS),
+        help=f"samples, 10 to {MAX_SOAK_STEPS:.0e} (default 1e6 adaptive, 1e5 closed loop)",
     )
-    sk.add_argument("--seed", type=_int, default=0, help="seed of noise and events")
+    sk.add_argument("--seed", type=_seed, default=0, help="seed of noise and events (default 0)")
