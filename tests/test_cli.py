@@ -486,3 +486,285 @@ def test_report_passes_the_study_files(tmp_path: Path, monkeypatch, capsys) -> N
     argv = ["report", "--out", str(tmp_path / "report"), "--study", a, "--study", b]
     assert main(argv) == 0
     assert calls == [[a, b]]
+
+
+# --- every option checked before any work (issues 17, 18) ------------------------------------
+
+SIM = ["simulate", "--controller", "pid", "--scenario", "step"]
+
+
+def _no_work(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Record the heavy imports (``_preload``) and make any simulation a test failure: a
+    refused input must be refused before either."""
+    import admc.apps.cli as cli
+    import admc.sim.simulate as sim_module
+
+    preloaded: list[str] = []
+    monkeypatch.setattr(cli, "_preload", lambda command: preloaded.append(command))
+
+    def no_simulation(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the simulation ran before the bad option was refused")
+
+    monkeypatch.setattr(sim_module, "simulate", no_simulation)
+    return preloaded
+
+
+def _os_error(path: Path) -> str:
+    """What the OS says when asked to create ``path`` (the probe's answer, found here
+    independently); "" if it may."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except OSError as err:
+        return err.strerror or ""
+    os.close(fd)
+    os.unlink(path)
+    return ""
+
+
+def _bad_options(tmp: Path) -> list[tuple[list[str], list[str]]]:
+    """(argv, the words its one error line must contain)."""
+    a_file = _write(tmp / "afile", "x")
+    fifo = tmp / "fifo"
+    os.mkfifo(fifo)
+    cases: list[tuple[list[str], list[str]]] = [
+        *(([*SIM, "--dt", dt], ["--dt", "[0.0001, 0.1]"]) for dt in ("1", "25", "1e9", "0.5")),
+        *(([*SIM, "--dt", dt], ["--dt"]) for dt in ("0", "-1e-3", "nan", "-inf", "1e-5", "x")),
+        ([*SIM, "--seed", "-1"], ["--seed", "[0, 4,294,967,295]"]),
+        ([*SIM, "--t-end", "30000"], ["--t-end", "1.2e+06 samples"]),
+        ([*SIM, "--t-end", "0.01"], ["--t-end", "0.4 samples"]),
+        ([*SIM, "--plot", f"{a_file}/x.png"], ["--plot", "afile is a file, not a folder"]),
+        ([*SIM, "--csv", f"{a_file}/sub/x.csv"], ["--csv", "afile is a file, not a folder"]),
+        ([*SIM, "--plot", ""], ["--plot", "empty file name"]),
+        ([*SIM, "--plot", str(tmp)], ["--plot", "is a folder"]),
+        ([*SIM, "--plot", str(tmp / "none" / "x.png")], ["--plot", "does not exist"]),
+        ([*SIM, "--csv", str(fifo)], ["--csv", "FIFO"]),
+        (["bench", "solve", "--horizons", "-5,5"], ["--horizons", "p=-5"]),
+        (["bench", "solve", "--horizons", "2000,5"], ["--horizons", "p <= 1000"]),
+        (["bench", "solve", "--steps", "1e9"], ["--steps"]),
+        (["bench", "solve", "--calls", "5"], ["--calls", "bench solve"]),
+        (["bench", "peers", "--plot", str(tmp / "x.png")], ["--plot", "--scaling"]),
+        (["bench", "cases", "--csv", str(fifo)], ["--csv", "FIFO"]),
+        (["report", "--out", ""], ["--out", "empty"]),
+        (["report", "--out", a_file], ["--out", "is a file, not a folder"]),
+        (["report", "--out", str(tmp / "r"), "--study", str(fifo)], ["--study", "FIFO"]),
+        (["report", "--out", str(tmp / "r"), "--study", str(tmp)], ["--study", "folder"]),
+        (["report", "--out", str(tmp / "r"), "--seeds", "100000"], ["--seeds"]),
+        (["paper", "--out", f"{a_file}/p"], ["--out", "afile is a file"]),
+        (["soak", "--steps", "5"], ["--steps", "[10, 100,000,000]"]),
+        (["soak", "--seed", "-1"], ["--seed"]),
+    ]
+    if Path("/dev/full").exists():  # Linux: a device never is a result file
+        cases += [
+            ([*SIM, "--csv", "/dev/full"], ["--csv", "/dev/full", "character device"]),
+            ([*SIM, "--csv", "/dev/null"], ["--csv", "/dev/null", "character device"]),
+            (["bench", "cases", "--csv", "/dev/zero"], ["--csv", "character device"]),
+            (["report", "--out", "/dev/zero"], ["--out", "character device"]),
+            (["report", "--out", str(tmp / "r"), "--study", "/dev/zero"], ["--study", "device"]),
+        ]
+    for path in (Path("/proc/x.png"), Path("/sys/x.csv")):  # what the OS refuses (Linux)
+        said = _os_error(path) if path.parent.is_dir() else ""
+        if said:
+            option = "--plot" if path.suffix == ".png" else "--csv"
+            cases.append(([*SIM, option, str(path)], [option, str(path), said]))
+    return cases
+
+
+def test_every_bad_option_is_refused_before_any_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each bad value: exit 2, one line naming the option (and the OS's own words for a path
+    it refuses), before the heavy imports and before any simulation."""
+    preloaded = _no_work(monkeypatch)
+    for argv, words in _bad_options(tmp_path):
+        code = main(argv)
+        captured = capsys.readouterr()
+        assert code == 2, (argv, captured.err)
+        line = _one_error_line(captured.err)
+        assert line.startswith(f"admc {argv[0]}"), line
+        for word in words:
+            assert word in line, (argv, word, line)
+        assert preloaded == [], (argv, preloaded)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "fifo"]  # no probe left
+
+
+def test_a_writable_output_is_probed_and_left_as_it_was(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The probe creates and removes a new file, and leaves an existing one's bytes alone;
+    the work then runs (here it stops at the stand-in simulation)."""
+    _no_work(monkeypatch)
+    old = tmp_path / "old.csv"
+    old.write_text("keep me\n")
+    new = tmp_path / "new.png"
+    assert main([*SIM, "--csv", str(old), "--plot", str(new), "--t-end", "1"]) == 1
+    assert "the simulation ran" in capsys.readouterr().err  # the stand-in: the checks passed
+    assert old.read_text() == "keep me\n" and not new.exists()
+
+
+@pytest.mark.parametrize(
+    ("controller", "dt", "t_end"), [("admc", "0.1", "0.5"), ("pid", "1e-4", "0.01")]
+)
+def test_the_ends_of_the_dt_range_run(
+    controller: str, dt: str, t_end: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The paper's extreme sampling times (§4: 0.1 and 1e-4 s) are accepted and run."""
+    argv = ["simulate", "--controller", controller, "--scenario", "step", "--dt", dt]
+    assert main([*argv, "--t-end", t_end]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [
+        f"simulating {controller} on step ({float(t_end):g} s, dt = {float(dt):g} s)"
+    ]
+    assert "iae" in captured.out
+
+
+@pytest.mark.skipif(os.name != "posix", reason="RLIMIT_FSIZE and SIGXFSZ are POSIX")
+def test_a_write_that_fails_midway_names_the_file(tmp_path: Path) -> None:
+    """A file-size limit (the OS refuses bytes past 2,000, as a full disk would): the probe
+    passes, the trace's write fails, and the one line names --csv, the file and the OS's
+    reason (EFBIG's own text); nothing else reaches stderr."""
+    import errno
+    import resource
+
+    def limit() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of death by SIGXFSZ
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2000, 2000))
+
+    csv = tmp_path / "trace.csv"
+    res = subprocess.run(
+        [sys.executable, "-m", "admc", *SIM, "--t-end", "2", "--csv", str(csv)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=limit,
+        env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"},
+    )
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.splitlines()
+    assert lines[0].startswith("simulating pid on step"), lines
+    assert lines[1:] == [f"admc simulate: --csv: cannot write {csv}: {os.strerror(errno.EFBIG)}"]
+
+
+# --- admc solve: the input's limits ------------------------------------------------------------
+
+
+def _solve_refused(
+    argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> str:
+    preloaded = _no_work(monkeypatch)
+    assert main(argv) == 2
+    assert preloaded == []  # refused before the solvers were imported
+    return _one_error_line(capsys.readouterr().err)
+
+
+def test_solve_refuses_a_file_over_the_size_limit_unread(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A sparse file one byte over 4 MiB (no byte of it is ever read: its size says it)."""
+    from admc.apps.cli.solve import MAX_JSON_BYTES
+
+    assert MAX_JSON_BYTES == 4 * 2**20  # the limit docs/cli.md states
+    big = tmp_path / "big.json"
+    with big.open("wb") as fh:
+        fh.truncate(MAX_JSON_BYTES + 1)
+    line = _solve_refused(["solve", str(big)], monkeypatch, capsys)
+    assert "larger than 4,194,304 bytes" in line and "big.json" in line
+
+
+def test_solve_reads_stdin_only_up_to_the_limit(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from admc.apps.cli.solve import MAX_JSON_BYTES
+
+    class Endless(io.RawIOBase):  # /dev/zero's behaviour: never ends; counts what is read
+        read_total = 0
+
+        def readable(self) -> bool:
+            return True
+
+        def readinto(self, buffer) -> int:  # type: ignore[no-untyped-def]
+            Endless.read_total += len(buffer)
+            buffer[:] = b" " * len(buffer)
+            return len(buffer)
+
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BufferedReader(Endless())))
+    line = _solve_refused(["solve", "-"], monkeypatch, capsys)
+    assert "larger than 4,194,304 bytes" in line
+    assert Endless.read_total <= MAX_JSON_BYTES + 2 * io.DEFAULT_BUFFER_SIZE
+
+
+@pytest.mark.parametrize("depth", [17, 100, 100_000])
+def test_solve_refuses_deep_nesting(
+    depth: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    """Deeper than 16 levels (100,000 is past Python's recursion limit: a RecursionError
+    before), counting the top object as level 1."""
+    nested = "[" * (depth - 1) + "]" * (depth - 1)
+    path = _write(tmp_path / "deep.json", '{"p": ' + nested + "}")
+    line = _solve_refused(["solve", path], monkeypatch, capsys)
+    assert "nests deeper than 16 levels" in line
+
+
+def test_solve_nesting_at_the_limit_reaches_the_field_checks(tmp_path: Path, capsys) -> None:
+    nested = "[" * 15 + "]" * 15  # with the top object: 16 levels
+    path = _write(
+        tmp_path / "d16.json", json.dumps({**HAND_PROBLEM, "p": 0})[:-1] + ', "x": ' + nested + "}"
+    )
+    assert main(["solve", path]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "nests" not in line and "unknown field(s) x" in line
+
+
+@pytest.mark.parametrize("digits", [310, 4301, 5000])
+def test_solve_refuses_huge_integers(
+    digits: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    """More digits than any float64 has (309): refused by admc, not by Python's int-string
+    limit (4,300 digits by default, a ValueError and exit 1 before)."""
+    text = json.dumps(HAND_PROBLEM).replace('"p": 2', '"p": 1' + "0" * (digits - 1))
+    path = _write(tmp_path / "int.json", text)
+    line = _solve_refused(["solve", path], monkeypatch, capsys)
+    assert f"an integer of {digits:,} digits; at most 309" in line
+
+
+def test_solve_a_309_digit_integer_reaches_the_field_checks(tmp_path: Path, capsys) -> None:
+    text = json.dumps(HAND_PROBLEM).replace('"p": 2', '"p": 1' + "0" * 308)
+    assert main(["solve", _write(tmp_path / "int.json", text)]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "digits" not in line and line.startswith("admc solve: p")
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero (POSIX)")
+def test_solve_of_an_endless_device_stops_at_the_limit(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    line = _solve_refused(["solve", "/dev/zero"], monkeypatch, capsys)
+    assert "/dev/zero is larger than 4,194,304 bytes" in line
+
+
+# --- library warnings stay off the terminal unless --debug -----------------------------------
+
+#: A child that makes ``admc solvers`` hit a numpy overflow and a library's UserWarning.
+_NOISY = """
+import sys, warnings
+import numpy as np
+from admc.apps.cli import main, solvers
+quiet = solvers._solvers
+def noisy(args):
+    np.array([1e308]) * 10.0  # RuntimeWarning: overflow encountered in multiply
+    warnings.warn("a library's own warning", UserWarning)
+    return quiet(args)
+solvers._solvers = noisy
+raise SystemExit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("debug", [False, True])
+def test_library_warnings_reach_stderr_only_with_debug(debug: bool) -> None:
+    argv = [*(["--debug"] if debug else []), "solvers"]
+    res = _run([sys.executable, "-c", _NOISY, *argv])
+    assert res.returncode == 0, res.stderr
+    assert "osqp" in res.stdout.split()
+    if debug:
+        assert "RuntimeWarning: overflow" in res.stderr and "UserWarning" in res.stderr
+    else:
+        assert res.stderr == ""

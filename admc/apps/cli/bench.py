@@ -55,8 +55,13 @@ _UNSET: dict[str, Any] = {
 }
 
 
-def _check_options(args: argparse.Namespace) -> None:
-    """An option the chosen benchmark does not read is refused, naming it."""
+#: ``admc bench cases``' result file when ``--csv`` is not given.
+CASES_CSV = "studies/results/adaptive_benchmark.csv"
+
+
+def _check(args: argparse.Namespace) -> None:
+    """Every option, before the benchmarks are imported: an option the chosen benchmark does
+    not read is refused, naming it; then the combinations and the output files."""
     for name, unset in _UNSET.items():
         if name not in _OPTIONS[args.what] and getattr(args, name) != unset:
             flag = "--" + name.replace("_", "-")
@@ -64,14 +69,26 @@ def _check_options(args: argparse.Namespace) -> None:
             raise CliError(
                 f"{flag}: not an option of bench {args.what} (only of bench {' / '.join(users)})"
             )
+    if args.what == "peers":
+        if args.plot and not args.scaling:
+            raise CliError("--plot: only with --scaling (the plot is the scaling sweep's)")
+        if args.scaling and args.horizons:
+            raise CliError("--horizons: not with --scaling (it sweeps c = 1 … 100, p = 4c)")
+        if args.horizons and len(args.horizons) > 1:
+            raise CliError("--horizons: bench peers takes one P,C pair")
+        _check_output_file("--plot", args.plot)
+        _check_figure_format("--plot", args.plot)
+    if args.what == "simulate" and args.solver and len(args.solver) > 1:
+        raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
+    if args.what == "cases":
+        _check_output_file("--csv", args.csv or CASES_CSV)
 
 
 def _bench_cases(args: argparse.Namespace) -> int:
     """The adaptive benchmark (docs/adaptive.md): rows to ``--csv`` as they finish, resumed."""
     from ..bench import cases
 
-    out = args.csv or "studies/results/adaptive_benchmark.csv"
-    _check_output_file("--csv", out)
+    out = args.csv or CASES_CSV
     seeds = args.seeds or 16
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
     rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))
@@ -127,8 +144,6 @@ def _bench_simulate(args: argparse.Namespace) -> int:
     from ..bench import simulate as bench
     from ..bench.common import machine
 
-    if args.solver and len(args.solver) > 1:
-        raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
     solver = args.solver[0] if args.solver else None
     _check_solver(solver)
     args.repeats = args.repeats or 5
@@ -182,18 +197,12 @@ def _bench_peers(args: argparse.Namespace) -> int:
     from ..bench import peers as bench_peers
     from ..bench.common import machine
 
-    if args.scaling and args.horizons:
-        raise CliError("--horizons: not with --scaling (it sweeps c = 1 … 100, p = 4c)")
     names = tuple(args.contender) if args.contender else None
     for name in names or ():
         if name not in bench_peers.CONTENDERS:
             raise ProblemError(
                 f"--contender: unknown {name!r} (known: {', '.join(bench_peers.CONTENDERS)})"
             )
-    if args.plot and not args.scaling:
-        raise CliError("--plot: only with --scaling (the plot is the scaling sweep's)")
-    _check_output_file("--plot", args.plot)  # before the sweep
-    _check_figure_format("--plot", args.plot)
     print(f"admc bench peers — {machine()}")
     if args.scaling:
         steps = args.steps or 400
@@ -217,8 +226,6 @@ def _bench_peers(args: argparse.Namespace) -> int:
             plt.close(fig)
             print(f"\nplot written to {args.plot}")
         return 0
-    if args.horizons and len(args.horizons) > 1:
-        raise CliError("--horizons: bench peers takes one P,C pair")
     steps = args.steps or 1000
     p, c = args.horizons[0] if args.horizons else (5, 5)
     print(f"p = {p}, c = {c}, {steps} closed-loop steps, contenders interleaved\n", flush=True)
@@ -239,7 +246,7 @@ def add_parser(sub: Any) -> None:
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
         "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv",
         _bench,
-        _check_options,
+        _check,
     )
     bench.add_argument(
         "what",
