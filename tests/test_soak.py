@@ -30,10 +30,28 @@ def test_closed_loop_soak_keeps_the_contract() -> None:
     report = soak_closed_loop(3_000, seed=5, history_length=200)
     assert report.exceptions == 0, report.first_exception
     assert report.non_finite_inputs == 0 and report.outside_box == 0
-    assert report.outside_envelope == 0  # altitude within [-1, 4] m: the vehicle held
+    assert report.outside_envelope == 0  # altitude within [0, 4] m: above the ground
+    assert report.notes["lowest_altitude"] >= 0.0
     assert report.min_switch_interval >= report.dwell
     assert np.isfinite(report.notes["highest_altitude"])
     assert report.ok
+
+
+def test_the_ground_is_in_the_closed_loop_contract() -> None:
+    """The envelope starts at the ground (h >= 0 m); a soak that hovers at 0 m with 1 cm of
+    noise must cross it (half of the noisy hover is below its set-point) and break it."""
+    from admc.apps.soak import ENVELOPE
+
+    assert ENVELOPE[0] == 0.0
+    report = soak_closed_loop(1_000, seed=5, setpoints=(0.0, 0.0))
+    assert report.notes["lowest_altitude"] < 0.0
+    assert report.outside_envelope > 0 and not report.ok
+
+
+@pytest.mark.parametrize("bad", [(2.0, 1.0), (-1.0, 2.0), (1.0, 9.0), (1.0,), [1.0, 2.0], "x"])
+def test_soak_setpoints_are_validated(bad: object) -> None:
+    with pytest.raises(ProblemError, match="setpoints"):
+        soak_closed_loop(100, setpoints=bad)  # type: ignore[arg-type]
 
 
 def test_a_broken_contract_is_reported() -> None:

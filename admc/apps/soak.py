@@ -73,8 +73,8 @@ class SoakReport:
     @property
     def ok(self) -> bool:
         """The contract: nothing raised, every input finite and in its box, the output in its
-        envelope (the quadrotor within :data:`ENVELOPE`), P SPD and bounded, switches at least
-        ``dwell`` apart, memory flat (< 20 MB growth)."""
+        envelope (the quadrotor within :data:`ENVELOPE`: above the ground), P SPD and
+        bounded, switches at least ``dwell`` apart, memory flat (< 20 MB growth)."""
         return (
             self.exceptions == 0
             and self.non_finite_inputs == 0
@@ -110,8 +110,16 @@ MARKDOWN_HEAD = (
 )
 
 
-#: The altitudes (m) the quadrotor soak must stay within: set-points are drawn in [0, 3] m.
-ENVELOPE = (-1.0, 4.0)
+#: The altitudes (m) the quadrotor soak must stay within. The lower bound is the ground: the
+#: plant model has no ground contact, so an altitude below 0 is a crash the model hides, and
+#: a hover soak must never go there. The upper bound leaves 1 m above the highest set-point.
+ENVELOPE = (0.0, 4.0)
+
+#: The set-points (m) of the hover soak: jumps between 1 and 3 m, never to the ground (a
+#: landing is not a hover, and at 0 m the 1 cm noise alone would cross the ground). With the
+#: worst events together (-1 N, +30 % payload, 15 % thrust lost) the loop sags about 0.55 m
+#: below its set-point, so 1 m leaves a margin the soak measures (``lowest_altitude``).
+SETPOINTS = (1.0, 3.0)
 
 
 #: |y| bound of the ARX soak: the plant (DC gain 1, at most 1.6 after a gain change) driven by
@@ -282,14 +290,25 @@ def soak_closed_loop(
     progress: Callable[[int, int], None] | None = None,
     history_length: int | None = None,
     variant: str = "physical",
+    setpoints: tuple[float, float] = SETPOINTS,
 ) -> SoakReport:
     """The ADMC cascade (``variant``: the default ``physical``, or ``force``) on the nonlinear
-    quadrotor for ``steps`` samples (40 Hz)."""
+    quadrotor for ``steps`` samples (40 Hz).
+
+    The vehicle starts hovering at ``setpoints[0]``, then the set-point jumps uniformly within
+    ``setpoints`` (m). The contract's envelope
+    :data:`ENVELOPE` starts at the ground: any sample below 0 m breaks it.
+    """
+    from .._validate import real
     from ..models.quadrotor import Quadrotor
     from ..sim.loops import admc_loop
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 10:
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
+    if not isinstance(setpoints, tuple) or len(setpoints) != 2:
+        raise ProblemError(f"setpoints: expected (low, high) in m, got {setpoints!r}")
+    sp_low = real("setpoints[0]", setpoints[0], low=ENVELOPE[0], high=ENVELOPE[1])
+    sp_high = real("setpoints[1]", setpoints[1], low=sp_low, high=ENVELOPE[1])
     dt = 0.025
     rng = np.random.default_rng(seed)
     if variant not in ("physical", "force"):
@@ -303,16 +322,17 @@ def soak_closed_loop(
         ctl = admc_loop(dt=dt, sigma_y=0.01)
         dwell = 1
     plant = Quadrotor()
+    plant.reset(sp_low)  # hovering at the first set-point, as every scenario starts (h0)
     nominal_mass = plant.mass
     max_thrust = plant.params.max_thrust
     report = SoakReport(f"ADMC ({variant}) cascade on the quadrotor", steps, 0.0, dwell=dwell)
-    sp, force = 0.0, 0.0
+    sp, force = sp_low, 0.0
     thrust_prev = float(plant.last_applied[0])
     lowest, highest = math.inf, -math.inf
     t0 = time.perf_counter()
     for k in range(steps):
         if rng.random() < 2e-3:
-            sp = float(rng.uniform(0.0, 3.0))
+            sp = float(rng.uniform(sp_low, sp_high))
         # events kept within what the rotors can hold (max thrust = 2x hover): a payload up to
         # +30 %, 15 % rotor efficiency lost, ±1 N: at worst 1.3/0.85 + 0.19 = 1.7x hover
         if rng.random() < 1e-3:
