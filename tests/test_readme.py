@@ -6,6 +6,8 @@ import ast
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -78,3 +80,45 @@ def test_readme_solve_api_example_runs_after_the_main_job_install(capsys) -> Non
     out = capsys.readouterr().out
     assert "closed-form unconstrained_violates" in out
     assert "osqp optimal" in out
+
+
+def _readme_command(start: str) -> list[str]:
+    """The README's command line that starts with ``start`` (in a bash block), as argv
+    without ``admc`` and without its comment."""
+    import shlex
+
+    for block in _bash_blocks((ROOT / "README.md").read_text()):
+        for line in block.splitlines():
+            if line.startswith(start):
+                return shlex.split(line, comments=True)[1:]
+    raise AssertionError(f"no README command starts with {start!r}")
+
+
+def test_readme_solve_command_runs_as_written(monkeypatch, capsys) -> None:
+    """``admc solve examples/problem.json --solver daqp`` from the clone's root: the shipped
+    file is the paper's ARX (eqs 6-7) with a 1 m set-point and a 0.25 slew limit, and the
+    answer is checked by the KKT conditions of eq. (15) computed here from the file: every
+    move on its slew bound, each with a non-negative multiplier, the thrust box inactive."""
+    import json
+
+    import numpy as np
+
+    from admc.apps.cli import main
+
+    argv = _readme_command("admc solve ")
+    assert argv[:2] == ["solve", "examples/problem.json"], argv
+    monkeypatch.chdir(ROOT)
+    assert main(argv) == 0
+    sol = json.loads(capsys.readouterr().out)
+    data = json.loads((ROOT / "examples" / "problem.json").read_text())
+    s, p, c, r = np.asarray(data["step_response"]), data["p"], data["c"], data["r"]
+    G = np.array([[s[i - j] if i >= j else 0.0 for j in range(c)] for i in range(p)])
+    e = np.full(p, data["setpoint"]) - np.asarray(data["free_response"])
+    du = np.asarray(sol["du"])
+    assert sol["status"] == "optimal"
+    np.testing.assert_allclose(du, 0.25, rtol=0, atol=1e-9)  # du_max on every move
+    u = data["u_prev"] + np.cumsum(du)
+    assert u.max() < data["constraints"]["u_max"] - 0.2  # the thrust box is not active
+    grad = 2 * (G.T @ (G @ du - e) + r * du)  # of eq. (15)'s J
+    assert (grad < 0).all()  # KKT: -grad = mu >= 0 for the active upper bounds: optimal
+    assert sol["cost"] == pytest.approx(float(np.sum((e - G @ du) ** 2) + r * du @ du), rel=1e-9)
