@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 from contextlib import redirect_stderr, redirect_stdout
 from typing import Any
 from unittest import mock
@@ -235,3 +236,167 @@ def test_cli_argv_fuzz(argv: list[str]) -> None:
         argv = ["paper", "--seeds", "0"]
     rc, _, err = run(argv)
     check(rc, err)
+
+
+# --- every option of every command: bad values are exit 2 and one line naming the option ---
+
+#: The commands' required arguments, valid and quick to check, so that only the fuzzed
+#: option is at fault.
+BASE = {
+    "simulate": ["simulate", "--controller", "pid", "--scenario", "step"],
+    "bench solve": ["bench", "solve"],
+    "bench adaptive": ["bench", "adaptive"],
+    "bench peers": ["bench", "peers"],
+    "bench peers --scaling": ["bench", "peers", "--scaling"],
+    "bench simulate": ["bench", "simulate"],
+    "bench plant": ["bench", "plant"],
+    "bench cases": ["bench", "cases"],
+    "soak": ["soak"],
+    "paper": ["paper"],
+    "report": ["report", "--out", "{tmp}/report"],
+    "solve": ["solve", "-"],
+}
+
+NOT_AN_INTEGER = st.one_of(
+    st.sampled_from(["x", "", "1.5", "1e3", "0x10", "nan", "inf", "1_0", "--", "-x", "1,2"]),
+    st.text(max_size=6).filter(lambda t: not t.strip().lstrip("+-").isdigit()),
+)
+
+
+def ints_outside(low: int, high: int) -> st.SearchStrategy[str]:
+    return st.one_of(
+        st.integers(max_value=low - 1).map(str),
+        st.integers(min_value=high + 1).map(str),
+        NOT_AN_INTEGER,
+    )
+
+
+def floats_outside(low: float, high: float) -> st.SearchStrategy[str]:
+    return st.one_of(
+        st.floats(max_value=low, exclude_max=True).map(repr),
+        st.floats(min_value=high, exclude_min=True).map(repr),
+        st.sampled_from(["nan", "-nan", "inf", "-inf", "x", "", "1e999", "0x1p-3", "--"]),
+    )
+
+
+def _bad_paths(tmp: str) -> st.SearchStrategy[str]:
+    """Output paths the OS or admc must refuse: empty, a folder, a device, a FIFO, a file
+    used as a folder, a missing folder, a NUL byte."""
+    return st.sampled_from(
+        [
+            "",
+            " ",
+            tmp,
+            "/dev/null",
+            "/dev/zero",
+            "/dev/full",
+            f"{tmp}/fifo",
+            f"{tmp}/afile/x.png",
+            f"{tmp}/none/x.png",
+            "/proc/x.png",
+            "/sys/x.csv",
+            "a\x00b.png",
+        ]
+    )
+
+
+NAME = st.text(max_size=8).filter(lambda t: t not in ("osqp", "daqp", "auto"))
+
+
+#: (command, option) -> bad values; ``tests/test_fuzz_cli.py::test_the_table_covers_every_
+#: option`` checks against the parser that no option of these commands is missing.
+def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
+    from admc.apps.cli import common as c
+
+    paths = _bad_paths(tmp)
+    return {
+        ("simulate", "--controller"): NAME.filter(lambda t: t not in ("pid", "dmc", "admc")),
+        ("simulate", "--scenario"): NAME.filter(lambda t: t not in ("step", "ramp", "hover")),
+        ("simulate", "--solver"): NAME,  # with --controller pid: any --solver is refused
+        ("simulate", "--seed"): ints_outside(0, c.MAX_SEED),
+        ("simulate", "--dt"): floats_outside(*c.DT_RANGE),
+        ("simulate", "--t-end"): floats_outside(*c.T_END_RANGE),
+        ("simulate", "--plot"): st.one_of(paths, st.sampled_from([f"{tmp}/x.nope", "x"])),
+        ("simulate", "--csv"): paths,
+        ("bench solve", "--solver"): NAME,
+        ("bench solve", "--horizons"): st.one_of(
+            st.tuples(st.integers(-5, 5), st.integers(-5, 5))
+            .filter(lambda pc: not 1 <= pc[1] <= pc[0])
+            .map(lambda pc: f"{pc[0]},{pc[1]}"),
+            st.integers(c.MAX_HORIZON + 1).map(lambda p: f"{p},1"),
+            st.sampled_from(["5", "5,", ",5", "a,b", "5,5,5", "", "-5,5"]),
+        ),
+        ("bench solve", "--steps"): ints_outside(1, c.MAX_STEPS),
+        ("bench adaptive", "--steps"): ints_outside(1, c.MAX_STEPS),
+        ("bench peers", "--contender"): NAME,
+        ("bench peers", "--plot"): st.just(f"{tmp}/x.png"),  # without --scaling
+        ("bench peers --scaling", "--plot"): st.one_of(paths, st.just(f"{tmp}/x.nope")),
+        ("bench peers --scaling", "--horizons"): st.just("5,5"),  # not with --scaling
+        ("bench simulate", "--repeats"): ints_outside(1, c.MAX_REPEATS),
+        ("bench simulate", "--t-end"): floats_outside(*c.T_END_RANGE),
+        ("bench plant", "--calls"): ints_outside(1, c.MAX_CALLS),
+        ("bench cases", "--seeds"): ints_outside(1, c.MAX_SEEDS),
+        ("bench cases", "--workers"): ints_outside(1, c.MAX_WORKERS),
+        ("bench cases", "--csv"): paths,
+        ("bench plant", "--no-check"): st.just(""),  # a flag of bench solve only
+        ("bench plant", "--scaling"): st.just(""),  # a flag of bench peers only
+        ("soak", "--loop"): NAME.filter(lambda t: t not in ("adaptive", "closed", "both")),
+        ("soak", "--steps"): ints_outside(10, c.MAX_SOAK_STEPS),
+        ("soak", "--seed"): ints_outside(0, c.MAX_SEED),
+        ("paper", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/p"]),
+        ("paper", "--seeds"): ints_outside(1, c.MAX_SEEDS),
+        ("paper", "--seed"): ints_outside(0, c.MAX_SEED),
+        ("report", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/r"]),
+        ("report", "--seeds"): ints_outside(1, c.MAX_SEEDS),
+        ("report", "--study"): st.sampled_from(["", "/dev/zero", tmp, f"{tmp}/none.csv"]),
+        ("solve", "--solver"): NAME.filter(lambda t: t not in ("closed-form", "unconstrained")),
+        ("solve", "--no-fast-path"): st.just("=x"),  # a flag takes no value
+    }
+
+
+#: Parser options no fuzz row needs: help, and flags whose every value is valid.
+NO_BAD_VALUE = {"-h", "--help", "--no-check", "--scaling", "--no-fast-path"}
+
+
+def test_the_table_covers_every_option() -> None:
+    """Every option of every command (but ``study``, another module's: its fuzz is
+    tests/test_study_fuzz.py, and ``demo``/``solvers``, which take none) has a row."""
+    import argparse
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    rows = {(cmd.split()[0], opt) for cmd, opt in bad_values("/tmp")}
+    for name, command in sub.choices.items():
+        if name in ("study", "demo", "solvers"):
+            continue
+        for action in command._actions:
+            for opt in action.option_strings:
+                if opt not in NO_BAD_VALUE:
+                    assert (name, opt) in rows, f"no fuzz row for admc {name} {opt}"
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(data=st.data())
+def test_every_option_s_bad_values_are_one_line(data: st.DataObject, tmp_path_factory) -> None:
+    tmp = tmp_path_factory.getbasetemp() / "fuzz_cli"
+    if not tmp.exists():
+        tmp.mkdir()
+        (tmp / "afile").write_text("x")
+        os.mkfifo(tmp / "fifo")
+    table = bad_values(str(tmp))
+    command, option = data.draw(st.sampled_from(sorted(table)), label="option")
+    value = data.draw(table[(command, option)], label="value")
+    base = [arg.format(tmp=tmp) for arg in BASE[command]]
+    if option in ("--no-check", "--scaling"):
+        argv = [*base, option]
+    elif value.startswith("="):
+        argv = [*base, option + value]
+    else:
+        argv = [*base, option, value]
+    rc, out, err = run(argv, stdin="{}")
+    event(f"{command} {option}: exit {rc}")
+    assert rc == 2, (argv, out, err)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, (argv, err)
+    assert lines[0].startswith(f"admc {command.split()[0]}"), (argv, lines)
+    assert option in lines[0] or option.lstrip("-") in lines[0], (argv, lines)

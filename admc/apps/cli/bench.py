@@ -81,14 +81,14 @@ def _check(args: argparse.Namespace) -> None:
     if args.what == "simulate" and args.solver and len(args.solver) > 1:
         raise CliError("--solver: bench simulate takes one backend (for DMC and ADMC)")
     if args.what == "cases":
-        _check_output_file("--csv", args.csv or CASES_CSV)
+        _check_output_file("--csv", CASES_CSV if args.csv is None else args.csv)
 
 
 def _bench_cases(args: argparse.Namespace) -> int:
     """The adaptive benchmark (docs/adaptive.md): rows to ``--csv`` as they finish, resumed."""
     from ..bench import cases
 
-    out = args.csv or CASES_CSV
+    out = CASES_CSV if args.csv is None else args.csv
     seeds = args.seeds or 16
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
     rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))

@@ -198,11 +198,16 @@ def _save_csv(frame: Any, path: str | Path, index: bool = False, option: str = "
         frame.to_csv(path, index=index)
 
 
-def _check_solver(name: str | None) -> None:
+def _check_solver(name: str | None, option: str = "--solver") -> None:
+    """An unknown solver name is one line naming ``option`` and listing the names."""
     if name is not None:
         from ...dmc.solve import check_solver_name
 
-        check_solver_name(name)
+        try:
+            check_solver_name(name)
+        except AdmcError as err:
+            text = str(err).removeprefix("solver: ")
+            raise CliError(f"{option}: {text}") from err
 
 
 def _kind(mode: int) -> str:
@@ -230,6 +235,8 @@ def _stat(option: str, path: Path) -> os.stat_result | None:
         return None
     except OSError as err:
         raise CliError(f"{option}: cannot use {path}: {err.strerror or err}") from None
+    except ValueError:  # a NUL byte: no file system takes it
+        raise CliError(f"{option}: {str(path)!r} contains a NUL character") from None
 
 
 def _folder_of(option: str, path: Path) -> Path:
@@ -328,8 +335,9 @@ def _check_input_file(option: str, path: str) -> None:
 
 
 def _check_figure_format(option: str, path: str | None) -> None:
-    """The figure file's extension must be a format matplotlib writes."""
-    if path is None:
+    """The figure file's extension must be a format matplotlib writes (an empty name is
+    :func:`_check_output_file`'s to report)."""
+    if path is None or not path.strip():
         return
     import matplotlib
 

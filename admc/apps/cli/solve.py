@@ -53,6 +53,8 @@ def _read_text(option: str, path: str) -> str:
         raise CliError(f"{option}: {path} is not a text file ({err.reason})") from err
     except OSError as err:
         raise CliError(f"{option}: cannot read {path}: {err.strerror or err}") from err
+    except ValueError:  # a NUL byte in the name: no file system takes it
+        raise CliError(f"{option}: {path!r} contains a NUL character") from None
 
 
 def _parse_int(token: str) -> int:
