@@ -768,3 +768,22 @@ def test_library_warnings_reach_stderr_only_with_debug(debug: bool) -> None:
         assert "RuntimeWarning: overflow" in res.stderr and "UserWarning" in res.stderr
     else:
         assert res.stderr == ""
+
+
+def test_a_full_disk_in_the_report_names_the_option_and_the_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An OSError inside write_report (here ENOSPC, as the OS raises it for a full disk) is
+    one line naming --out, the file the OS named and its reason (was "[Errno 28] ...")."""
+    import errno
+
+    out = tmp_path / "report"
+    figure = out / "fig.png"
+
+    def write_report(out_dir, *, seeds=16, progress=None):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(figure))
+
+    _fake_report(monkeypatch, write_report)
+    assert main(["report", "--out", str(out)]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert line == (f"admc report: --out: failed in {out} ({figure}): {os.strerror(errno.ENOSPC)}")

@@ -21,6 +21,7 @@ from .common import (
     _float_in,
     _horizon_pair,
     _int_in,
+    _output_errors,
     _Progress,
     _sub,
     _writing,
@@ -91,7 +92,8 @@ def _bench_cases(args: argparse.Namespace) -> int:
     out = CASES_CSV if args.csv is None else args.csv
     seeds = args.seeds or 16
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
-    rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))
+    with _output_errors("--csv", out, "failed on"):
+        rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))
     print(cases.to_markdown(cases.summary(rows)))
     return 0
 

@@ -355,14 +355,25 @@ def _check_figure_format(option: str, path: str | None) -> None:
 
 
 @contextlib.contextmanager
-def _writing(option: str, path: str | Path) -> Iterator[None]:
-    """Write a result file: Ctrl-C waits until it is complete, and any ``OSError`` (a full
-    disk, a file-size limit) becomes one line naming the option and the file."""
+def _output_errors(option: str, path: str | Path, verb: str = "cannot write") -> Iterator[None]:
+    """An ``OSError`` (a full disk, a file-size limit) while ``path`` is written becomes one
+    line naming the option and the file (and the file the OS names, when it is another one:
+    a figure inside an ``--out`` folder). ``verb`` says what failed (the long commands, which
+    also read files, pass ``"failed in"``)."""
     try:
-        with deferred_sigint():
-            yield
+        yield
     except OSError as err:
-        raise CliError(f"{option}: cannot write {path}: {err.strerror or err}") from err
+        where = err.filename if err.filename not in (None, str(path)) else None
+        also = f" ({where})" if where is not None else ""
+        raise CliError(f"{option}: {verb} {path}{also}: {err.strerror or err}") from err
+
+
+@contextlib.contextmanager
+def _writing(option: str, path: str | Path) -> Iterator[None]:
+    """Write a result file: Ctrl-C waits until it is complete, and any ``OSError`` becomes one
+    line naming the option and the file (:func:`_output_errors`)."""
+    with _output_errors(option, path), deferred_sigint():
+        yield
 
 
 def _sub(

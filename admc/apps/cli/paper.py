@@ -14,6 +14,7 @@ from .common import (
     CliError,
     _check_output_folder,
     _int_in,
+    _output_errors,
     _Progress,
     _save_csv,
     _seed,
@@ -90,7 +91,8 @@ def _paper(args: argparse.Namespace) -> int:
         print(f"[{i}/7] {name}", file=sys.stderr, flush=True)
 
     stage(1, "section 4 cases")
-    s4 = paper.section4(seed=args.seed, figures=str(out))
+    with _output_errors("--out", out, "failed in"):  # its figures are written into the folder
+        s4 = paper.section4(seed=args.seed, figures=str(out))
     _save_csv(s4, out / "section4.csv")
     print("## §4: PID vs DMC vs ADMC (dt = 0.025 s)\n")
     print(s4[SECTION4_COLUMNS].to_markdown(index=False, floatfmt=".3g"), flush=True)

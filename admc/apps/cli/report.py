@@ -13,6 +13,7 @@ from .common import (
     _check_input_file,
     _check_output_folder,
     _int_in,
+    _output_errors,
     _sub,
 )
 
@@ -44,7 +45,8 @@ def _report(args: argparse.Namespace) -> int:
             print(f"  {stage} {done}/{total}", file=sys.stderr, flush=True)
 
     extra = {"studies": args.study} if args.study else {}
-    index = report.write_report(args.out, seeds=args.seeds, progress=progress, **extra)
+    with _output_errors("--out", args.out, "failed in"):
+        index = report.write_report(args.out, seeds=args.seeds, progress=progress, **extra)
     print(f"report written to {index}")
     return 0
 
