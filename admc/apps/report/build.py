@@ -9,10 +9,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ...exceptions import ProblemError
 from . import (
     backends,
     cases,
+    checks,
     header,
     horizon_weight,
     qp_vs_closed_form,
@@ -20,6 +20,7 @@ from . import (
     sampling,
     seed_statistics,
     stability_margins,
+    summary,
     traces,
     tuning_studies,
 )
@@ -73,17 +74,37 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
 
     Raises
     ------
+    InputTypeError
+        An argument of the wrong type (``studies="x.csv"``, ``bench_steps="5"``, ``out=123``):
+        a :class:`ProblemError` and a ``TypeError``, naming the argument.
     ProblemError
-        ``out`` is an existing file or cannot be written, or ``seeds`` < 1.
+        ``out`` is an existing file or cannot be written, a value out of range
+        (``seeds`` or ``bench_steps`` < 1, ``workers=0``, ``t_end_fine=nan``, an unknown
+        ``stat_cases`` name), or a study file cannot be read; raised before any work.
     """
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ProblemError(f"seeds: must be an integer >= 1, got {seeds!r}")
+    checked_cases = checks.check(
+        out,
+        seeds,
+        progress,
+        trace_seed,
+        stat_cases,
+        t_end_fine,
+        bench_steps,
+        bench_horizons,
+        heatmap_p,
+        heatmap_r,
+        margins_n_freq,
+        margins,
+        workers,
+        studies,
+    )
     study_frames = tuning_studies.load(studies)  # read errors before any work
     root = prepare(out)
+    load_start = summary.load_average()
     from .. import paper
     from ..bench.common import machine
 
-    cases_run = tuple(stat_cases) if stat_cases is not None else paper.STAT_CASES
+    cases_run = checked_cases if checked_cases is not None else paper.STAT_CASES
     settings = (seeds, trace_seed, cases_run, t_end_fine, heatmap_p, heatmap_r, margins_n_freq)
     b = Build(root, progress, header.metrics(*settings))
     bench_rows = backends.run(b, bench_horizons, bench_steps)  # first, on a quiet machine
@@ -95,27 +116,37 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
     runs, mt = _statistics_beside_margins(
         b, seeds, cases_run, workers, margins_n_freq if margins else None
     )
-    summary = seed_statistics.summarize(b, runs)
-    _draw(b, s4_traces, rls_hist, st_traces, cf_traces, (heatmap_p, heatmap_r, heat), summary)
+    stats = seed_statistics.summarize(b, runs)
+    _draw(b, s4_traces, rls_hist, st_traces, cf_traces, (heatmap_p, heatmap_r, heat), stats)
     study_parts = tuning_studies.write(b, study_frames)
 
-    verdicts = _verdicts(s4, rls_rows, st_rows, cf_rows, mt, summary)
+    verdicts = _verdicts(s4, rls_rows, st_rows, cf_rows, mt, stats)
     b.metrics["verdicts"] = verdicts
     b.metrics["figures"] = dict(sorted(b.figs.items()))
     b.tick("writing", 0, 1)
     csvs = traces.write(root, s4_traces, cf_traces, st_traces, rls_hist)
-    seed_statistics.write(root, runs, summary)
+    seed_statistics.write(root, runs, stats)
     b.timings += backends.timing_rows(bench_rows)
+    load_end = summary.load_average()
+    b.timings += [
+        {"what": f"load average {when} (1, 5, 15 min)", "load_1": x[0], "load_5": x[1]}
+        | {"load_15": x[2]}
+        for when, x in (("at the start", load_start), ("at the end", load_end))
+    ]
+    bench_headline = summary.benchmark_headline(summary.benchmark_path())
+    b.metrics["benchmark_headline"] = bench_headline
     _write_data(b)
+    host = machine()
     parts = [
-        *header.section(b.metrics, machine()),
+        *header.section(b.metrics, host),
+        *summary.section(verdicts, b.metrics, bench_headline, host, (load_start, load_end)),
         *rls.section(rls_rows, verdicts["rls"], b.figs),
         *cases.section(s4, verdicts, b.figs),
         *sampling.section(st_rows, verdicts["sampling"], b.figs),
         *qp_vs_closed_form.section(cf_rows, verdicts["solvers"], b.figs),
         *backends.section(bench_rows, bench_steps),
         *horizon_weight.section(b.figs),
-        *seed_statistics.section(summary, seeds, verdicts, b.figs),
+        *seed_statistics.section(stats, seeds, verdicts, b.figs),
         *stability_margins.section(mt, verdicts),
         *tuning_studies.section(study_parts),
         *traces.section(sorted(csvs)),
@@ -148,7 +179,7 @@ def _draw(
     st_traces: dict[tuple[str, str], Any],
     cf_traces: dict[str, Any],
     sweep: tuple[Sequence[int], Sequence[float], Any],
-    summary: Any,
+    stats: Any,
 ) -> None:
     """Every figure into fig/, one "figures" progress step per case and per RLS figure."""
     from .. import paper
@@ -166,7 +197,7 @@ def _draw(
     sampling.draw(b, st_traces)
     qp_vs_closed_form.draw(b, cf_traces)
     horizon_weight.draw(b, *sweep)
-    seed_statistics.draw(b, summary)
+    seed_statistics.draw(b, stats)
     b.tick("figures", total, total)
 
 
@@ -176,7 +207,7 @@ def _verdicts(
     st_rows: list[dict[str, Any]],
     cf_rows: list[dict[str, Any]],
     mt: Any,
-    summary: Any,
+    stats: Any,
 ) -> dict[str, dict[str, str]]:
     """The paper's claim beside what this run measured, per figure (wording: docs/adaptive.md)."""
     out = {
@@ -185,12 +216,10 @@ def _verdicts(
         "sampling": sampling.judge(st_rows),
         "solvers": qp_vs_closed_form.judge(cf_rows),
     }
-    for key, v in (
-        ("statistics", seed_statistics.judge(summary)),
-        ("margins", stability_margins.judge(mt)),
-    ):
-        if v is not None:
-            out[key] = v
+    judged = seed_statistics.judge(stats)
+    if judged is not None:
+        out["statistics"] = judged
+    out.update(stability_margins.judge(mt))
     return out
 
 

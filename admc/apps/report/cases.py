@@ -5,28 +5,112 @@ changes the paper leaves out (payload +30/+50 %, thrust loss, gust), PID vs DMC 
 from __future__ import annotations
 
 import html
+import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from . import rules
 from .common import Build, records, verdict
 from .figures import case_figure
 from .html import figure, table, verdict_box
 
+#: The recovery band while the event acts (m): back within ±2 cm of the set-point.
+BAND_M = 0.02
+#: Overshoot and settling mean something for a step reference only.
+STEP_REFERENCES = ("step",)
+#: The paper's words per figure (Chikasha & Dube 2017, §4).
+PAPER_SAYS = {
+    "ramp": "“ADMC achieves superior reference tracking, especially even as the reference "
+    "trajectory becomes more complex” (Figs 7-8, PID vs ADMC).",
+    "disturbance": "“The DMC controller is more rapid in disturbance compensation than PID, "
+    "but not as rapid as the ADMC controller” (Fig. 9).",
+    "noise": "“The PID response is affected more by noise than ADMC, as shown in Fig. 10 "
+    "where vibrations occur with greater amplitude for PID.”",
+}
+
+
+def while_acting(
+    t: np.ndarray, h: np.ndarray, h_sp: np.ndarray, window: tuple[float, float], band: float
+) -> tuple[float, float]:
+    """Rejection measured while the event acts, on the samples ``window[0] ≤ t < window[1]``:
+    the time from the onset after which ``|h − h_sp| ≤ band`` holds to the window's end
+    (0 if it never leaves, ``inf`` if it is outside at the window's last sample), and the peak
+    sag ``max(h_sp − h, 0)`` over the window (m)."""
+    inside = (t >= window[0]) & (t < window[1])
+    tw, dev = t[inside], h[inside] - h_sp[inside]
+    if tw.size < 2:
+        return math.nan, math.nan
+    out = np.flatnonzero(np.abs(dev) > band)
+    if out.size == 0:
+        back = 0.0
+    elif out[-1] == dev.size - 1:
+        back = math.inf
+    else:
+        j = int(out[-1])
+        edge = math.copysign(band, dev[j])
+        back = float(tw[j] + (dev[j] - edge) / (dev[j] - dev[j + 1]) * (tw[j + 1] - tw[j]))
+        back -= window[0]
+    return back, float(max(0.0, np.max(-dev)))
+
+
+#: Two altitude traces closer than this everywhere (m) are "the same" to a reader: drawn so
+#: that both show, and named in the summary.
+SAME_M = 0.005
+
+
+def max_gap(a: Any, b: Any) -> float:
+    """The largest altitude difference between two traces of the same run length (m)."""
+    return float(np.max(np.abs(a.altitude - b.altitude)))
+
 
 def run(b: Build, seed: int) -> tuple[Any, dict[tuple[str, str], Any]]:
-    """Every case with every controller: the metrics table and the traces by (case, controller)."""
+    """Every case with every controller: the metrics table (with the rejection while the event
+    acts, :func:`while_acting`) and the traces by (case, controller)."""
+    from ...sim.scenarios import SCENARIOS
     from .. import paper
 
     s4_traces: dict[tuple[str, str], Any] = {}
     s4 = paper.section4(
         seed=seed, traces=s4_traces, progress=lambda d, t: b.tick("section 4", d, t)
     )
+    back, sag, share = [], [], []
+    for r in s4.itertuples():
+        sc = SCENARIOS[r.case]
+        tr = s4_traces[(r.case, r.controller)]
+        window = paper._event_window(sc)
+        if window is None:
+            back.append(math.nan)
+            sag.append(math.nan)
+        else:
+            x = while_acting(tr.t, tr.altitude, tr.setpoint, window, BAND_M)
+            back.append(x[0])
+            sag.append(x[1])
+        share.append(du_limit_share(tr) if r.controller != "PID" else math.nan)
+    s4["back_in_band_s"] = back
+    s4["peak_sag"] = sag
+    s4["du_on_limit_share"] = share
+    steps = s4.case.map(lambda c: SCENARIOS[c].reference in STEP_REFERENCES)
+    s4.loc[~steps, ["overshoot", "settling_time"]] = math.nan
     b.metrics["section4"] = records(s4)
+    b.metrics["admc_minus_dmc"] = {
+        case: max_gap(s4_traces[(case, "ADMC")], s4_traces[(case, "DMC")]) for case in paper.CASES
+    }
     return s4, s4_traces
 
 
-def judge(s4_table: Any) -> dict[str, dict[str, str]]:
-    """Each case's claim beside this run's IAE (wording: docs/adaptive.md), keyed by case."""
+def du_limit_share(tr: Any) -> float:
+    """The share of steps whose command move Δu sits on the default move box (±0.05 m)."""
+    from ...sim.loops import DEFAULT_COMMAND_LIMITS
+
+    du_max = DEFAULT_COMMAND_LIMITS["du_rate"] * float(tr.dt)
+    du = np.diff(tr.command)
+    return float(np.mean(np.abs(du) >= du_max * (1 - 1e-9)))
+
+
+def judge(s4_table: Any, dt: float = 0.025) -> dict[str, dict[str, str]]:
+    """Each case's claim beside the same numbers as its table (rules: :mod:`.rules`)."""
     s4 = {(r["case"], r["controller"]): r for r in s4_table.to_dict(orient="records")}
 
     def iae(case: str, name: str) -> float:
@@ -37,36 +121,44 @@ def judge(s4_table: Any) -> dict[str, dict[str, str]]:
         p, a = iae(case, "PID"), iae(case, "ADMC")
         out[case] = verdict(
             fig,
-            f"ADMC tracks the {case} better than PID.",
-            f"IAE PID {p:.3g}, DMC {iae(case, 'DMC'):.3g}, ADMC {a:.3g} m·s.",
-            "holds" if a < p else "does not hold",
-            ""
-            if a < p
-            else "The PID's set-point zero tracks a ramp well; DMC and ADMC see the ramp's next "
-            "p set-points (simulate's preview).",
+            PAPER_SAYS["ramp"],
+            f"IAE PID {p:.3g}, DMC {iae(case, 'DMC'):.3g}, ADMC {a:.3g} m·s "
+            f"(ADMC/PID = {a / p:.2f}).",
+            rules.lower(a, p),
+            "",
+            "DMC and ADMC see the next p set-points (simulate's preview); without disturbance "
+            "the ADMC's supervisor stays nominal.",
         )
-    p, d, a = (iae("disturbance", n) for n in ("PID", "DMC", "ADMC"))
+    back = {n: float(s4[("disturbance", n)]["back_in_band_s"]) for n in ("ADMC", "DMC", "PID")}
+    sag = {n: float(s4[("disturbance", n)]["peak_sag"]) for n in ("ADMC", "DMC", "PID")}
     out["disturbance"] = verdict(
         "Fig. 9",
-        "ADMC rejects a disturbance faster than DMC, DMC faster than PID.",
-        f"IAE PID {p:.3g}, DMC {d:.3g}, ADMC {a:.3g} m·s (noise free).",
-        "holds" if a < d < p else "does not hold",
+        PAPER_SAYS["disturbance"],
+        "while the force acts, back within ±2 cm after: "
+        + ", ".join(f"{n} {_secs(back[n])}" for n in ("PID", "DMC", "ADMC"))
+        + "; peak sag "
+        + ", ".join(f"{n} {sag[n] * 100:.1f} cm" for n in ("PID", "DMC", "ADMC"))
+        + " (noise free).",
+        rules.faster_chain([back["ADMC"], back["DMC"], back["PID"]], tie=dt),
+        _order(back),
         "The ADMC declares σ_y = 2 cm here, so its filter is slower than a noise-free case "
         "needs; the benchmark at matched noise is docs/adaptive_benchmark.md.",
     )
     sp, sa = s4[("noise", "PID")], s4[("noise", "ADMC")]
     alt_ok = sa["altitude_std_tail"] < sp["altitude_std_tail"]
-    tv_ok = sa["thrust_tv"] <= sp["thrust_tv"]
+    tv_ok = sa["thrust_tv"] < sp["thrust_tv"]
     out["noise"] = verdict(
         "Fig. 10",
-        "ADMC is less sensitive to measurement noise than PID.",
+        PAPER_SAYS["noise"],
         f"altitude std over the last 5 s: PID {sp['altitude_std_tail']:.3g} m, ADMC "
         f"{sa['altitude_std_tail']:.3g} m; thrust total variation PID {sp['thrust_tv']:.4g} N, "
         f"ADMC {sa['thrust_tv']:.4g} N.",
-        ("holds" if alt_ok and tv_ok else "holds for the altitude, not the thrust")
-        if alt_ok
-        else "does not hold",
-        "The PID differentiates the noise in every cascade.",
+        rules.all_of([alt_ok, tv_ok]),
+        ""
+        if alt_ok == tv_ok
+        else ("the altitude, not the thrust" if alt_ok else "the thrust, not the altitude"),
+        "The PID differentiates the noise in every cascade. The ADMC's command move sits on "
+        f"its ±0.05 m box on {sa['du_on_limit_share']:.0%} of the steps.",
     )
     for case in ("payload", "payload50", "thrust_loss", "gust"):
         d, a = iae(case, "DMC"), iae(case, "ADMC")
@@ -75,12 +167,24 @@ def judge(s4_table: Any) -> dict[str, dict[str, str]]:
             "Issue target: ADMC's IAE at most 0.5× DMC's when the plant changes.",
             f"IAE PID {iae(case, 'PID'):.3g}, DMC {d:.3g}, ADMC {a:.3g} m·s "
             f"(ADMC/DMC = {a / d:.2f}).",
-            "met" if a <= 0.5 * d else ("better than DMC, target not met" if a < d else "not met"),
+            rules.ratio_target(a / d, 0.5),
+            "",
             "The force estimate lags the change (the filter is tuned for 2 cm of noise) and "
             "the thrust has a limited reserve; the oracle that knows the truth reaches "
             "0.05-0.45 of DMC (docs/adaptive.md, the benchmark).",
+            kind="target",
         )
     return out
+
+
+def _secs(t: float) -> str:
+    return f"{t:.2f} s" if math.isfinite(t) else "not while it acts"
+
+
+def _order(back: dict[str, float]) -> str:
+    """The controllers from the quickest back within the band to the slowest."""
+    names = sorted(back, key=lambda n: (rules._value(back[n]), n))
+    return "order " + " < ".join(names)
 
 
 def draw(b: Build, s4_traces: dict[tuple[str, str], Any], drawn: Callable[[], None]) -> None:
@@ -119,10 +223,11 @@ def section(s4: Any, verdicts: dict[str, dict[str, str]], figs: dict[str, str]) 
         "true force (grey dotted); the cascades' command moves Δu with the default ±0.05 m box. "
         "Grey band: the disturbance window.</p>"
     )
-    cols = ["controller", "iae", "overshoot", "settling_time", "recovery_time"]
-    cols += ["peak_deviation", "altitude_std_tail", "thrust_tv", "switches"]
-    heads = ["controller", "IAE (m·s)", "overshoot %", "settling (s)", "recovery (s)"]
-    heads += ["peak dev. (m)", "alt. std last 5 s", "thrust TV (N)", "switches"]
+    cols = ["controller", "iae", "overshoot", "settling_time", "back_in_band_s", "peak_sag"]
+    cols += ["altitude_std_tail", "thrust_tv", "du_on_limit_share", "switches"]
+    heads = ["controller", "IAE (m·s)", "overshoot (%)", "settling (s)"]
+    heads += ["back within ±2 cm while it acts (s)", "peak sag (m)", "alt. std last 5 s (m)"]
+    heads += ["thrust TV (N)", "Δu on its box (share)", "switches"]
     for case in CASES:
         parts.append(f"<h3 id='case-{case}'>{html.escape(case)} ({FIGURE_OF[case]})</h3>")
         parts.append(verdict_box(verdicts[case]))

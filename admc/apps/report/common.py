@@ -84,6 +84,34 @@ def records(df: Any, drop: Sequence[str] = TIMING_KEYS) -> list[dict[str, Any]]:
     return [{k: v for k, v in row.items() if k not in drop} for row in df.to_dict(orient="records")]
 
 
-def verdict(figure: str, claim: str, measured: str, verdict: str, why: str = "") -> dict[str, str]:
-    """One figure's verdict: the paper's claim, what this run measured, the verdict and why."""
-    return {"figure": figure, "claim": claim, "measured": measured, "verdict": verdict, "why": why}
+def verdict(
+    figure: str,
+    claim: str,
+    measured: str,
+    level: str,
+    detail: str = "",
+    why: str = "",
+    kind: str = "paper",
+) -> dict[str, str]:
+    """One figure's verdict: the claim, what this run measured, the level (one of
+    :data:`.rules.LEVELS`, computed by a rule of :mod:`.rules`), a short qualifier, and why.
+
+    ``kind``: ``"paper"`` (the paper's own statement) or ``"target"`` (a target or question
+    beyond the paper: the issues' targets, the seed statistics, the margins).
+    """
+    from .rules import LEVELS
+
+    if level not in LEVELS:
+        raise ProblemError(f"level: must be one of {LEVELS}, got {level!r}")
+    if kind not in ("paper", "target"):
+        raise ProblemError(f"kind: must be 'paper' or 'target', got {kind!r}")
+    text = f"{level}: {detail}" if detail else level
+    return {
+        "figure": figure,
+        "claim": claim,
+        "measured": measured,
+        "level": level,
+        "verdict": text,
+        "why": why,
+        "kind": kind,
+    }

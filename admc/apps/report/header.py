@@ -77,7 +77,8 @@ def section(m: dict[str, Any], machine: str) -> list[str]:
         "<a href='timings.csv'>timings.csv</a> (wall clock), "
         "<a href='seed_statistics.csv'>seed_statistics.csv</a>, "
         "<a href='seed_runs.csv'>seed_runs.csv</a>, traces below</dd></dl>",
-        "<nav><a href='#rls'>Figs 4-5</a><a href='#cases'>Figs 7-10 and plant changes</a>"
+        "<nav><a href='#summary'>summary</a><a href='#rls'>Figs 4-5</a>"
+        "<a href='#cases'>Figs 7-10 and plant changes</a>"
         "<a href='#sampling'>sampling time</a><a href='#solvers'>QP vs closed form</a>"
         "<a href='#bench'>backends</a><a href='#heatmap'>horizon / weight</a>"
         "<a href='#stats'>seed statistics</a><a href='#margins'>margins</a>"

@@ -22,7 +22,9 @@ table{border-collapse:collapse;font-size:.85em;margin:.6em 0}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
 table.claim{width:100%} table.claim td,table.claim th{text-align:left;vertical-align:top;width:33%}
-td.ok{background:#e6f4e6} td.no{background:#fbeaea}
+td.v-holds{background:#dff0d8} td.v-partly{background:#fcefc7} td.v-fails{background:#f8d7d7}
+span.v{display:inline-block;padding:0 .4em;border-radius:3px;font-weight:600}
+span.v-holds{background:#dff0d8} span.v-partly{background:#fcefc7} span.v-fails{background:#f8d7d7}
 img{max-width:100%;height:auto;border:1px solid #eee}
 .bar{width:220px;height:.8em;background:#eee;display:inline-block}
 .bar span{display:block;height:100%;background:#4a8}
@@ -65,15 +67,27 @@ def bar(seconds: float, budget: float = BUDGET_S) -> str:
     return f'<div class="{cls}"><span style="width:{min(frac, 1.0) * 100:.1f}%"></span></div>'
 
 
+#: The CSS class of each verdict level (green, amber, red).
+LEVEL_CLASS = {"holds": "v-holds", "partly": "v-partly", "does not hold": "v-fails"}
+#: The first column's heading by the verdict's kind.
+KIND_HEAD = {"paper": "paper's claim", "target": "target (not the paper's)"}
+
+
+def level_tag(level: str) -> str:
+    """A verdict level as a coloured label."""
+    return f'<span class="v {LEVEL_CLASS[level]}">{html.escape(level)}</span>'
+
+
 def verdict_box(v: dict[str, str]) -> str:
-    """A verdict (:func:`.common.verdict`) as the claim / measured / verdict table."""
-    ok = v["verdict"].split(" ")[0] in ("holds", "met", "yes")
-    cls = "ok" if ok else "no"
+    """A verdict (:func:`.common.verdict`) as the claim / measured / verdict table, the verdict
+    cell coloured by its level (never by its wording)."""
     why = f"<br><small>{html.escape(v['why'])}</small>" if v.get("why") else ""
+    head = KIND_HEAD[v["kind"]]
     return (
-        '<table class="claim"><tr><th>paper\'s claim</th><th>measured</th><th>verdict</th></tr>'
+        f'<table class="claim"><tr><th>{head}</th><th>measured</th><th>verdict</th></tr>'
         f"<tr><td>{html.escape(v['claim'])}</td><td>{html.escape(v['measured'])}</td>"
-        f'<td class="{cls}">{html.escape(v["verdict"])}{why}</td></tr></table>'
+        f'<td class="{LEVEL_CLASS[v["level"]]}">{html.escape(v["verdict"])}{why}</td></tr>'
+        "</table>"
     )
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from . import rules
 from .common import TIMING_KEYS, Build, verdict
 from .figures import solver_figure
 from .html import figure, table, verdict_box
@@ -62,19 +63,23 @@ def run(b: Build) -> tuple[list[dict[str, Any]], dict[str, Any]]:
 
 
 def judge(cf_rows: list[dict[str, Any]]) -> dict[str, str]:
-    """Eq. (20)'s closed form beside the QP: overshoot and IAE of each."""
+    """Eq. (20)'s closed form against the QP on the table's IAE and overshoot: the claim that
+    the closed form suffices holds per metric if it is within 10 % (IAE) or 1 point (overshoot)
+    of the QP's (:func:`.rules.all_of`)."""
     qp = next(r for r in cf_rows if r["solver"] == "daqp")
     cf = next(r for r in cf_rows if r["solver"] == "closed-form")
+    clip = next(r for r in cf_rows if r["solver"] == "closed-form-clipped")
+    iae_ok = cf["iae"] <= (1 + rules.MARGIN) * qp["iae"]
+    os_ok = cf["overshoot"] <= qp["overshoot"] + 1.0
     return verdict(
         "eq. (20), not tested in the paper",
-        "The paper computes the move in closed form, H = (GᵀG + rI)⁻¹Gᵀ, and gives no "
-        "constraint handling.",
-        f"2 m step: overshoot closed form {cf['overshoot']:.3g} %, clipped "
-        f"{cf_rows[1]['overshoot']:.3g} %, QP {qp['overshoot']:.3g} %; IAE "
-        f"{cf['iae']:.3g} / {cf_rows[1]['iae']:.3g} / {qp['iae']:.3g} m·s.",
-        "the QP is needed under active limits"
-        if qp["overshoot"] < cf["overshoot"]
-        else "no difference here",
+        "The move is eq. (20)'s closed form, H = (GᵀG + rI)⁻¹Gᵀ; the paper adds no constraint "
+        "handling, i.e. the closed form suffices.",
+        f"2 m step, |Δu| ≤ 1 m: overshoot closed form {cf['overshoot']:.3g} %, clipped "
+        f"{clip['overshoot']:.3g} %, QP {qp['overshoot']:.3g} %; IAE "
+        f"{cf['iae']:.3g} / {clip['iae']:.3g} / {qp['iae']:.3g} m·s.",
+        rules.all_of([iae_ok, os_ok]),
+        "under active limits the QP is needed" if not (iae_ok or os_ok) else "",
         "The closed form ignores the thrust rows; clipping the first move afterwards does not "
         "make it the constrained optimum.",
     )

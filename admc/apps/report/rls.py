@@ -3,9 +3,11 @@ P(0) = ρI, ρ = 1e6 and 1e4 (:func:`admc.apps.paper.rls_history`, ``rls_converg
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
+from . import rules
 from .common import Build, verdict
 from .figures import rls_figure
 from .html import figure, table, verdict_box
@@ -29,20 +31,49 @@ def run(b: Build) -> tuple[dict[float, dict[str, Any]], list[dict[str, float]]]:
     return rls_hist, rls_rows
 
 
+PARAMS = ("a1", "a2", "b1")
+
+
+def final_errors(row: dict[str, float]) -> dict[str, float]:
+    """Each parameter's relative distance from batch least squares at the end of the run."""
+    return {n: abs(row[n] - row[f"{n}_ref"]) / abs(row[f"{n}_ref"]) for n in PARAMS}
+
+
 def judge(rls: list[dict[str, float]]) -> dict[str, str]:
-    """Figs 4-5's claim beside this run's convergence times."""
+    """Figs 4-5's claim beside the times from which each estimate *stays* within the band
+    (:func:`.rules.converges_slower`; a first crossing in the transient is no convergence)."""
     r6, r4 = rls
-    faster = r6["first_b1_s"] < r4["first_b1_s"]
+    stay6 = {n: r6[f"settle_{n}_s"] for n in PARAMS}
+    stay4 = {n: r4[f"settle_{n}_s"] for n in PARAMS}
+    level = rules.converges_slower(stay6, stay4)
+    e6, e4 = final_errors(r6), final_errors(r4)
+
+    def times(stay: dict[str, float]) -> str:
+        return ", ".join(f"{n} {fmt_s(stay[n])}" for n in PARAMS)
+
+    never = [
+        f"{n} (ρ = {rho})"
+        for rho, st in (("1e6", stay6), ("1e4", stay4))
+        for n in PARAMS
+        if not math.isfinite(st[n])
+    ]
     return verdict(
         "Figs 4-5",
-        "RLS converges to the model's parameters; P(0) = 1e4·I converges more slowly than 1e6·I.",
-        f"b1 first within {RLS_BAND:.0%} of batch LS after {r6['first_b1_s']:.2f} s (ρ = 1e6) "
-        f"and {r4['first_b1_s']:.2f} s (ρ = 1e4); final max rel. error "
-        f"{r6['final_rel_error']:.0%} / {r4['final_rel_error']:.0%}.",
-        "holds (ρ = 1e4 is slower)" if faster else "does not hold",
+        "“This setting [λ = 0.97, ρ = 1e6] brings about satisfactory convergence” (Fig. 4); "
+        "ρ = 1e4 “is expected to give slower convergence, as is the case shown in Fig. 5”.",
+        f"stays within {RLS_BAND:.0%} of batch least squares from: ρ = 1e6 {times(stay6)}; "
+        f"ρ = 1e4 {times(stay4)}. Final error b1 {e6['b1']:.0%} (ρ = 1e6) and "
+        f"{e4['b1']:.0%} (ρ = 1e4).",
+        level,
+        f"never within the band to the end: {', '.join(never)}" if never else "",
         "With λ = 0.97 (a memory of ~0.8 s) b1 wanders ±30 % around the batch value: the "
         "estimate follows local fits of a 4th-order loop by a 2nd-order model.",
     )
+
+
+def fmt_s(t: float) -> str:
+    """A time in s, or "never"."""
+    return f"{t:.2f} s" if math.isfinite(t) else "never"
 
 
 def draw(b: Build, rls_hist: dict[float, dict[str, Any]], drawn: Callable[[], None]) -> None:
@@ -61,30 +92,24 @@ def section(rls_rows: list[dict[str, float]], v: dict[str, str], figs: dict[str,
         "from θ(0) = [1, 1, 0], λ = 0.97; grey: the batch estimate ±5 %.</p>"
     )
     parts.append(verdict_box(v))
+    rows = [
+        {"rho": r["rho"]}
+        | {f"settle_{n}_s": r[f"settle_{n}_s"] for n in PARAMS}
+        | {f"err_{n}": e for n, e in final_errors(r).items()}
+        for r in rls_rows
+    ]
     parts.append(
         table(
-            rls_rows,
-            [
-                "rho",
-                "first_a1_s",
-                "settle_a1_s",
-                "first_a2_s",
-                "settle_a2_s",
-                "first_b1_s",
-                "settle_b1_s",
-                "final_rel_error",
-            ],
-            [
-                "ρ",
-                "a1 first (s)",
-                "a1 stays (s)",
-                "a2 first",
-                "a2 stays",
-                "b1 first",
-                "b1 stays",
-                "final max rel. error",
-            ],
+            rows,
+            ["rho", *(f"settle_{n}_s" for n in PARAMS), *(f"err_{n}" for n in PARAMS)],
+            ["ρ", *(f"{n} stays within 5 % from (s)" for n in PARAMS)]
+            + [f"final error {n}" for n in PARAMS],
         )
+    )
+    parts.append(
+        "<p><small>“never”: outside the band at the end of the run. The first time each "
+        "estimate crosses into the band is in metrics.json (<code>first_*_s</code>); it is a "
+        "crossing in the transient, not a convergence, and no verdict uses it.</small></p>"
     )
     for j, rho in enumerate(RLS_RHOS):
         parts.append(

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from . import rules
 from .common import Build, records, verdict
 from .figures import statistics_figure
 from .html import figure, table, verdict_box
@@ -34,21 +35,26 @@ def summarize(b: Build, runs: Any) -> Any:
 
 
 def judge(summary: Any) -> dict[str, str] | None:
-    """ADMC/DMC in the disturbance case over the seeds (``None`` if that case was not run)."""
+    """Fig. 9's ADMC-over-DMC advantage over the seeds: per noise family, the median paired
+    ratio below 1 (:func:`.rules.all_of` the families); ``None`` if the case was not run."""
     dist = summary[(summary.case == "disturbance") & (summary.controller == "ADMC")]
     if not len(dist):
         return None
     ratios = ", ".join(
-        f"{r.ratio_to_dmc_median:.2f} (noise {r.noise:g} m)" for r in dist.itertuples()
+        f"{r.ratio_to_dmc_median:.2f} (worst seed {r.ratio_to_dmc_worst:.2f}) at "
+        f"{r.noise * 100:g} cm"
+        for r in dist.itertuples()
     )
+    below = [bool(r < 1.0) for r in dist.ratio_to_dmc_median]
+    fams = [f"{n * 100:g} cm" for n, ok in zip(dist.noise, below, strict=True) if not ok]
     return verdict(
         "not in the paper (single runs)",
-        "The paper shows one run per case.",
-        f"disturbance case, ADMC/DMC IAE median over the seeds: {ratios}.",
-        "holds without noise, not with noise"
-        if dist.ratio_to_dmc_median.iloc[0] < 1
-        and (len(dist) < 2 or dist.ratio_to_dmc_median.iloc[-1] > 0.95)
-        else "see the table",
+        "Fig. 9's ADMC advantage over DMC survives over the seeds, as defined and with sensor "
+        "noise (the paper shows one run per case).",
+        f"disturbance case, ADMC/DMC IAE paired per seed, median: {ratios}.",
+        rules.all_of(below),
+        f"not with {', '.join(fams)} of noise" if fams and len(fams) < len(below) else "",
+        kind="target",
     )
 
 

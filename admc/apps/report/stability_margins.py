@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ...exceptions import AdmcError
+from . import rules
 from .common import Build, records, verdict
 from .html import table, verdict_box
 
@@ -68,24 +69,62 @@ def collect(b: Build, pending: SideMargins | None) -> Any:
     return mt
 
 
-def judge(mt: Any) -> dict[str, str] | None:
-    """The issue's margin targets beside the table ``mt`` (``None`` without a table)."""
+#: The margins table's row of the paper's own configuration.
+PAPER_ROW = "DMC-paper (eqs 6-7, p = c = 5)"
+#: The controllers the issue's margin targets are for.
+TARGET_ROWS = ("DMC", "ADMC, nominal mode", "ADMC, disturbance mode")
+
+
+def judge(mt: Any) -> dict[str, dict[str, str]]:
+    """The issue's margin targets (:func:`.rules.all_of` over each controller and loop break)
+    and the paper's configuration (:func:`.rules.stable_with_margins`), from the table ``mt``;
+    empty without a table."""
     if mt is None:
-        return None
+        return {}
     rows = mt.set_index("controller")
-    ok = [
-        rows.loc[name, "outer_pm_deg"] >= 45 and rows.loc[name, "outer_gm_db"] >= 6
-        for name in ("DMC", "ADMC, nominal mode", "ADMC, disturbance mode")
-    ]
-    return verdict(
+    checks, failed = [], []
+    for name in TARGET_ROWS:
+        for where, pm, gm in (
+            ("command", "outer_pm_deg", "outer_gm_db"),
+            ("sensor", "sensor_pm_deg", "sensor_gm_db"),
+        ):
+            ok = bool(rows.loc[name, pm] >= 45 and rows.loc[name, gm] >= 6)
+            checks.append(ok)
+            if not ok:
+                failed.append(f"{name} at the {where}")
+    level = rules.all_of(checks)
+    paper = rows.loc[PAPER_ROW]
+    margins = verdict(
         "not in the paper",
-        "Issue target: phase margin ≥ 45° and gain margin ≥ 6 dB for DMC and ADMC.",
+        "Issue target: phase margin ≥ 45° and gain margin ≥ 6 dB for DMC and ADMC, at the "
+        "command and at the sensor.",
         f"at the command: DMC {rows.loc['DMC', 'outer_pm_deg']:.1f}° / "
-        f"{rows.loc['DMC', 'outer_gm_db']:.1f} dB; at the sensor: "
-        f"{rows.loc['DMC', 'sensor_pm_deg']:.1f}°; the paper's configuration has spectral radius "
-        f"{rows.loc['DMC-paper (eqs 6-7, p = c = 5)', 'spectral_radius']:.3f}.",
-        "met at the command, not at the sensor" if all(ok) else "not met",
+        f"{rows.loc['DMC', 'outer_gm_db']:.1f} dB; at the sensor: DMC "
+        f"{rows.loc['DMC', 'sensor_pm_deg']:.1f}° / {rows.loc['DMC', 'sensor_gm_db']:.1f} dB, "
+        f"ADMC disturbance mode {rows.loc['ADMC, disturbance mode', 'sensor_pm_deg']:.1f}° / "
+        f"{rows.loc['ADMC, disturbance mode', 'sensor_gm_db']:.1f} dB.",
+        level,
+        f"{sum(checks)} of {len(checks)} loop breaks; missed: {', '.join(failed)}"
+        if failed
+        else "",
+        kind="target",
     )
+    config = verdict(
+        "eqs 6-7, p = c = 5",
+        "The paper's DMC (its ARX model, eqs 6-7, with p = c = 5) controls the quadrotor "
+        "(Figs 7-10).",
+        f"on the linear loop: spectral radius {paper['spectral_radius']:.3f}, phase margin "
+        f"{paper['outer_pm_deg']:.1f}° and gain margin {paper['outer_gm_db']:.1f} dB at the "
+        "command.",
+        rules.stable_with_margins(
+            paper["spectral_radius"], paper["outer_pm_deg"], paper["outer_gm_db"]
+        ),
+        "unstable" if paper["spectral_radius"] >= 1 else "",
+        "A spectral radius ≥ 1 is a closed loop that diverges: the paper's model, identified "
+        "on the PID-stabilised loop, is not this loop's; our DMC uses the loop's own step "
+        "response.",
+    )
+    return {"margins": margins, "paper_config": config}
 
 
 def section(mt: Any, verdicts: dict[str, dict[str, str]]) -> list[str]:
@@ -94,6 +133,7 @@ def section(mt: Any, verdicts: dict[str, dict[str, str]]) -> list[str]:
     if mt is None:
         parts.append("<p>Not computed in this build (<code>margins=False</code>).</p>")
         return parts
+    parts.append(verdict_box(verdicts["paper_config"]))
     parts.append(verdict_box(verdicts["margins"]))
     parts.append(
         table(
