@@ -4,6 +4,7 @@ browser (headless Debian chromium: every image loads, no relative link is broken
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -243,3 +244,174 @@ def test_the_saturation_share_is_the_applied_thrust_on_its_limits(tmp_path: Path
         on_limit = sum(1 for f in thrust if f >= t_max - 1e-6 or f <= 1e-6)
         assert row["thrust_saturated_share"] == pytest.approx(on_limit / len(thrust), abs=1e-12)
     assert max(r["thrust_saturated_share"] for r in rows) > 0.01  # the figure's saturation
+
+
+# -- every metric of a table, recomputed from the CSV traces the report ships -----------------
+
+#: When each case's event acts (s), by hand from the scenarios' definitions (docs/plant.md):
+#: the 1 N force 2-10 s, the gust 2-12 s, payloads and the thrust loss from 2 s to the end.
+EVENT = {
+    "disturbance": (2.0, 10.0),
+    "gust": (2.0, 12.0),
+    "payload": (2.0, math.inf),
+    "payload50": (2.0, math.inf),
+    "thrust_loss": (2.0, math.inf),
+}
+STEP_CASES = ("noise",)  # the §4 cases whose reference is a step
+
+
+def _csv(root: Path, name: str) -> Any:
+    import pandas as pd
+
+    return pd.read_csv(root / "traces" / name)
+
+
+def _back_and_sag(t: Any, h: Any, sp: Any, window: tuple[float, float]) -> tuple[float, float]:
+    """Time back within ±2 cm for good, from the onset, and the peak sag, while the event acts:
+    a plain loop over the samples (the report's code is vectorised)."""
+    last_out, sag = None, 0.0
+    pts = [
+        (ti, hi - si) for ti, hi, si in zip(t, h, sp, strict=True) if window[0] <= ti < window[1]
+    ]
+    for k, (_, dev) in enumerate(pts):
+        sag = max(sag, -dev)
+        if abs(dev) > 0.02:
+            last_out = k
+    if last_out is None:
+        return 0.0, sag
+    if last_out == len(pts) - 1:
+        return math.inf, sag
+    (t0, d0), (t1, d1) = pts[last_out], pts[last_out + 1]
+    edge = 0.02 if d0 > 0 else -0.02
+    return t0 + (d0 - edge) / (d0 - d1) * (t1 - t0) - window[0], sag
+
+
+def _near(got: Any, want: float, rel: float = 1e-5, abs_: float = 1e-9) -> bool:
+    if got is None or got == "inf":
+        return (got is None and math.isnan(want)) or (got == "inf" and want == math.inf)
+    return got == pytest.approx(want, rel=rel, abs=abs_)
+
+
+def test_every_case_metric_from_the_traces(builds: tuple[Path, Path, list[tuple]]) -> None:
+    """The §4 table (IAE, overshoot on steps only, back within ±2 cm while the event acts, peak
+    sag, altitude std over the last 5 s, thrust TV, Δu on its box, switches) from the CSVs."""
+    import numpy as np
+
+    root = builds[0].parent
+    rows = json.loads((root / "metrics.json").read_text())["section4"]
+    assert len(rows) == 24
+    for row in rows:
+        df = _csv(root, f"{row['case']}_{row['controller']}.csv")
+        t, h, sp = df.t.to_numpy(), df.altitude.to_numpy(), df.setpoint.to_numpy()
+        e = np.abs(sp - h)
+        assert _near(row["iae"], float(np.sum((e[1:] + e[:-1]) / 2 * np.diff(t))), rel=1e-5)
+        if row["case"] in STEP_CASES:
+            step = sp[-1] - h[0]
+            want = 100 * max(0.0, (h.max() - h[0]) / step - 1)
+            assert _near(row["overshoot"], want, rel=1e-5, abs_=1e-6)
+        else:  # overshoot means nothing on a ramp, a sinusoid or a hold
+            assert row["overshoot"] is None and row["settling_time"] is None
+        if row["case"] in EVENT:
+            back, sag = _back_and_sag(t, h, sp, EVENT[row["case"]])
+            assert _near(row["back_in_band_s"], back, rel=1e-5, abs_=1e-6), row
+            assert _near(row["peak_sag"], sag, rel=1e-5, abs_=1e-8), row
+        else:
+            assert row["back_in_band_s"] is None
+        # the last 5 s: the CSV's 9-digit times cannot tell whether the sample at exactly
+        # t_end - 5 was in; either choice is the definition
+        stds = [float(np.std(h[k] - sp[k])) for k in (t >= t[-1] - 5 - 1e-6, t > t[-1] - 5 + 1e-6)]
+        assert any(_near(row["altitude_std_tail"], s, rel=1e-4) for s in stds), (row, stds)
+        assert _near(row["thrust_tv"], float(np.abs(np.diff(df.thrust)).sum()), rel=1e-5)
+        if row["controller"] == "PID":
+            assert row["du_on_limit_share"] is None  # the PID has no command moves
+        else:
+            du = np.abs(np.diff(df.command))
+            assert _near(row["du_on_limit_share"], float(np.mean(du >= 0.05 - 1e-7)), abs_=1e-6)
+        if "mode" in df:
+            changes = int((df["mode"] != df["mode"].shift()).iloc[1:].sum())
+            assert row["switches"] == changes, row
+        else:
+            assert row["switches"] == 0
+
+
+def test_solver_table_from_the_traces(builds: tuple[Path, Path, list[tuple]]) -> None:
+    import numpy as np
+
+    root = builds[0].parent
+    t_max = 2 * 0.55 * 9.81  # QuadrotorParams: T_max = 2 m g (docs/plant.md)
+    for row in json.loads((root / "metrics.json").read_text())["solver_comparison"]:
+        df = _csv(root, f"solver_{row['solver']}_DMC.csv")
+        h, sp, t = df.altitude.to_numpy(), df.setpoint.to_numpy(), df.t.to_numpy()
+        e = np.abs(sp - h)
+        assert _near(row["iae"], float(np.sum((e[1:] + e[:-1]) / 2 * np.diff(t))), rel=1e-5)
+        assert _near(row["overshoot"], 100 * max(0.0, (h.max() - 1.0) / 2.0 - 1), rel=1e-5)
+        assert _near(row["max_altitude"], float(h.max()))
+        assert _near(row["max_abs_du"], float(np.abs(np.diff(df.command)).max()), rel=1e-5)
+        on = (df.thrust >= t_max - 1e-6) | (df.thrust <= 1e-6)
+        assert _near(row["thrust_saturated_share"], float(on.mean()), abs_=1e-6)
+        assert row["qp_steps"] == int((df.status != "fast_path").sum())
+        assert _near(row["thrust_tv"], float(np.abs(np.diff(df.thrust)).sum()), rel=1e-5)
+
+
+def test_sampling_table_from_the_traces(builds: tuple[Path, Path, list[tuple]]) -> None:
+    import numpy as np
+
+    root = builds[0].parent
+    for row in json.loads((root / "metrics.json").read_text())["sampling_times"]:
+        df = _csv(root, f"step_dt{row['dt']:g}_{row['controller']}.csv")
+        h, sp, t = df.altitude.to_numpy(), df.setpoint.to_numpy(), df.t.to_numpy()
+        if row["dt"] < 1e-3:
+            # the CSV keeps every 25th sample of the 1e-4 s runs: its peak can only be lower
+            assert row["max_altitude"] >= h.max() - 1e-9
+            continue
+        e = np.abs(sp - h)
+        assert _near(row["iae"], float(np.sum((e[1:] + e[:-1]) / 2 * np.diff(t))), rel=1e-5)
+        assert _near(row["max_altitude"], float(h.max()))
+        swings = [
+            float(np.abs(h[k] - sp[k]).max()) for k in (t >= t[-1] - 2 - 1e-6, t > t[-1] - 2 + 1e-6)
+        ]
+        assert any(_near(row["late_swing"], s, abs_=1e-8) for s in swings), (row, swings)
+
+
+def test_rls_table_from_the_traces(builds: tuple[Path, Path, list[tuple]]) -> None:
+    import numpy as np
+
+    root = builds[0].parent
+    for row in json.loads((root / "metrics.json").read_text())["rls_convergence"]:
+        df = _csv(root, f"rls_rho{row['rho']:g}.csv")
+        for n in ("a1", "a2", "b1"):
+            rel = np.abs(df[n].to_numpy() - row[f"{n}_ref"]) / abs(row[f"{n}_ref"])
+            out = np.flatnonzero(rel > 0.05)
+            if out.size and out[-1] == rel.size - 1:
+                assert row[f"settle_{n}_s"] == "inf"
+            else:  # 6-digit reference in metrics.json: allow one sample either way
+                want = (out[-1] + 1) * 0.025 if out.size else 0.0
+                assert abs(row[f"settle_{n}_s"] - want) <= 0.025 + 1e-9
+            assert _near(row[n], float(df[n].iloc[-1]))
+
+
+def test_seed_summary_from_the_runs(builds: tuple[Path, Path, list[tuple]]) -> None:
+    import numpy as np
+    import pandas as pd
+
+    root = builds[0].parent
+    runs = pd.read_csv(root / "seed_runs.csv")
+    summary = json.loads((root / "metrics.json").read_text())["statistics"]
+    assert summary
+    for row in summary:
+        g = runs[
+            (runs.noise == row["noise"])
+            & (runs.case == row["case"])
+            & (runs.controller == row["controller"])
+        ]
+        iae = np.sort(g.iae.to_numpy())
+        assert row["runs"] == len(iae)
+        assert _near(row["iae_median"], float(np.percentile(iae, 50)))
+        assert _near(row["iae_p10"], float(np.percentile(iae, 10)))
+        assert _near(row["iae_p90"], float(np.percentile(iae, 90)))
+        base = runs[
+            (runs.noise == row["noise"]) & (runs.case == row["case"]) & (runs.controller == "DMC")
+        ].set_index("seed")["iae"]
+        ratios = [r.iae / (base[r.seed] if len(base) > 1 else base.iloc[0]) for r in g.itertuples()]
+        assert _near(row["ratio_to_dmc_median"], float(np.median(ratios)))
+        assert _near(row["ratio_to_dmc_worst"], float(np.max(ratios)))

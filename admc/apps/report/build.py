@@ -11,6 +11,7 @@ from typing import Any
 
 from . import (
     backends,
+    bands,
     cases,
     checks,
     header,
@@ -117,7 +118,16 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         b, seeds, cases_run, workers, margins_n_freq if margins else None
     )
     stats = seed_statistics.summarize(b, runs)
-    _draw(b, s4_traces, rls_hist, st_traces, cf_traces, (heatmap_p, heatmap_r, heat), stats)
+    seed_bands = bands.run(b, seeds, workers)
+    _draw(
+        b,
+        (s4_traces, seed_bands, seeds),
+        rls_hist,
+        st_traces,
+        cf_traces,
+        (heatmap_p, heatmap_r, heat),
+        stats,
+    )
     study_parts = tuning_studies.write(b, study_frames)
 
     verdicts = _verdicts(s4, rls_rows, st_rows, cf_rows, mt, stats)
@@ -125,6 +135,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
     b.metrics["figures"] = dict(sorted(b.figs.items()))
     b.tick("writing", 0, 1)
     csvs = traces.write(root, s4_traces, cf_traces, st_traces, rls_hist)
+    csvs += bands.write(root, seed_bands)
     seed_statistics.write(root, runs, stats)
     b.timings += backends.timing_rows(bench_rows)
     load_end = summary.load_average()
@@ -174,7 +185,7 @@ def _statistics_beside_margins(
 
 def _draw(
     b: Build,
-    s4_traces: dict[tuple[str, str], Any],
+    s4: tuple[dict[tuple[str, str], Any], dict[str, Any], int],
     rls_hist: dict[float, dict[str, Any]],
     st_traces: dict[tuple[str, str], Any],
     cf_traces: dict[str, Any],
@@ -192,7 +203,7 @@ def _draw(
         done += 1
         b.tick("figures", done, total)
 
-    cases.draw(b, s4_traces, drawn)
+    cases.draw(b, *s4, drawn)
     rls.draw(b, rls_hist, drawn)
     sampling.draw(b, st_traces)
     qp_vs_closed_form.draw(b, cf_traces)

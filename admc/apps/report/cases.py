@@ -55,11 +55,6 @@ def while_acting(
     return back, float(max(0.0, np.max(-dev)))
 
 
-#: Two altitude traces closer than this everywhere (m) are "the same" to a reader: drawn so
-#: that both show, and named in the summary.
-SAME_M = 0.005
-
-
 def max_gap(a: Any, b: Any) -> float:
     """The largest altitude difference between two traces of the same run length (m)."""
     return float(np.max(np.abs(a.altitude - b.altitude)))
@@ -88,6 +83,9 @@ def run(b: Build, seed: int) -> tuple[Any, dict[tuple[str, str], Any]]:
             back.append(x[0])
             sag.append(x[1])
         share.append(du_limit_share(tr) if r.controller != "PID" else math.nan)
+    # the supervisor's switches counted on its mode trace: the physical variant keeps no
+    # switch_times, so section4's own count reads 0 while the mode changes
+    s4["switches"] = [mode_changes(s4_traces[(r.case, r.controller)]) for r in s4.itertuples()]
     s4["back_in_band_s"] = back
     s4["peak_sag"] = sag
     s4["du_on_limit_share"] = share
@@ -98,6 +96,14 @@ def run(b: Build, seed: int) -> tuple[Any, dict[tuple[str, str], Any]]:
         case: max_gap(s4_traces[(case, "ADMC")], s4_traces[(case, "DMC")]) for case in paper.CASES
     }
     return s4, s4_traces
+
+
+def mode_changes(tr: Any) -> int:
+    """How often the supervisor's mode changes along the trace (0 without a mode)."""
+    if "mode" not in tr.extra:
+        return 0
+    mode = np.asarray(tr.extra["mode"])
+    return int(np.count_nonzero(mode[1:] != mode[:-1]))
 
 
 def du_limit_share(tr: Any) -> float:
@@ -187,8 +193,16 @@ def _order(back: dict[str, float]) -> str:
     return "order " + " < ".join(names)
 
 
-def draw(b: Build, s4_traces: dict[tuple[str, str], Any], drawn: Callable[[], None]) -> None:
-    """One figure per case into fig/, the event window shaded; ``drawn()`` after each."""
+def draw(
+    b: Build,
+    s4_traces: dict[tuple[str, str], Any],
+    seed_bands: dict[str, Any],
+    n_seeds: int,
+    drawn: Callable[[], None],
+) -> None:
+    """One figure per case into fig/, the event window shaded, the seed bands (10-90 % over
+    ``n_seeds`` seeds, :mod:`.bands`) behind the random cases' traces; ``drawn()`` after
+    each."""
     from ...models.quadrotor import QuadrotorParams
     from ...sim.loops import DEFAULT_COMMAND_LIMITS
     from ...sim.scenarios import SCENARIOS
@@ -207,6 +221,8 @@ def draw(b: Build, s4_traces: dict[tuple[str, str], Any], drawn: Callable[[], No
             params.max_thrust,
             du_default,
             b.root / "fig" / f"case_{case}.png",
+            seed_bands.get(case),
+            n_seeds,
         )
         b.figs[case] = f"fig/case_{case}.png"
         drawn()

@@ -19,6 +19,9 @@ Progress = Callable[[str, int, int], None]
 DIGITS = 6
 #: The paper's sampling time: the per-step budget (s).
 BUDGET_S = 0.025
+#: Two altitude traces closer than this at every sample (m) are "the same" to a reader: drawn
+#: so that both show, and named in the summary.
+SAME_M = 0.005
 #: Trace columns that are wall-clock timings (machine noise): kept out of metrics.json.
 TIMING_KEYS = ("compute_median_us", "compute_p99_us", "compute_max_us", "deadline_misses")
 

@@ -89,12 +89,21 @@ def findings(metrics: dict[str, Any], benchmark: dict[str, Any] | None) -> list[
                 f" In the disturbance case its IAE is {dp['ratio_to_dmc_median']:.1f}× our "
                 "DMC's (seed statistics)."
             )
+        rho = paper["spectral_radius"]
+        unstable = not (isinstance(rho, float | int) and rho < 1)  # "inf" or null: unstable
+        rho_text = f"{rho:.3f}" if isinstance(rho, float | int) else str(rho)
         out.append(
-            "<b>The paper's own configuration is unstable on this loop.</b> DMC on the paper's "
-            "ARX model (eqs 6-7) with p = c = 5: spectral radius "
-            f"{paper['spectral_radius']:.3f} (≥ 1: the linear closed loop diverges), phase "
-            f"margin {paper['outer_pm_deg']:.1f}° at the command." + extra + " Every DMC and "
-            "ADMC result below uses the loop's own step response instead "
+            (
+                "<b>The paper's own configuration is unstable on this loop.</b> "
+                if unstable
+                else "<b>The paper's own configuration is stable on this loop.</b> "
+            )
+            + "DMC on the paper's ARX model (eqs 6-7) with p = c = 5: spectral radius "
+            f"{rho_text} ({'≥' if unstable else '<'} 1: the linear closed loop "
+            f"{'diverges' if unstable else 'converges'}), phase margin "
+            f"{paper['outer_pm_deg']:.1f}° at the command."
+            + extra
+            + " Every DMC and ADMC result below uses the loop's own step response instead "
             "(<a href='#margins'>margins</a>)."
         )
     out.append(_equal_finding(metrics))
@@ -128,7 +137,7 @@ def findings(metrics: dict[str, Any], benchmark: dict[str, Any] | None) -> list[
 def _equal_finding(metrics: dict[str, Any]) -> str:
     """Where the ADMC flies as DMC does in this run (altitude within :data:`.cases.SAME_M`
     at every sample), with its supervisor's switches, and where it does not."""
-    from .cases import SAME_M
+    from .common import SAME_M
 
     gaps = dict(metrics.get("admc_minus_dmc", {}))
     gaps |= {
