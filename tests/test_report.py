@@ -129,12 +129,25 @@ def test_unwritable_out_path() -> None:
 
 _CHECK = """<script>
 window.addEventListener('load', function () {
-  var out = Array.from(document.images).map(function (i) {
+  var imgs = Array.from(document.images).map(function (i) {
     return {src: i.getAttribute('src'), w: i.naturalWidth, ok: i.complete};
+  });
+  // text that overflows its box: an element that does not scroll (overflow visible) whose
+  // content is wider than it, or anything reaching beyond the page's width
+  var over = [];
+  document.querySelectorAll('body *').forEach(function (e) {
+    var cs = getComputedStyle(e);
+    if (cs.display === 'inline' || e.clientWidth === 0) return;
+    var r = e.getBoundingClientRect();
+    if ((cs.overflowX === 'visible' && e.scrollWidth > e.clientWidth + 1)
+        || r.right > document.documentElement.clientWidth + 1) {
+      over.push(e.tagName + ': ' + (e.textContent || '').slice(0, 80));
+    }
   });
   var pre = document.createElement('pre');
   pre.id = 'admc-img-check';
-  pre.textContent = JSON.stringify(out);
+  pre.textContent = JSON.stringify({imgs: imgs, over: over,
+    page: [document.documentElement.scrollWidth, document.documentElement.clientWidth]});
   document.body.appendChild(pre);
 });
 </script></body>"""
@@ -166,17 +179,22 @@ def test_report_in_a_browser(builds: tuple[Path, Path, list[tuple]], tmp_path: P
     index = builds[0]
     check = index.with_name("check.html")
     check.write_text(index.read_text(encoding="utf-8").replace("</body>", _CHECK), encoding="utf-8")
-    res = _chromium(tmp_path / "profile", "--dump-dom", check.as_uri())
+    res = _chromium(tmp_path / "profile", "--window-size=1200,2400", "--dump-dom", check.as_uri())
     assert res.returncode == 0, res.stderr[-2000:]
     start = res.stdout.find('id="admc-img-check">')
     assert start >= 0, "the check script did not run"
     body = res.stdout[start + len('id="admc-img-check">') :]
     import html
 
-    imgs = json.loads(html.unescape(body[: body.index("</pre>")]))
+    found = json.loads(html.unescape(body[: body.index("</pre>")]))
+    imgs = found["imgs"]
     assert len(imgs) == len(_parse(index).imgs) >= 14
     for img in imgs:
         assert img["ok"] and img["w"] > 0, f"image did not load: {img['src']}"
+        assert img["w"] > 400, f"image narrower than 400 px: {img['src']} ({img['w']} px)"
+    assert found["over"] == [], found["over"][:5]  # no text outside its box or the page
+    scroll, client = found["page"]
+    assert scroll <= client, f"the page scrolls sideways: {scroll} > {client} px"
     artefacts = ROOT / "test-artifacts"
     artefacts.mkdir(exist_ok=True)
     shot = artefacts / "report.png"

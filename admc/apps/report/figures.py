@@ -18,7 +18,9 @@ from .common import SAME_M
 COLORS = {
     "PID": "#1f77b4",
     "DMC": "#ff7f0e",
+    "DMC+filter": "#8c564b",
     "ADMC": "#2ca02c",
+    "ADMC-force": "#e377c2",
     "DMC-paper": "#d62728",
     "ADMC-paper": "#9467bd",
     "closed-form": "#d62728",
@@ -86,16 +88,17 @@ def styles(traces: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _limit_label(ax: Any, y: float, text: str) -> None:
-    """A horizontal limit's label inside the frame, at the right, just above the line."""
+def _limit_label(ax: Any, y: float, text: str, below: bool = False) -> None:
+    """A horizontal limit's label inside the frame, at the right, just above (or below) the
+    line."""
     ax.annotate(
         text,
         xy=(1.0, y),
         xycoords=("axes fraction", "data"),
-        xytext=(-3, 2),
+        xytext=(-3, -2 if below else 2),
         textcoords="offset points",
         ha="right",
-        va="bottom",
+        va="top" if below else "bottom",
         fontsize=7,
         annotation_clip=False,
     )
@@ -157,7 +160,7 @@ def case_figure(
         )
     for lim, text in ((0.0, "0"), (thrust_max, "T_max")):
         ax[1].axhline(lim, color="k", lw=0.8, ls=":")
-        _limit_label(ax[1], lim, text)
+        _limit_label(ax[1], lim, text, below=lim > 0)
     ax[1].set_ylim(-0.05 * thrust_max, 1.12 * thrust_max)
     hover = float(np.median(any_tr.thrust[any_tr.t < (window[0] if window else 1.0)]))
     zoom = np.concatenate([tr.thrust for tr in traces.values()])
@@ -248,7 +251,7 @@ def sampling_figure(traces: dict[tuple[str, str], Any], path: Path) -> Path:
         end = float(ref.t[-1])
         dt = key.split("dt=")[-1]
         title = f"dt = {dt} s"
-        if end < t_max - 1e-9:
+        if end < 0.9 * t_max:
             a.axvline(end, color="0.5", lw=0.8, ls=":")
             title += f" (run ends at {end:.3g} s)"
         a.set_title(title, fontsize=9)
@@ -277,7 +280,7 @@ def solver_figure(
         ax[3].plot(tr.t, np.diff(tr.command, prepend=tr.command[0]), lw=1, **kw)
     for lim, text in ((0.0, "0"), (thrust_max, "T_max")):
         ax[1].axhline(lim, color="k", lw=0.8, ls=":")
-        _limit_label(ax[1], lim, text)
+        _limit_label(ax[1], lim, text, below=lim > 0)
     ax[1].set_ylim(-0.05 * thrust_max, 1.12 * thrust_max)
     for lim in (-du_max, du_max):
         ax[3].axhline(lim, color="k", lw=0.8, ls=":")
@@ -342,7 +345,7 @@ def heatmap_figure(
         a.set_ylabel("prediction horizon p")
         a.set_title(label)
         a.grid(False)
-        fig.colorbar(im, ax=a).set_label(f"{label}; lower (lighter) is better")
+        fig.colorbar(im, ax=a).set_label("IAE (m·s); lighter is lower (better)")
     fig.tight_layout()
     return save(fig, path)
 

@@ -18,7 +18,10 @@ padding:0 1.2em 3em;color:#222;line-height:1.4}
 h1{margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 header dl{display:grid;grid-template-columns:max-content 1fr;gap:.1em 1em;font-size:.9em}
 header dt{font-weight:600} header dd{margin:0}
-table{border-collapse:collapse;font-size:.85em;margin:.6em 0}
+table{border-collapse:collapse;font-size:.85em;margin:.6em 0;display:block;overflow-x:auto;
+max-width:100%}
+table.claim,table.summary{display:table}
+td,th,dd,li,p{overflow-wrap:anywhere}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
 table.claim{width:100%} table.claim td,table.claim th{text-align:left;vertical-align:top;width:33%}
