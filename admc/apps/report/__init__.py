@@ -19,8 +19,10 @@ figures (``draw``):
 
 ===========================  =====================================================================
 :mod:`.header`               versions, machine, seeds, settings, table of contents
+:mod:`.summary`              the findings, the verdict tables, the machine's load (first)
 :mod:`.rls`                  Figs 4-5: RLS against batch least squares
 :mod:`.cases`                §4: Figs 7-10 (ramp, sinusoid, disturbance, noise), plant changes
+:mod:`.bands`                the case figures' 10-90 % bands over the seeds
 :mod:`.sampling`             §4's sampling times (0.1 s, 0.025 s, 1e-4 s)
 :mod:`.qp_vs_closed_form`    eq. (20)'s closed form against the QP under active limits
 :mod:`.backends`             each QP backend's time per DMC step against the 25 ms budget
@@ -31,8 +33,10 @@ figures (``draw``):
 :mod:`.traces`               the traces/*.csv files and their list
 ===========================  =====================================================================
 
-:mod:`.build` holds :func:`write_report` (the orchestrator), :mod:`.html` the page template and
-its helpers, :mod:`.figures` the figures, :mod:`.common` what the sections share.
+:mod:`.build` holds :func:`write_report` (the orchestrator), :mod:`.checks` its argument
+checks, :mod:`.rules` the verdict rules (docs/report.md, "Verdict rules"), :mod:`.html` the
+page template and its helpers, :mod:`.figures` the figures, :mod:`.common` what the sections
+share.
 """
 
 from .backends import BENCH_HORIZONS

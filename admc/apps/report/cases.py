@@ -234,10 +234,18 @@ def section(s4: Any, verdicts: dict[str, dict[str, str]], figs: dict[str, str]) 
 
     parts = ["<h2 id='cases'>Figs 7-10 and the plant changes the paper leaves out</h2>"]
     parts.append(
-        "<p>Each figure: altitude over the set-point; thrust with its limits (0 and T<sub>max"
-        "</sub>, dotted); the ADMC supervisor's mode with the force estimate F̂ (grey) and the "
-        "true force (grey dotted); the cascades' command moves Δu with the default ±0.05 m box. "
-        "Grey band: the disturbance window.</p>"
+        "<p>Each figure: altitude over the set-point, with the 10-90 % band over the seeds "
+        "behind the seed-1 line where the case is random (noise, gust); thrust with its limits "
+        "(0 and T<sub>max</sub>, dotted), then zoomed about hover; the ADMC supervisor's mode "
+        "with the force estimate F̂ (grey) and the true force (grey dotted), on an axis at "
+        "least ±0.5 N wide so that round-off stays flat; the cascades' command moves Δu with "
+        "the default ±0.05 m box and the share of steps on it. Grey band: the event window. "
+        "A trace within 5 mm of another at every sample is drawn dashed over it, its legend "
+        "saying so.</p><p>Table: overshoot and settling for step references only; “back "
+        "within ±2 cm while it acts” is the time from the onset after which |h − h<sub>sp"
+        "</sub>| ≤ 2 cm holds to the end of the event (“never”: still outside when it ends), "
+        "the peak sag the largest h<sub>sp</sub> − h meanwhile; switches: changes of the "
+        "ADMC's mode along its trace.</p>"
     )
     cols = ["controller", "iae", "overshoot", "settling_time", "back_in_band_s", "peak_sag"]
     cols += ["altitude_std_tail", "thrust_tv", "du_on_limit_share", "switches"]
