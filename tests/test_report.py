@@ -433,3 +433,7 @@ def test_seed_summary_from_the_runs(builds: tuple[Path, Path, list[tuple]]) -> N
         ratios = [r.iae / (base[r.seed] if len(base) > 1 else base.iloc[0]) for r in g.itertuples()]
         assert _near(row["ratio_to_dmc_median"], float(np.median(ratios)))
         assert _near(row["ratio_to_dmc_worst"], float(np.max(ratios)))
+        assert row["switches_max"] == int(g.switches.max())
+        assert row["false_switches_total"] == int(g.false_switches.sum())
+        delay = g.detection_delay.max()
+        assert _near(row["detection_delay_max"], float(delay) if delay == delay else math.nan)
