@@ -20,8 +20,10 @@ header dl{display:grid;grid-template-columns:max-content 1fr;gap:.1em 1em;font-s
 header dt{font-weight:600} header dd{margin:0}
 table{border-collapse:collapse;font-size:.85em;margin:.6em 0;display:block;overflow-x:auto;
 max-width:100%}
-table.claim,table.summary{display:table}
-td,th,dd,li,p{overflow-wrap:anywhere}
+table.claim,table.summary{display:table;width:100%}
+table.summary td,table.summary th{text-align:left;vertical-align:top}
+table.summary td:first-child{white-space:nowrap}
+td,th,dd,li,p{overflow-wrap:break-word}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}
 th{background:#f3f3f3} td:first-child,th:first-child{text-align:left}
 table.claim{width:100%} table.claim td,table.claim th{text-align:left;vertical-align:top;width:33%}
