@@ -104,7 +104,7 @@ def judge(mt: Any) -> dict[str, dict[str, str]]:
         f"ADMC disturbance mode {rows.loc['ADMC, disturbance mode', 'sensor_pm_deg']:.1f}° / "
         f"{rows.loc['ADMC, disturbance mode', 'sensor_gm_db']:.1f} dB.",
         level,
-        f"{sum(checks)} of {len(checks)} loop breaks; missed: {', '.join(failed)}"
+        f"{sum(checks)} of {len(checks)} loop breaks; missed: {'; '.join(failed)}"
         if failed
         else "",
         kind="target",
