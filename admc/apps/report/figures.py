@@ -295,8 +295,9 @@ def solver_figure(
     return save(fig, path)
 
 
-#: Every heatmap's colours run one way: low (good) light yellow, high (bad) dark purple.
-HEATMAP_CMAP = "viridis_r"
+#: Every heatmap's colours run one way, as the tuning studies' (admc.apps.study.results):
+#: low IAE (good) dark purple, high (bad) light yellow.
+HEATMAP_CMAP = "viridis"
 
 
 def luminance(rgb: tuple[float, ...]) -> float:
@@ -345,7 +346,7 @@ def heatmap_figure(
         a.set_ylabel("prediction horizon p")
         a.set_title(label)
         a.grid(False)
-        fig.colorbar(im, ax=a).set_label("IAE (m·s); lighter is lower (better)")
+        fig.colorbar(im, ax=a).set_label("IAE (m·s); darker is lower (better)")
     fig.tight_layout()
     return save(fig, path)
 
