@@ -19,6 +19,9 @@ Progress = Callable[[str, int, int], None]
 DIGITS = 6
 #: The paper's sampling time: the per-step budget (s).
 BUDGET_S = 0.025
+#: Two altitude traces closer than this at every sample (m) are "the same" to a reader: drawn
+#: so that both show, and named in the summary.
+SAME_M = 0.005
 #: Trace columns that are wall-clock timings (machine noise): kept out of metrics.json.
 TIMING_KEYS = ("compute_median_us", "compute_p99_us", "compute_max_us", "deadline_misses")
 
@@ -84,6 +87,34 @@ def records(df: Any, drop: Sequence[str] = TIMING_KEYS) -> list[dict[str, Any]]:
     return [{k: v for k, v in row.items() if k not in drop} for row in df.to_dict(orient="records")]
 
 
-def verdict(figure: str, claim: str, measured: str, verdict: str, why: str = "") -> dict[str, str]:
-    """One figure's verdict: the paper's claim, what this run measured, the verdict and why."""
-    return {"figure": figure, "claim": claim, "measured": measured, "verdict": verdict, "why": why}
+def verdict(
+    figure: str,
+    claim: str,
+    measured: str,
+    level: str,
+    detail: str = "",
+    why: str = "",
+    kind: str = "paper",
+) -> dict[str, str]:
+    """One figure's verdict: the claim, what this run measured, the level (one of
+    :data:`.rules.LEVELS`, computed by a rule of :mod:`.rules`), a short qualifier, and why.
+
+    ``kind``: ``"paper"`` (the paper's own statement) or ``"target"`` (a target or question
+    beyond the paper: the issues' targets, the seed statistics, the margins).
+    """
+    from .rules import LEVELS
+
+    if level not in LEVELS:
+        raise ProblemError(f"level: must be one of {LEVELS}, got {level!r}")
+    if kind not in ("paper", "target"):
+        raise ProblemError(f"kind: must be 'paper' or 'target', got {kind!r}")
+    text = f"{level}: {detail}" if detail else level
+    return {
+        "figure": figure,
+        "claim": claim,
+        "measured": measured,
+        "level": level,
+        "verdict": text,
+        "why": why,
+        "kind": kind,
+    }
