@@ -78,6 +78,17 @@ class Cascade:
         return getattr(self.outer, "p", None)
 
     @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """The supervisor's switches (sample index, mode entered): the adaptation's (the
+        ``physical`` ADMC) or the outer controller's (the force, RLS and paper variants);
+        empty for a plain DMC or PID."""
+        for owner in (self.adaptation, self.outer):
+            switches = getattr(owner, "switch_times", None)
+            if switches is not None:
+                return list(switches)
+        return []
+
+    @property
     def last_status(self) -> str:
         """The outer controller's last status."""
         status = getattr(self.outer, "last_status", "ok")

@@ -201,9 +201,7 @@ def run_one(case: str, noise: float, seed: int, controller: str) -> dict[str, An
         ctl = make_controller(controller, noise, scenario, seed)
         trace = simulate(Quadrotor(), ctl, scenario, seed=seed)
         row.update(run_metrics(trace, scenario, noise))
-        switches = getattr(getattr(ctl, "adaptation", None), "switch_times", None)
-        if switches is None:
-            switches = getattr(getattr(ctl, "outer", None), "switch_times", [])
+        switches = getattr(ctl, "switch_times", [])
         row["switches"] = len(switches)
         row["faults"] = getattr(ctl, "n_faults", 0)
         if not math.isfinite(row["iae"]) or row["peak"] > 1e3:

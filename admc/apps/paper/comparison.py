@@ -68,8 +68,7 @@ def _row(
         "altitude_std_tail": float(np.std(tr.altitude[tail] - tr.setpoint[tail])),
         "thrust_std_tail": float(np.std(tr.thrust[tail])),
     }
-    outer = getattr(ctl, "outer", None)
-    row["switches"] = len(getattr(outer, "switch_times", []))
+    row["switches"] = len(getattr(ctl, "switch_times", []))  # Cascade: adaptation's or outer's
     return row
 
 

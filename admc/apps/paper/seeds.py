@@ -72,11 +72,7 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
     tr = simulate(Quadrotor(), ctl, sc, dt=dt, seed=seed)
     window = _event_window(sc)
     m = tr.metrics(t_dist=window[0] if window else None)
-    switches = (
-        [(k * dt, mode) for k, mode in getattr(ctl.outer, "switch_times", [])]
-        if hasattr(ctl, "outer")
-        else []
-    )
+    switches = [(k * dt, mode) for k, mode in getattr(ctl, "switch_times", [])]
     row: dict[str, Any] = {
         "case": case,
         "noise": noise,

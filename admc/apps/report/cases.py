@@ -83,8 +83,8 @@ def run(b: Build, seed: int) -> tuple[Any, dict[tuple[str, str], Any]]:
             back.append(x[0])
             sag.append(x[1])
         share.append(du_limit_share(tr) if r.controller != "PID" else math.nan)
-    # the supervisor's switches counted on its mode trace: the physical variant keeps no
-    # switch_times, so section4's own count reads 0 while the mode changes
+    # the supervisor's switches counted on its mode trace (independent of the controller's
+    # own switch_times, which Cascade.switch_times reports)
     s4["switches"] = [mode_changes(s4_traces[(r.case, r.controller)]) for r in s4.itertuples()]
     s4["back_in_band_s"] = back
     s4["peak_sag"] = sag
