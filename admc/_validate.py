@@ -39,7 +39,11 @@ from numpy.typing import NDArray
 from .exceptions import InputTypeError, ProblemError
 
 __all__ = [
+    "MAX_CONTROL_HORIZON",
+    "MAX_HORIZON",
     "MAX_MAGNITUDE",
+    "MAX_MODEL_LENGTH",
+    "MAX_SEEDS",
     "MIN_POSITIVE",
     "boolean",
     "choice",
@@ -51,6 +55,7 @@ __all__ = [
     "real",
     "settings",
     "short",
+    "size",
     "vector",
 ]
 
@@ -62,6 +67,22 @@ MAX_MAGNITUDE = 1e100
 #: level): below it products underflow towards the subnormals (gravity = 5e-324 made the
 #: maximum thrust equal to the hover thrust).
 MIN_POSITIVE = 1e-100
+
+# Declared size limits (docs/api.md, "Size limits"): every size that sets the work of a call is
+# bounded so that a call within them takes seconds and a few hundred MB at most, and a size
+# beyond them is refused by its field's name before anything is sized by it. No real use comes
+# near them (the paper's horizons are 5; 400 samples settle the loop at 0.025 s).
+
+#: The longest prediction horizon ``p`` (and output-constraint horizon): 10,000 samples, 250 s
+#: at the paper's 0.025 s. The dense ``p x c`` matrices are at most 16 MB.
+MAX_HORIZON = 10_000
+#: The longest control horizon ``c``: the QP's variables. Dense QP time grows as c³ (OSQP took
+#: 63 s at c = 1000); c = 200 solves in about a second.
+MAX_CONTROL_HORIZON = 200
+#: The longest step response, ``n_model`` and response length (``n``): 100,000 samples (0.8 MB).
+MAX_MODEL_LENGTH = 100_000
+#: The most seeds a library function runs (:func:`size` with this bound where one is taken).
+MAX_SEEDS = 10_000
 
 T = TypeVar("T")
 
@@ -188,6 +209,36 @@ def integer(name: str, value: object, *, low: int | None = None, high: int | Non
     return v
 
 
+def size(name: str, value: object, high: int, what: str, *, low: int | None = 1) -> int:
+    """A size that sets the work of a call (a horizon, a length, a count) as ``int``.
+
+    An integer by :func:`integer`'s rule in ``[low, high]``, ``high`` one of the declared limits
+    (:data:`MAX_HORIZON`…; ``low=None``: no lower bound, for a caller whose own message
+    states it); beyond ``high`` the message names the limit::
+
+        p: must be an integer <= 10000 (the limit on the prediction horizon), got 1000001
+
+    Checked before anything is sized by it.
+    """
+    v = integer(name, value, low=low)
+    if v > high:
+        raise ProblemError(
+            f"{name}: must be an integer <= {high} (the limit on {what}), got {short(v)}"
+        )
+    return v
+
+
+def _length(value: object) -> int | None:
+    """The length of a sequence or the size of an array, before any conversion (None if it has
+    none)."""
+    if isinstance(value, np.ndarray):
+        return int(value.size)
+    try:
+        return len(value)  # type: ignore[arg-type]
+    except TypeError:
+        return None
+
+
 def _array(name: str, value: object, what: str) -> NDArray[np.float64]:
     """Any array-like of real numbers as a new float64 array; type errors named."""
     if value is None or isinstance(value, str | bytes | dict | set | frozenset):
@@ -234,6 +285,7 @@ def vector(
     min_length: int = 0,
     max_abs: float = math.inf,
     allow_inf: bool = False,
+    max_length: int | None = None,
 ) -> NDArray[np.float64]:
     """A 1-d real vector as a new read-only ``float64`` array with finite entries.
 
@@ -249,8 +301,17 @@ def vector(
         Finite entries must have magnitude below this (:data:`MAX_MAGNITUDE` for model data).
     allow_inf
         Accept ``±inf`` entries (bounds).
+    max_length
+        A declared limit on the length (:data:`MAX_MODEL_LENGTH`): checked on the sequence's
+        own length before it is converted.
     """
     what = "a 1-d sequence of real numbers"
+    if max_length is not None:
+        n = _length(value)
+        if n is not None and n > max_length:
+            raise ProblemError(
+                f"{name}: at most {max_length} values (a declared size limit), got {n}"
+            )
     arr = _array(name, value, what)
     if arr.ndim != 1:
         raise ProblemError(f"{name}: must be {what}, got shape {arr.shape}")

@@ -9,9 +9,18 @@ import numpy as np
 
 import solvers
 
-from .._validate import MAX_MAGNITUDE, boolean, instance, integer, real, settings, vector
+from .._validate import (
+    MAX_MAGNITUDE,
+    MAX_MODEL_LENGTH,
+    boolean,
+    instance,
+    integer,
+    real,
+    settings,
+    vector,
+)
 from ..exceptions import ProblemError
-from .problem import MAX_HORIZON, Constraints, DMCProblem, OutputConstraint
+from .problem import Constraints, DMCProblem, OutputConstraint, horizons
 from .solve import check_solver_name, resolve_solver, translate_errors
 
 
@@ -54,9 +63,14 @@ def check_arguments(
     if output_constraint is not None:
         instance("output_constraint", output_constraint, OutputConstraint, "OutputConstraint")
     u0 = real("u0", u0, max_abs=MAX_MAGNITUDE)
-    p = integer("p", p, high=MAX_HORIZON)  # before any array is sized by them
-    c = integer("c", c, high=MAX_HORIZON)
-    s_full = vector("step_response", step_response, min_length=1, max_abs=MAX_MAGNITUDE)
+    p, c = horizons(p, c)  # before any array is sized by them
+    s_full = vector(
+        "step_response",
+        step_response,
+        min_length=1,
+        max_abs=MAX_MAGNITUDE,
+        max_length=MAX_MODEL_LENGTH,
+    )
     instance("solver", solver, str, "a solver name (str)")
     fast_path = boolean("fast_path", fast_path)
     solver_settings = settings("solver_settings", solver_settings)

@@ -29,7 +29,7 @@ from .construct import check_arguments, make_backend
 from .fallbacks import FALLBACKS, ITERATE_TOL, fallback_moves
 from .known_inputs import KnownInputs, disturbance_vector
 from .prepared import ModelPreparer, ModelSwap, PreparedModel
-from .problem import Constraints, OutputConstraint, reference_trajectory
+from .problem import Constraints, OutputConstraint, _reference_trajectory
 from .qp import box_center_radius, clip_moves, constraint_bounds, constraint_matrix
 from .solve import CLOSED_FORM_TOL, CLOSED_FORMS, ClosedFormStatus
 
@@ -288,7 +288,7 @@ class DMC(ModelSwap, KnownInputs):
             )
         if not np.abs(sp_arr).max() < MAX_MAGNITUDE:  # NaN fails too
             return None
-        return reference_trajectory(y, sp_arr, self.alpha)  # eq. (16)
+        return _reference_trajectory(y, sp_arr, self.alpha)  # eq. (16)
 
     def step(self, y: float, setpoint: Any) -> float:  # ~100 lines: the hot path, kept flat
         """One sample: take the measured output and set-point, return the input to apply now.

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .._validate import MAX_MAGNITUDE, vector
+from .._validate import MAX_MAGNITUDE, MAX_MODEL_LENGTH, vector
 from .auxiliary import AuxiliaryOutput
 
 
@@ -21,7 +21,7 @@ def disturbance_vector(name: str, value: np.ndarray | None, m: int) -> np.ndarra
     stays None); beyond its length the response is settled."""
     if value is None:
         return None
-    v = vector(name, value, min_length=1, max_abs=MAX_MAGNITUDE)
+    v = vector(name, value, min_length=1, max_abs=MAX_MAGNITUDE, max_length=MAX_MODEL_LENGTH)
     # sd(1..) lands on y0[1..]: y0[i] += sd(i) Δd; y0[0] (now) is not changed
     out = np.zeros(m)
     n = min(v.size, m - 1)

@@ -17,7 +17,7 @@ from scipy.linalg.lapack import dposv as _dposv
 
 import solvers
 
-from .._validate import MAX_MAGNITUDE, vector
+from .._validate import MAX_MAGNITUDE, MAX_MODEL_LENGTH, vector
 from ..exceptions import ProblemError, SolverError
 from .free_response import input_part
 from .solve import translate_errors
@@ -85,7 +85,13 @@ class ModelPreparer:
             if step_response.owner is not self:
                 raise ProblemError("step_response: prepared for another controller")
             return step_response
-        s = vector("step_response", step_response, min_length=self.n, max_abs=MAX_MAGNITUDE)
+        s = vector(
+            "step_response",
+            step_response,
+            min_length=self.n,
+            max_abs=MAX_MAGNITUDE,
+            max_length=MAX_MODEL_LENGTH,
+        )
         return self.build(np.array(s[: self.n], dtype=np.float64))
 
     def build(self, s: np.ndarray) -> PreparedModel:

@@ -20,15 +20,34 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, toeplitz
 
-from .._validate import MAX_MAGNITUDE, instance, integer, real, vector
+from .._validate import (
+    MAX_CONTROL_HORIZON,
+    MAX_HORIZON,
+    MAX_MAGNITUDE,
+    MAX_MODEL_LENGTH,
+    instance,
+    real,
+    size,
+    vector,
+)
 from ..exceptions import ProblemError
 
 #: :math:`G^\top G + rI` whose condition number exceeds this is rejected as numerically singular:
 #: the gain :math:`H` of eq. (20) would lose all but ~4 of its 16 digits (and with a
 #: rank-deficient :math:`G` and a tiny ``r`` it reaches ~1e300).
 MAX_CONDITION = 1e12
-#: The longest horizon accepted (samples): the dense p x c matrices must fit in memory.
-MAX_HORIZON = 10**6
+__all__ = [
+    "MAX_CONDITION",
+    "MAX_CONTROL_HORIZON",
+    "MAX_HORIZON",
+    "MAX_MODEL_LENGTH",
+    "Constraints",
+    "DMCProblem",
+    "OutputConstraint",
+    "dynamic_matrix",
+    "gain_matrix",
+    "reference_trajectory",
+]
 
 
 def _bound(name: str, value: object) -> float:
@@ -37,8 +56,24 @@ def _bound(name: str, value: object) -> float:
 
 
 def _model(name: str, value: object, length: int | None = None) -> np.ndarray:
-    """Model or signal data: finite real entries below :data:`MAX_MAGNITUDE`, read-only."""
-    return vector(name, value, length=length, min_length=1, max_abs=MAX_MAGNITUDE)
+    """Model or signal data: finite real entries below :data:`MAX_MAGNITUDE`, read-only, at
+    most :data:`MAX_MODEL_LENGTH` of them."""
+    return vector(
+        name,
+        value,
+        length=length,
+        min_length=1,
+        max_abs=MAX_MAGNITUDE,
+        max_length=MAX_MODEL_LENGTH,
+    )
+
+
+def horizons(p: object, c: object) -> tuple[int, int]:
+    """``p`` and ``c`` as ints within the declared limits (:data:`MAX_HORIZON`,
+    :data:`MAX_CONTROL_HORIZON`), checked before anything is sized by them."""
+    p_i = size("p", p, MAX_HORIZON, "the prediction horizon", low=None)
+    c_i = size("c", c, MAX_CONTROL_HORIZON, "the control horizon", low=None)
+    return p_i, c_i
 
 
 def _check_hessian(G: np.ndarray, r: float) -> np.ndarray:
@@ -162,7 +197,8 @@ class OutputConstraint:
                 f"{self.rate_lower}, {self.rate_upper}"
             )
         if self.horizon is not None:
-            object.__setattr__(self, "horizon", integer("horizon", self.horizon, low=1))
+            horizon = size("horizon", self.horizon, MAX_HORIZON, "the prediction horizon")
+            object.__setattr__(self, "horizon", horizon)
 
     @property
     def n_rows(self) -> int:
@@ -177,8 +213,7 @@ def dynamic_matrix(step_response: np.ndarray, p: int, c: int) -> np.ndarray:
     ``step_response[0]`` is :math:`s(1)`.
     """
     s = _model("step_response", step_response)
-    p = integer("p", p, high=MAX_HORIZON)
-    c = integer("c", c, high=MAX_HORIZON)
+    p, c = horizons(p, c)
     if not 1 <= c <= p <= s.size:
         raise ProblemError(
             f"p, c: need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
@@ -210,8 +245,18 @@ def reference_trajectory(y: float, setpoint: np.ndarray, alpha: float) -> np.nda
 
         y^{ref}(k) = y, \\qquad y^{ref}(k+i) = \\alpha\\, y^{ref}(k+i-1) + (1-\\alpha)\\,y^{sp}(k+i)
 
-    Returns :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)` for ``setpoint`` of length ``p``.
+    Returns :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)` for ``setpoint`` of length ``p``
+    (``1 <= p <=`` :data:`MAX_HORIZON`), ``y`` and the set-points finite and below
+    :data:`MAX_MAGNITUDE`, ``0 <= alpha < 1``; otherwise :class:`ProblemError` naming the field.
     """
+    y = real("y", y, max_abs=MAX_MAGNITUDE)
+    sp = vector("setpoint", setpoint, min_length=1, max_abs=MAX_MAGNITUDE, max_length=MAX_HORIZON)
+    alpha = real("alpha", alpha, low=0.0, high=1.0, high_open=True)
+    return _reference_trajectory(y, sp, alpha)
+
+
+def _reference_trajectory(y: float, setpoint: np.ndarray, alpha: float) -> np.ndarray:
+    """:func:`reference_trajectory` on validated data (the controller's per-sample path)."""
     from scipy.signal import lfilter
 
     sp = np.asarray(setpoint, dtype=np.float64)
@@ -263,8 +308,7 @@ class DMCProblem:
 
     def __post_init__(self) -> None:
         s = _model("step_response", self.step_response)
-        p = integer("p", self.p, high=MAX_HORIZON)
-        c = integer("c", self.c, high=MAX_HORIZON)
+        p, c = horizons(self.p, self.c)
         if not 1 <= c <= p <= s.size:
             raise ProblemError(
                 f"p, c: need 1 <= c <= p <= len(step_response); got c={c}, p={p}, len={s.size}"
@@ -309,7 +353,7 @@ class DMCProblem:
     @property
     def y_ref(self) -> np.ndarray:
         """Reference trajectory :math:`y^{ref}(k+1) \\dots y^{ref}(k+p)`, eq. (16)."""
-        return reference_trajectory(self.y, np.asarray(self.setpoint), self.alpha)
+        return _reference_trajectory(self.y, np.asarray(self.setpoint), self.alpha)
 
     @property
     def error(self) -> np.ndarray:

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import logm
 
-from .._validate import MAX_MAGNITUDE, integer, real, vector
+from .._validate import MAX_MAGNITUDE, MAX_MODEL_LENGTH, integer, real, size, vector
 from ..exceptions import ProblemError
 
 FloatArray = NDArray[np.float64]
@@ -41,9 +41,13 @@ FloatArray = NDArray[np.float64]
 PAPER_A = (-1.811, 0.8147)
 PAPER_B = (0.0044,)
 PAPER_DT = 0.025
-#: The longest step response :meth:`ARXModel.step_response` evaluates (it unrolls a CasADi
-#: expression per sample).
-MAX_STEP_SAMPLES = 100_000
+#: The longest step response :meth:`ARXModel.step_response` evaluates: the declared limit on a
+#: model's length, :data:`admc._validate.MAX_MODEL_LENGTH`.
+MAX_STEP_SAMPLES = MAX_MODEL_LENGTH
+#: The most operations :func:`step_response_function` unrolls, ``n (na + nb)``: building the
+#: CasADi expression costs about 0.1 ms an operation, so 30,000 take a few seconds (3,750
+#: samples of the order-4 loop model, 10,000 of the paper's ARX(2,1)).
+MAX_UNROLLED = 30_000
 #: The highest polynomial order accepted.
 MAX_ORDER = 1000
 #: The largest ARX order (or number of parameters) :class:`ARXRegressor` and
@@ -64,10 +68,10 @@ def step_response_function(na: int, nb: int, n: int) -> ca.Function:
     na, nb
         Orders of :math:`A(z)` and :math:`B(z)` (``na >= 0``, ``nb >= 1``).
     n
-        Number of samples ``s(1) ... s(n)``.
+        Number of samples ``s(1) ... s(n)``, at most :func:`max_unrolled_samples`.
     """
     na, nb = _orders(na, nb)
-    n = integer("n", n, low=1, high=MAX_STEP_SAMPLES)
+    n = size("n", n, max_unrolled_samples(na, nb), "samples unrolled for this order")
     theta = ca.SX.sym("theta", na + nb)
     a = [theta[i] for i in range(na)]
     b = [theta[na + j] for j in range(nb)]
@@ -82,6 +86,12 @@ def step_response_function(na: int, nb: int, n: int) -> ca.Function:
                 yk -= ai * y[k - i - 1]
         y.append(yk)
     return ca.Function("step_response", [theta], [ca.vertcat(*y)], ["theta"], ["s"])
+
+
+def max_unrolled_samples(na: int, nb: int) -> int:
+    """The longest step response :func:`step_response_function` builds for these orders:
+    :data:`MAX_UNROLLED` operations, ``n (na + nb)``, and at most :data:`MAX_STEP_SAMPLES`."""
+    return min(MAX_STEP_SAMPLES, MAX_UNROLLED // max(na + nb, 1))
 
 
 def _vector(name: str, value: object, min_len: int) -> tuple[float, ...]:
@@ -177,7 +187,10 @@ class ARXModel:
         """Step-response coefficients :math:`s(1) \\dots s(n)` as a length-``n`` array.
 
         ``s[0]`` is the output one sample after a unit step applied at sample 0. Evaluated by
-        the cached CasADi Function :func:`step_response_function` of :attr:`theta`.
+        scipy's ``lfilter`` on a unit step (the values of :func:`step_response_function` at
+        :attr:`theta` to rounding; that CasADi Function is for re-evaluation at changing
+        parameters, and building it costs ~0.1 ms per sample and order: 351 s for 100,000
+        samples of the loop model).
 
         Raises
         ------
@@ -186,10 +199,12 @@ class ARXModel:
             model reaches :data:`admc._validate.MAX_MAGNITUDE` (1e100) within ``n`` samples
             (it would overflow to ``inf`` soon after; no controller can use it).
         """
-        n = integer("n", n, low=1, high=MAX_STEP_SAMPLES)
-        fun = step_response_function(self.na, self.nb, n)
+        from scipy.signal import lfilter
+
+        n = size("n", n, MAX_STEP_SAMPLES, "a model's length")
         with np.errstate(over="ignore", invalid="ignore"):
-            s = np.asarray(fun(self.theta), dtype=np.float64).ravel()
+            out = lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], np.ones(n + 1))
+        s = np.asarray(out[1:], dtype=np.float64)
         if not (np.isfinite(s).all() and float(np.abs(s).max()) < MAX_MAGNITUDE):
             k = int(np.argmax(~(np.abs(s) < MAX_MAGNITUDE)))
             raise ProblemError(
@@ -278,6 +293,8 @@ class ARXModel:
         from scipy.signal import lfilter
 
         u = np.array(vector("u", np.ravel(u) if isinstance(u, np.ndarray) else u))
+        if u.size == 0:  # no input, no output (lfilter refuses an empty signal)
+            return np.zeros(0)
         return np.asarray(lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], u), dtype=np.float64)
 
 

@@ -9,7 +9,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import MAX_MAGNITUDE, choice, integer, real
+from .._validate import MAX_MAGNITUDE, choice, instance, integer, real, vector
 from ..exceptions import ProblemError
 from .arx import ARXModel, arx_regressors
 from .pid import PID, altitude_pid
@@ -51,8 +51,9 @@ def fit_percent(model: ARXModel, u: np.ndarray, y: np.ndarray) -> float:
 
     with :math:`\\hat y` the model's free-run simulation from rest (not one-step prediction).
     """
-    u = np.asarray(u, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
+    instance("model", model, ARXModel, "an admc.ARXModel")
+    u = vector("u", u, min_length=2, max_abs=MAX_MAGNITUDE)
+    y = vector("y", y, min_length=2, max_abs=MAX_MAGNITUDE)
     if u.shape != y.shape or u.ndim != 1:
         raise ProblemError(f"u, y: need equal 1-d shapes, got {u.shape} and {y.shape}")
     y_hat = model.simulate(u)

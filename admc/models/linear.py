@@ -31,10 +31,29 @@ if TYPE_CHECKING:  # imported where used: python-control costs ~1 s to import
     import control
 import numpy as np
 
-from ..exceptions import ProblemError
+from .._validate import MAX_HORIZON, boolean, instance, optional, size
+from ..exceptions import InputTypeError, ProblemError
 from .arx import ARXModel
 from .pid import PIDGains, _closed_loop_polynomials, _plant_polynomials
 from .quadrotor import QuadrotorParams
+
+#: The longest :func:`force_responses` (python-control simulates it: ~0.1 ms a sample, 7 s for
+#: 100,000).
+MAX_FORCE_SAMPLES = MAX_HORIZON
+#: The longest DMC model :func:`cascade_margins` linearises: its state-space form is dense in
+#: the model's samples and python-control's interconnection grows as their cube (here, loaded:
+#: 288 samples, the default loop's, 14 s; 400, 68 s; 1,000, 430 s).
+MAX_LINEARISED_SAMPLES = 400
+#: The most frequencies :func:`cascade_margins` evaluates.
+MAX_FREQUENCIES = 100_000
+
+
+def _loop_arguments(gains: object, params: object) -> QuadrotorParams:
+    """``gains`` a :class:`PIDGains`, ``params`` a :class:`QuadrotorParams` or None (the
+    default vehicle)."""
+    instance("gains", gains, PIDGains, "admc.models.pid.PIDGains (a PID's .gains)")
+    checked = optional(instance, "params", params, cls=QuadrotorParams, what="QuadrotorParams")
+    return QuadrotorParams() if checked is None else checked
 
 
 def _arx_from_polynomials(num: np.ndarray, den: np.ndarray, dt: float) -> ARXModel:
@@ -57,7 +76,7 @@ def loop_model(gains: PIDGains, params: QuadrotorParams | None = None) -> ARXMod
     Exact for the unsaturated loop at hover (identification at small amplitude recovers it,
     docs/loops.md); its step response is the DMC's :math:`\mathbf s^u`.
     """
-    params = params or QuadrotorParams()
+    params = _loop_arguments(gains, params)
     num_r, _, _, num_g, _, den = _closed_loop_polynomials(gains, params)
     return _arx_from_polynomials(np.polymul(num_r, num_g), den, gains.dt)
 
@@ -69,7 +88,7 @@ def force_transfer_functions(
     :math:`G/(1 + C_y G)` and to thrust :math:`-C_y G/(1 + C_y G)` (deviation from hover)."""
     import control
 
-    params = params or QuadrotorParams()
+    params = _loop_arguments(gains, params)
     _, num_y, den_c, num_g, _, den = _closed_loop_polynomials(gains, params)
     to_h = control.tf(np.polymul(den_c, num_g), den, gains.dt)
     to_u = control.tf(-np.polymul(num_y, num_g), den, gains.dt)
@@ -82,11 +101,11 @@ def force_responses(
     r"""Step responses to a unit force, ``(s_d, s_dz)``, in the conventions of
     :class:`admc.DMC`'s ``disturbance_response`` and ``disturbance_output_response``:
     ``s_d[i-1]`` is the altitude :math:`i` samples after the step (:math:`i \ge 1`),
-    ``s_dz[j]`` the thrust :math:`j` samples after it (:math:`j \ge 0`, ``s_dz[0] = 0``)."""
+    ``s_dz[j]`` the thrust :math:`j` samples after it (:math:`j \ge 0`, ``s_dz[0] = 0``).
+    ``n``: 2 … :data:`MAX_FORCE_SAMPLES`."""
     import control
 
-    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
-        raise ProblemError(f"n: must be an integer >= 2, got {n!r}")
+    n = size("n", n, MAX_FORCE_SAMPLES, "a force response's length", low=2)
     to_h, to_u = force_transfer_functions(gains, params)
     t = np.arange(n + 1) * gains.dt
     _, yh = control.step_response(to_h, T=t)
@@ -309,11 +328,14 @@ def cascade_margins(
     the PID's output: the ``sensor`` break cuts the measurement before the filter, so its
     margins include the filter's dynamics.
     """
-    import control
+    dmc = _linearised_dmc(cascade)
+    params = _loop_arguments(cascade.inner.gains, params)
+    if feed_forward is not None:
+        feed_forward = boolean("feed_forward", feed_forward)
+    n_freq = size("n_freq", n_freq, MAX_FREQUENCIES, "the frequencies evaluated", low=2)
+    import control  # after the checks: it takes seconds to import
 
-    params = params or QuadrotorParams()
     outer = cascade.outer
-    dmc = getattr(outer, "dmc", outer)
     gains = cascade.inner.gains
     dt = gains.dt
     observer = getattr(outer, "observer", None)
@@ -333,6 +355,28 @@ def cascade_margins(
         sensor=_margins(loops["sensor"], dt, n_freq),
         spectral_radius=_spectral_radius(closed),
     )
+
+
+def _linearised_dmc(cascade: object) -> Any:
+    """The DMC of a cascade :func:`cascade_margins` can linearise (duck-typed: models sit below
+    :mod:`admc.sim`), else admc's error naming ``cascade``."""
+    from ..dmc.controller import DMC
+
+    inner = getattr(cascade, "inner", None)
+    outer = getattr(cascade, "outer", None)
+    dmc = getattr(outer, "dmc", outer)
+    if not isinstance(getattr(inner, "gains", None), PIDGains) or not isinstance(dmc, DMC):
+        raise InputTypeError(
+            "cascade: expected a cascade with a DMC on the PID (dmc_loop() or admc_loop()), "
+            f"got {type(cascade).__name__}"
+        )
+    m = dmc._s_ext.size
+    if m > MAX_LINEARISED_SAMPLES:
+        raise ProblemError(
+            f"cascade: its DMC's model has {m} samples; at most {MAX_LINEARISED_SAMPLES} are "
+            "linearised (the limit on a linearised model: the state space is dense in them)"
+        )
+    return dmc
 
 
 def _analysed_mode(

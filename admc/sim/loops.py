@@ -22,6 +22,7 @@ from ..exceptions import ProblemError
 from ..models.arx import ARXModel
 from ..models.pid import PID, altitude_pid, command_to_thrust
 from ..models.quadrotor import QuadrotorParams
+from . import loop_args
 from .cascade import Cascade
 
 
@@ -39,6 +40,7 @@ def pid_loop(
     :class:`Cascade` with no outer controller); ``None`` (default): the bare :class:`PID` on
     the raw sensor, as the paper.
     """
+    loop_args.check_pid_loop(locals())
     pid = altitude_pid(params, dt, **tuning)
     if sigma_y is None:
         return pid
@@ -190,6 +192,7 @@ def dmc_loop(
         PID. The filter's model is the loop's own, so :math:`\\mathbf s^u` is unchanged
         (docs/adaptive.md, "The estimator in the loop").
     """
+    loop_args.check_dmc_loop(locals())
     pid = altitude_pid(params, dt, **(pid_tuning or {}))
     model, constraints = _model_and_limits(_resolve_model(model, pid, params), constraints, dt)
     n = n_model or max(p + 1, settling_samples(model))
@@ -284,6 +287,7 @@ def admc_loop(
     and for ``"rls"``/``"paper"`` ``rls`` a mapping of :class:`admc.RLS` keyword arguments
     (``lam``, ``rho``, ``trace_max``), sized for the model with the default initial estimate.
     """
+    loop_args.check_admc_loop(locals())
     if variant == "physical":
         return _physical_loop(
             model,
