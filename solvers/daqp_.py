@@ -17,7 +17,9 @@ exposes no names for them.
 
 Two traps of DAQP 0.11 (PITFALLS), handled here off the hot path: ``setup`` or ``update``
 returning -1 (infeasible, e.g. a zero row of ``A`` whose bounds exclude 0) is the status
-``primal_infeasible``, the model is dropped and the next update sets it up again (after a
+``primal_infeasible`` and -6 (OVERDETERMINED_INITIAL: more rows with ``l == u`` than
+variables, e.g. a zero-width thrust and slew box) the status ``error``; the model is dropped
+and the next update sets it up again (after a
 refused update DAQP would answer for the old data); and an update making an *active* bound
 infinite gives x = NaN with flag OPTIMAL, answered by one fresh setup and solve.
 """
@@ -46,6 +48,15 @@ _TABLE = {flag: (st, st in KEEPS_X, nm) for flag, (nm, st) in EXITFLAGS.items()}
 _UNKNOWN = (Status.ERROR, False, "UNKNOWN")
 _INFEASIBLE = -1
 _OPTIMAL = 1
+#: DAQP's setup or update refuses to start from rows with ``l == u`` (equalities) that outnumber
+#: the variables: ``Constraints(0, 0, 0, 0)`` makes every row one. Valid data, no answer from
+#: DAQP: the status ``error`` (a running DMC falls back, as it does when OSQP gives none).
+_OVERDETERMINED = -6
+#: Exit flags of setup/update after which no model is kept: (status of every solve, name).
+_NO_MODEL = {
+    _INFEASIBLE: (Status.PRIMAL_INFEASIBLE, "INFEASIBLE"),
+    _OVERDETERMINED: (Status.ERROR, "OVERDETERMINED_INITIAL"),
+}
 
 
 def map_exitflag(exitflag: int) -> Status:
@@ -169,6 +180,7 @@ class DAQPSolver(Solver):
         super().__init__(name)
         self.settings = build_settings(DAQPSettings, settings, name)
         self._model: Any = None
+        self._refused = _INFEASIBLE  # the flag that dropped the model (when it is None)
 
     # ------------------------------------------------------------------ native data
     def _general(self, A: np.ndarray) -> np.ndarray:
@@ -216,10 +228,12 @@ class DAQPSolver(Solver):
             )
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp setup failed: {err}") from err
-        if flag == _INFEASIBLE:
+        if flag in _NO_MODEL:
             # DAQP's setup itself detects some infeasibility (a zero row of A whose bounds
-            # exclude 0): a status, not an error. No model is kept; the next update rebuilds.
+            # exclude 0), or cannot start from more equalities than variables: a status, not
+            # an error. No model is kept; the next update rebuilds.
             self._model = None
+            self._refused = int(flag)
             return
         if flag < 0:
             name, _status = EXITFLAGS.get(int(flag), ("UNKNOWN", Status.ERROR))
@@ -296,8 +310,9 @@ class DAQPSolver(Solver):
         "optimal" with the old x), so the model is dropped and the next update rebuilds it.
         """
         self._model = None
-        if flag != _INFEASIBLE:
+        if flag not in _NO_MODEL:
             raise SolverError(f"{self.name}: daqp update failed with exit flag {flag}")
+        self._refused = int(flag)
 
     def solve_trusted(
         self,
@@ -314,7 +329,7 @@ class DAQPSolver(Solver):
             flag = model.update(f=self._q, bupper=self._u, blower=self._l)
             if flag is not None and flag < 0:  # refused: solve() would answer for the old data
                 self._update_failed(flag)
-                return None, Status.PRIMAL_INFEASIBLE, 0
+                return None, _NO_MODEL[self._refused][0], 0
             x, _fval, flag, info = model.solve()
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
             raise SolverError(f"{self.name}: daqp solve failed: {err}") from err
@@ -344,7 +359,7 @@ class DAQPSolver(Solver):
         self._setup_native()
         if self._model is None:
             info: dict[str, Any] = {"iterations": 0, "nodes": 0, "lam": None}
-            return None, Status.PRIMAL_INFEASIBLE, np.nan, _INFEASIBLE, info
+            return None, _NO_MODEL[self._refused][0], np.nan, self._refused, info
         try:
             x, fval, flag, info = self._model.solve()
         except (ValueError, TypeError, IndexError, RuntimeError) as err:
@@ -359,10 +374,11 @@ class DAQPSolver(Solver):
         """Solve with DAQP; see :class:`~solvers.base.Solver`."""
         if not self._ready:
             raise SolverError(f"{self.name}: solve() called before setup(qp)")
-        if self._model is None:  # DAQP found the data infeasible at setup or update
-            extras = {"exitflag": _INFEASIBLE, "exitflag_name": "INFEASIBLE", "fval": np.nan}
+        if self._model is None:  # DAQP refused the data at setup or update (_NO_MODEL)
+            status, name = _NO_MODEL[self._refused]
+            extras = {"exitflag": self._refused, "exitflag_name": name, "fval": np.nan}
             extras |= {"nodes": 0, "simple_bounds": self._kind}
-            return self._solution(None, Status.PRIMAL_INFEASIBLE, None, 0, 0.0, extras)
+            return self._solution(None, status, None, 0, 0.0, extras)
         t0 = perf_counter()
         try:
             x, fval, flag, info = self._model.solve()

@@ -58,7 +58,8 @@ def problem_from_json(data: object, source: str = "problem") -> Any:
     missing = [k for k, req in PROBLEM_FIELDS.items() if req and k not in data]
     if missing:
         raise ProblemError(f"{source}: missing field(s) {', '.join(missing)}")
-    raw = data.get("constraints") or {}
+    raw = data.get("constraints")
+    raw = {} if raw is None else raw  # false, 0, "" and [] are refused, not "no constraints"
     if not isinstance(raw, dict):
         raise ProblemError(f"constraints: expected an object with {', '.join(CONSTRAINT_FIELDS)}")
     bad = sorted(set(raw) - set(CONSTRAINT_FIELDS))
