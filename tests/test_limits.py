@@ -203,3 +203,14 @@ def test_unbounded_constraints_are_not_a_size() -> None:
     # the loop builders' limits leave the paper's own sizes alone (p = c = 5)
     ctl = dmc_loop(p=5, c=5, constraints=Constraints())
     assert (ctl.outer.p, ctl.outer.c) == (5, 5)
+
+
+def test_the_number_of_seeds_is_bounded() -> None:
+    from admc._validate import MAX_SEEDS
+    from admc.apps.bench.cases import plan
+    from admc.apps.paper.seeds import seed_statistics
+
+    refused(lambda: plan(MAX_SEEDS + 1), "seeds", MAX_SEEDS)
+    refused(lambda: seed_statistics(seeds=10**9), "seeds", MAX_SEEDS)
+    # a numpy integer is a count like an int: the same plan, row for row
+    assert plan(np.int64(2)) == plan(2)

@@ -215,8 +215,10 @@ def run_one(case: str, noise: float, seed: int, controller: str) -> dict[str, An
 
 def plan(seeds: int, cases: Iterable[str] | None = None) -> list[tuple[str, float, int, str]]:
     """Every (case, noise, seed, controller) to run; noise-free deterministic cases once."""
+    from ..._validate import MAX_SEEDS, size
     from ...sim.scenarios import SCENARIOS
 
+    seeds = size("seeds", seeds, MAX_SEEDS, "the number of seeds")
     out = []
     for case in cases or CASES:
         for noise in NOISE_LEVELS:

@@ -127,6 +127,9 @@ def seed_statistics(
 
     import pandas as pd
 
+    from ..._validate import MAX_SEEDS, size
+
+    seeds = size("seeds", seeds, MAX_SEEDS, "the number of seeds")
     jobs = []
     for noise in noise_levels:
         for case in cases:
