@@ -214,3 +214,9 @@ def test_the_number_of_seeds_is_bounded() -> None:
     refused(lambda: seed_statistics(seeds=10**9), "seeds", MAX_SEEDS)
     # a numpy integer is a count like an int: the same plan, row for row
     assert plan(np.int64(2)) == plan(2)
+
+
+def test_a_long_p_leaves_room_for_the_variants_model() -> None:
+    # without n_model the variants take p + 1 samples: p must leave room within their limit
+    refused(lambda: admc_loop(variant="force", p=MAX_HORIZON), "p", linear.MAX_FORCE_SAMPLES)
+    refused(lambda: admc_loop(variant="rls", model="loop", p=3_750), "p", 3_750)

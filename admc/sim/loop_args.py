@@ -163,10 +163,16 @@ def _common(args: Mapping[str, Any]) -> None:
 
 
 def _n_model(value: object, p: int, high: int, what: str) -> None:
+    """``n_model`` within ``p … high``; when it is not given the builder takes at least
+    ``p + 1`` samples, so ``p`` itself must leave room for them."""
     if value is not None:
         n = size("n_model", value, high, what)
         if n < p:
             raise ProblemError(f"n_model: need n_model >= p; got n_model={n}, p={p}")
+    elif p + 1 > high:
+        raise ProblemError(
+            f"p: the model takes p + 1 = {p + 1} samples, above {high} (the limit on {what})"
+        )
 
 
 def check_dmc_loop(args: Mapping[str, Any]) -> None:
