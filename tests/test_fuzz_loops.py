@@ -273,6 +273,12 @@ def test_fit_percent_fuzz(model: Any, u: Any, y: Any) -> None:
         (lambda: admc.reference_trajectory(0.0, [1j, 2.0], 0.5), "setpoint"),
         (lambda: admc.reference_trajectory(0.0, [1.0], 0.5 + 0j), "alpha"),
         (lambda: pid_loop(kp=1.0), "kp"),
+        # found by the long profile: an array compared with "identified"; dt = 1 s, where
+        # the default PID is unstable, overflowed the thrust rows ("step_response: ...")
+        (lambda: admc_loop(variant="rls", reference=np.array([1.0, 2.0])), "reference"),
+        (lambda: dmc_loop(dt=1), "dt, pid_tuning"),
+        (lambda: admc_loop(dt=0.2), "dt, pid_tuning"),
+        (lambda: dmc_loop(dt=1.35e33), "dt, pid_tuning"),
     ],
 )
 def test_issue18_entry_points_name_the_field(call: Any, field: str) -> None:

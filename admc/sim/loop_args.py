@@ -18,6 +18,8 @@ from collections.abc import Callable, Mapping
 from functools import cache
 from typing import Any
 
+import numpy as np
+
 from .._validate import (
     MAX_CONTROL_HORIZON,
     MAX_HORIZON,
@@ -160,6 +162,28 @@ def _common(args: Mapping[str, Any]) -> None:
     _pid_tuning("pid_tuning", args["pid_tuning"])
     if args["sigma_y"] is not None:
         real("sigma_y", args["sigma_y"], low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
+    _stable_pid_loop(args)
+
+
+def _stable_pid_loop(args: Mapping[str, Any]) -> None:
+    """The PID loop the DMC commands must be stable at hover: its step responses (the DMC's
+    model, the thrust rows) are the cascade's models, and an unstable loop has none (at
+    dt = 1 s the default tuning is unstable: the thrust rows overflowed to inf)."""
+    from ..models.linear import loop_model
+    from ..models.pid import tune_altitude_pid
+
+    gains = tune_altitude_pid(args["params"], args["dt"], **(args["pid_tuning"] or {}))
+    try:
+        radius = float(np.max(np.abs(loop_model(gains, args["params"]).poles)))
+    except ProblemError as err:  # coefficients beyond 1e100 (dt = 1e33)
+        raise ProblemError(
+            f"dt, pid_tuning: the altitude loop so tuned has no representable model ({err})"
+        ) from err
+    if not radius < 1.0:
+        raise ProblemError(
+            f"dt, pid_tuning: the altitude PID so tuned is unstable at hover (closed-loop pole "
+            f"radius {radius:.4g} >= 1, dt = {args['dt']!r}): no DMC can be built on it"
+        )
 
 
 def _n_model(value: object, p: int, high: int, what: str) -> None:
@@ -195,13 +219,15 @@ def check_admc_loop(args: Mapping[str, Any]) -> None:
     the variant's own (:func:`variant_keywords`)."""
     variant = choice("variant", args["variant"], VARIANTS)
     _common(args)
+    from ..models.arx import ARXModel
+
     extra = args["adaptive_kwargs"]
     _keywords(extra, variant_keywords(variant), f"the {variant!r} variant")
     if variant != "physical" and args["sigma_y"] is not None:
         raise ProblemError(f"sigma_y: only the 'physical' variant has a filter, not {variant!r}")
     p = int(args["p"])
     if variant in ("rls", "paper"):
-        from ..models.arx import ARXModel, max_unrolled_samples
+        from ..models.arx import max_unrolled_samples
 
         # the RLS variants rebuild the step response symbolically (a CasADi Function of θ):
         # its length is bounded by the model's order (the paper's ARX(2,1) by default, the
@@ -215,6 +241,15 @@ def check_admc_loop(args: Mapping[str, Any]) -> None:
         _n_model(extra.get("n_model"), p, MAX_FORCE_SAMPLES, "a force response's length")
     else:
         _n_model(extra.get("n_model"), p, MAX_MODEL_LENGTH, "a model's length")
+    reference = extra.get("reference", "identified")
+    if variant in ("rls", "paper") and not (
+        isinstance(reference, ARXModel) or reference is None or isinstance(reference, str)
+    ):
+        raise InputTypeError(
+            f"reference: expected 'identified', an ARXModel or None, got {type(reference).__name__}"
+        )
+    if variant in ("rls", "paper") and isinstance(reference, str):
+        choice("reference", reference, ("identified",))
     for flag in ("filter_pid", "adapt", "always", "feed_forward", "estimate_mass"):
         if flag in extra:
             boolean(flag, extra[flag])
