@@ -279,6 +279,10 @@ def test_fit_percent_fuzz(model: Any, u: Any, y: Any) -> None:
         (lambda: dmc_loop(dt=1), "dt, pid_tuning"),
         (lambda: admc_loop(dt=0.2), "dt, pid_tuning"),
         (lambda: dmc_loop(dt=1.35e33), "dt, pid_tuning"),
+        # the long profile: a derived gain out of range ('tf: ...') or a native division
+        (lambda: dmc_loop(pid_tuning={"omega": 1e-300}), "dt, pid_tuning"),
+        (lambda: pid_loop(n_filter=1e-300), "dt, n_filter"),
+        (lambda: dmc_loop(pid_tuning={"omega": 0.0}), r"pid_tuning\.omega"),
     ],
 )
 def test_issue18_entry_points_name_the_field(call: Any, field: str) -> None:

@@ -165,14 +165,32 @@ def _common(args: Mapping[str, Any]) -> None:
     _stable_pid_loop(args)
 
 
+def tuned_gains(params: Any, dt: Any, tuning: Mapping[str, Any], fields: str) -> Any:
+    """:func:`admc.models.pid.tune_altitude_pid`'s gains, its errors named by ``fields`` (the
+    caller's own names for dt and the tuning) when they name a derived gain (``tf: …`` for
+    ``omega = 1e-300``) or are native (a division by zero)."""
+    from ..models.pid import tune_altitude_pid
+
+    try:
+        return tune_altitude_pid(params, dt, **tuning)
+    except ProblemError as err:
+        field = str(err).split(":", 1)[0]
+        if field in tuning and fields.endswith("pid_tuning"):  # a key of the mapping
+            raise ProblemError(f"pid_tuning.{err}") from err
+        if field in ("params", "dt", *tuning):
+            raise
+        raise ProblemError(f"{fields}: the PID so tuned is not valid ({err})") from err
+    except ArithmeticError as err:  # ZeroDivisionError, OverflowError
+        raise ProblemError(f"{fields}: the PID so tuned is not valid ({err!r})") from err
+
+
 def _stable_pid_loop(args: Mapping[str, Any]) -> None:
     """The PID loop the DMC commands must be stable at hover: its step responses (the DMC's
     model, the thrust rows) are the cascade's models, and an unstable loop has none (at
     dt = 1 s the default tuning is unstable: the thrust rows overflowed to inf)."""
     from ..models.linear import loop_model
-    from ..models.pid import tune_altitude_pid
 
-    gains = tune_altitude_pid(args["params"], args["dt"], **(args["pid_tuning"] or {}))
+    gains = tuned_gains(args["params"], args["dt"], args["pid_tuning"] or {}, "dt, pid_tuning")
     try:
         radius = float(np.max(np.abs(loop_model(gains, args["params"]).poles)))
     except ProblemError as err:  # coefficients beyond 1e100 (dt = 1e33)
@@ -272,3 +290,4 @@ def check_pid_loop(args: Mapping[str, Any]) -> None:
     if args["sigma_y"] is not None:
         real("sigma_y", args["sigma_y"], low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
     _keywords(args["tuning"], pid_keywords(), "pid_loop")
+    tuned_gains(args["params"], args["dt"], args["tuning"], ", ".join(["dt", *args["tuning"]]))
