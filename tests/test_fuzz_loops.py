@@ -278,7 +278,8 @@ def test_fit_percent_fuzz(model: Any, u: Any, y: Any) -> None:
         (lambda: admc_loop(variant="rls", reference=np.array([1.0, 2.0])), "reference"),
         (lambda: dmc_loop(dt=1), "dt, pid_tuning"),
         (lambda: admc_loop(dt=0.2), "dt, pid_tuning"),
-        (lambda: dmc_loop(dt=1.35e33), "dt, pid_tuning"),
+        (lambda: dmc_loop(dt=1.35e33), "dt"),
+        (lambda: pid_loop(655612530.0, sigma_y=0.03125), "dt"),  # the filter had no solution
         # the long profile: a derived gain out of range ('tf: ...') or a native division
         (lambda: dmc_loop(pid_tuning={"omega": 1e-300}), "dt, pid_tuning"),
         (lambda: pid_loop(n_filter=1e-300), "dt, n_filter"),

@@ -51,6 +51,10 @@ VARIANTS = ("physical", "force", "rls", "paper")
 PHYSICAL_OPTIONS = ("supervisor", "tolerance", "adapt", "feed_forward", "estimate_mass", "filter")
 #: The ARX orders of the models named by a string (None: the RLS variants' default, the paper's).
 _ORDERS = {None: (2, 1), "paper": (2, 1), "identified": (2, 1), "loop": (4, 4)}
+#: The longest sampling time of a loop (s): the altitude loop's models and filter are designed
+#: for sampling well above its ~0.5 Hz bandwidth (with the default tuning the PID is unstable
+#: from 0.2 s on); at 1.5e7 s the filter's Riccati equation has no solution.
+MAX_DT = 1.0
 #: What the builders set themselves: never a caller's keyword (a second value would be a
 #: native "multiple values" TypeError).
 _SET_BY_BUILDER = frozenset(
@@ -144,7 +148,7 @@ def _common(args: Mapping[str, Any]) -> None:
     from ..models.quadrotor import QuadrotorParams
 
     _model(args["model"])
-    real("dt", args["dt"], low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
+    real("dt", args["dt"], low=0.0, low_open=True, high=MAX_DT)
     p = size("p", args["p"], MAX_HORIZON, "the prediction horizon")
     c = size("c", args["c"], MAX_CONTROL_HORIZON, "the control horizon")
     if c > p:
@@ -284,7 +288,7 @@ def check_pid_loop(args: Mapping[str, Any]) -> None:
     :func:`admc.models.pid.tune_altitude_pid`'s keywords only."""
     from ..models.quadrotor import QuadrotorParams
 
-    real("dt", args["dt"], low=0.0, low_open=True, max_abs=MAX_MAGNITUDE)
+    real("dt", args["dt"], low=0.0, low_open=True, high=MAX_DT)
     if args["params"] is not None:
         instance("params", args["params"], QuadrotorParams, "admc.QuadrotorParams or None")
     if args["sigma_y"] is not None:
