@@ -48,6 +48,10 @@ MAX_STEP_SAMPLES = MAX_MODEL_LENGTH
 #: CasADi expression costs about 0.1 ms an operation, so 30,000 take a few seconds (3,750
 #: samples of the order-4 loop model, 10,000 of the paper's ARX(2,1)).
 MAX_UNROLLED = 30_000
+#: :meth:`ARXModel.step_response` evaluates the CasADi Function up to ``n (na + nb)`` of this
+#: many operations (the shipped loops' models: 300 samples of the paper's ARX, 288 of the loop
+#: model; built in a fraction of a second, cached) and scipy's ``lfilter`` beyond.
+CASADI_STEP_OPERATIONS = 5_000
 #: The highest polynomial order accepted.
 MAX_ORDER = 1000
 #: The largest ARX order (or number of parameters) :class:`ARXRegressor` and
@@ -187,10 +191,10 @@ class ARXModel:
         """Step-response coefficients :math:`s(1) \\dots s(n)` as a length-``n`` array.
 
         ``s[0]`` is the output one sample after a unit step applied at sample 0. Evaluated by
-        scipy's ``lfilter`` on a unit step (the values of :func:`step_response_function` at
-        :attr:`theta` to rounding; that CasADi Function is for re-evaluation at changing
-        parameters, and building it costs ~0.1 ms per sample and order: 351 s for 100,000
-        samples of the loop model).
+        the cached CasADi Function :func:`step_response_function` of :attr:`theta` up to
+        :data:`CASADI_STEP_OPERATIONS` (the loops' own models), beyond by scipy's ``lfilter``
+        on a unit step (the same values to rounding): building the Function costs ~0.1 ms per
+        sample and parameter (351 s for 100,000 samples of the loop model).
 
         Raises
         ------
@@ -199,12 +203,16 @@ class ARXModel:
             model reaches :data:`admc._validate.MAX_MAGNITUDE` (1e100) within ``n`` samples
             (it would overflow to ``inf`` soon after; no controller can use it).
         """
-        from scipy.signal import lfilter
-
         n = size("n", n, MAX_STEP_SAMPLES, "a model's length")
         with np.errstate(over="ignore", invalid="ignore"):
-            out = lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], np.ones(n + 1))
-        s = np.asarray(out[1:], dtype=np.float64)
+            if n * (self.na + self.nb) <= CASADI_STEP_OPERATIONS:
+                fun = step_response_function(self.na, self.nb, n)
+                s = np.asarray(fun(self.theta), dtype=np.float64).ravel()
+            else:
+                from scipy.signal import lfilter
+
+                out = lfilter(np.r_[0.0, self.b], np.r_[1.0, self.a], np.ones(n + 1))
+                s = np.asarray(out[1:], dtype=np.float64)
         if not (np.isfinite(s).all() and float(np.abs(s).max()) < MAX_MAGNITUDE):
             k = int(np.argmax(~(np.abs(s) < MAX_MAGNITUDE)))
             raise ProblemError(

@@ -244,6 +244,8 @@ def check_admc_loop(args: Mapping[str, Any]) -> None:
     from ..models.arx import ARXModel
 
     extra = args["adaptive_kwargs"]
+    if "rls" in extra and variant not in ("rls", "paper"):
+        raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
     _keywords(extra, variant_keywords(variant), f"the {variant!r} variant")
     if variant != "physical" and args["sigma_y"] is not None:
         raise ProblemError(f"sigma_y: only the 'physical' variant has a filter, not {variant!r}")
