@@ -48,7 +48,16 @@ MODEL_NAMES = ("loop", "paper", "identified")
 #: ``admc_loop``'s variants.
 VARIANTS = ("physical", "force", "rls", "paper")
 #: The options of the ``physical`` variant beside :func:`dmc_loop`'s keywords.
-PHYSICAL_OPTIONS = ("supervisor", "tolerance", "adapt", "feed_forward", "estimate_mass", "filter")
+PHYSICAL_OPTIONS = (
+    "supervisor",
+    "tolerance",
+    "adapt",
+    "feed_forward",
+    "estimate_mass",
+    "quiet_sigma",
+    "quiet_tolerance",
+    "filter",
+)
 #: The ARX orders of the models named by a string (None: the RLS variants' default, the paper's).
 _ORDERS = {None: (2, 1), "paper": (2, 1), "identified": (2, 1), "loop": (4, 4)}
 #: The longest sampling time of a loop (s): the altitude loop's models and filter are designed

@@ -24,6 +24,7 @@ from ..models.pid import PID, altitude_pid, command_to_thrust
 from ..models.quadrotor import QuadrotorParams
 from . import loop_args
 from .cascade import Cascade
+from .loop_args import PHYSICAL_OPTIONS
 
 
 def pid_loop(
@@ -436,16 +437,6 @@ DEFAULT_SIGMA_Y = 0.02
 #: noise out, so the reference trajectory may return faster than the raw DMC's 0.9.
 PHYSICAL_ALPHA = 0.7
 #: The keyword arguments of the ``physical`` variant (beside dmc_loop's).
-PHYSICAL_OPTIONS = (
-    "supervisor",
-    "tolerance",
-    "adapt",
-    "feed_forward",
-    "estimate_mass",
-    "quiet_sigma",
-    "quiet_tolerance",
-    "filter",
-)
 
 
 def _physical_loop(
