@@ -220,3 +220,13 @@ def test_a_long_p_leaves_room_for_the_variants_model() -> None:
     # without n_model the variants take p + 1 samples: p must leave room within their limit
     refused(lambda: admc_loop(variant="force", p=MAX_HORIZON), "p", linear.MAX_FORCE_SAMPLES)
     refused(lambda: admc_loop(variant="rls", model="loop", p=3_750), "p", 3_750)
+
+
+def test_adaptive_dmc_built_directly_names_p_or_n_model() -> None:
+    # the paper's ARX(2,1) unrolls n (na + nb) = 3 n operations: at most MAX_UNROLLED // 3
+    from admc.adaptive import AdaptiveDMC
+
+    longest = MAX_UNROLLED // 3
+    assert max_unrolled_samples(2, 1) == longest
+    refused(lambda: AdaptiveDMC(p=longest), "p", longest)
+    refused(lambda: AdaptiveDMC(p=20, n_model=longest + 1), "n_model", longest)

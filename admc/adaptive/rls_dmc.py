@@ -31,7 +31,12 @@ from ..dmc.history import DEFAULT_HISTORY_LENGTH, History
 from ..dmc.problem import MAX_HORIZON, Constraints
 from ..estimation.rls import RLS
 from ..exceptions import AdmcError, ProblemError
-from ..models.arx import MAX_STEP_SAMPLES, ARXModel, step_response_function
+from ..models.arx import (
+    MAX_STEP_SAMPLES,
+    ARXModel,
+    max_unrolled_samples,
+    step_response_function,
+)
 from ..models.identification import excitation
 from .modes import DISTURBANCE, NOMINAL, _SupervisedDMC
 from .pole_supervisor import Supervisor, SupervisorConfig
@@ -127,6 +132,14 @@ class AdaptiveDMC(_SupervisedDMC):
         p = integer("p", p, low=1, high=MAX_HORIZON)
         n_model = optional(integer, "n_model", n_model, low=p, high=MAX_STEP_SAMPLES)
         n = n_model or max(p + 1, 300)
+        longest = max_unrolled_samples(self.nominal.na, self.nominal.nb)
+        if n > longest:  # the RLS re-derives s^u from a CasADi function of this length
+            field = "n_model" if n_model else "p"
+            raise ProblemError(
+                f"{field}: the adaptive step response is at most {longest} samples for an "
+                f"ARX({self.nominal.na},{self.nominal.nb}) model, so n_model <= {longest} and "
+                f"p < {longest}; got {field} = {n_model or p}"
+            )
         if rls is not None:
             instance("rls", rls, RLS, "an admc.RLS or None")
         if supervisor is not None:
