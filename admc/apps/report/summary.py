@@ -55,7 +55,11 @@ def benchmark_headline(path: Path | None) -> dict[str, Any] | None:
     with open(path, newline="", encoding="utf-8") as f:
         table = bench.summary(csv.DictReader(f))
     part = table[(table.group == "plant change") & (table.controller == "ADMC")]
-    out: dict[str, Any] = {"cases": sorted(set(part.case)), "runs": int(part.runs.sum())}
+    out: dict[str, Any] = {
+        "cases": sorted(set(part.case)),
+        "runs": int(part.runs.sum()),
+        "seeds": int(part.runs.max()) if len(part) else 0,
+    }
     for key in ("vs_dmc0", "vs_filtered"):
         g = part.groupby("noise")[key]
         out[key] = {
@@ -122,14 +126,15 @@ def findings(metrics: dict[str, Any], benchmark: dict[str, Any] | None) -> list[
         cm = {"0": "0 cm", "0.01": "1 cm", "0.02": "2 cm"}
         out.append(
             "<b>The adaptive benchmark</b> (the committed studies/results/adaptive_benchmark.csv, "
-            f"{benchmark['runs']} ADMC runs on {len(benchmark['cases'])} plant changes, 16 "
-            "seeds; median over the cases of each case's median, range over the cases): the "
-            "ADMC's IAE is "
+            f"{benchmark['runs']} ADMC runs on {len(benchmark['cases'])} plant changes, "
+            f"{benchmark.get('seeds', '?')} seeds; median over the cases of each case's median, "
+            "range over the cases): the ADMC's IAE is "
             + ", ".join(f"{rng('vs_dmc0', n)} of DMC₀'s at {cm[n]}" for n in levels)
             + "; against DMC with the same filter it is "
             + ", ".join(f"{rng('vs_filtered', n)} at {cm[n]}" for n in levels)
-            + ". With sensor noise most of the gain over DMC₀ is the filter's "
-            "(docs/adaptive_benchmark.md)."
+            + ". With sensor noise most of the gain over DMC₀ is the filter's: above 5 mm "
+            "of declared noise the ADMC flies as the filtered DMC until a large mass change "
+            "(docs/adaptive.md, 'The noise schedule'; docs/adaptive_benchmark.md)."
         )
     return [f"<li>{p}</li>" for p in out]
 
