@@ -33,6 +33,14 @@ import numpy as np
 
 from ..exceptions import ProblemError
 from .arx import ARXModel
+from .frequency import (
+    Network,
+    Response,
+    dmc_frequency_response,
+    loop_crossings,
+    margin_grid,
+    spectral_radius,
+)
 from .pid import PIDGains, _closed_loop_polynomials, _plant_polynomials
 from .quadrotor import QuadrotorParams
 
@@ -254,14 +262,22 @@ class CascadeMargins:
 
 
 def _margins(loop: control.StateSpace, dt: float, n_freq: int) -> Margins:
+    """The reference path: ``loop`` evaluated on the grid, margins from python-control's
+    ``stability_margins`` on that data (it refines the crossings on a spline through it)."""
     import control
 
-    w = np.logspace(-3, math.log10(math.pi / dt * 0.999), n_freq)
+    w = margin_grid(dt, n_freq)
     resp = control.frequency_response(loop, w)
     frd = control.frd(np.ravel(resp.complex), w)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gm, pm, _, _, wc, _ = control.stability_margins(frd, returnall=True)
+    return _margins_of(gm, pm, wc)
+
+
+def _margins_of(gm: Any, pm: Any, wc: Any) -> Margins:
+    """:class:`Margins` from all the crossings' gain margins (absolute), phase margins and
+    gain-crossover frequencies."""
     gm = np.atleast_1d(np.asarray(gm, dtype=float))
     pm = np.atleast_1d(np.asarray(pm, dtype=float))
     wc = np.atleast_1d(np.asarray(wc, dtype=float))
@@ -286,6 +302,7 @@ def cascade_margins(
     *,
     feed_forward: bool | None = None,
     n_freq: int = 800,
+    method: str = "fast",
 ) -> CascadeMargins:
     r"""Margins of a :class:`admc.sim.loops.Cascade` (DMC or ADMC on the PID) on the linear loop.
 
@@ -301,6 +318,15 @@ def cascade_margins(
         ``physical`` adaptation: ``True`` is the ``disturbance`` mode (the filter's fast gain,
         :math:`\hat F` fed forward as it is), ``False`` the ``nominal`` mode (the slow gain,
         the low-passed force); default: the mode it is in. Ignored for a plain DMC.
+    n_freq
+        Points of the log-spaced grid (1e-3 rad/s to Nyquist) on which the crossings are
+        bracketed.
+    method
+        ``"fast"`` (default): each block's own frequency response, the connections solved per
+        frequency and the crossings refined on the exact loop (:mod:`admc.models.frequency`);
+        ``"interconnect"``: the reference, the whole cascade joined by ``control.interconnect``
+        and evaluated on the grid, the crossings refined on a spline through it. Equal to
+        ~1e-3 dB and degrees (docs/performance.md, "Margins: how fast, how exact").
 
     Notes
     -----
@@ -311,6 +337,8 @@ def cascade_margins(
     """
     import control
 
+    if method not in ("fast", "interconnect"):
+        raise ProblemError(f"method: {method!r} is not one of 'fast', 'interconnect'")
     params = params or QuadrotorParams()
     outer = cascade.outer
     dmc = getattr(outer, "dmc", outer)
@@ -323,10 +351,17 @@ def cascade_margins(
     estimator = getattr(cascade, "estimator", None)
     if estimator is not None:
         _insert_filter(syss, conns, cascade, estimator, feed_forward)
-    loops = {
-        "outer": _open_loop(syss, conns, ("dmc.cmd", "pid_r.cmd"), dt),
-        "sensor": _open_loop(syss, conns, ("plant.h", "sensor.h"), dt),
-    }
+    cuts = {"outer": ("dmc.cmd", "pid_r.cmd"), "sensor": ("plant.h", "sensor.h")}
+    if method == "fast":
+        dmc_response = dmc_frequency_response(dmc, dt, alpha=mode_alpha)
+        w = margin_grid(dt, n_freq)
+        fast = {}
+        for brk, cut in cuts.items():
+            crossings = loop_crossings(_fast_open_loop(syss, conns, cut, dt, dmc_response), w)
+            fast[brk] = _margins_of(crossings.gain, crossings.phase, crossings.w_gain)
+        A, c = Network.of(syss, _links(conns, None)).closed_loop("plant.h")
+        return CascadeMargins(**fast, spectral_radius=spectral_radius(A, c))
+    loops = {brk: _open_loop(syss, conns, cut, dt) for brk, cut in cuts.items()}
     closed = control.feedback(loops["sensor"], 1, sign=-1)
     return CascadeMargins(
         outer=_margins(loops["outer"], dt, n_freq),
@@ -435,20 +470,27 @@ def _open_loop(
     the transfer from that input round to that signal, as negative feedback."""
     import control
 
-    closed = [["pid_r.cmd", "dmc.cmd"], ["sensor.h", "plant.h"]]
-    links = conns + [c for c in closed if c[0] != cut[1]]
+    links = _links(conns, cut)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sys = control.interconnect(syss, connections=links, inplist=[cut[1]], outlist=[cut[0]])
     return -control.ss(sys.A, sys.B, sys.C, sys.D, dt)
 
 
+def _links(conns: list[list[str]], cut: tuple[str, str] | None) -> list[list[str]]:
+    """The connections with the two loop breaks closed, but the one into ``cut[1]``."""
+    closed = [["pid_r.cmd", "dmc.cmd"], ["sensor.h", "plant.h"]]
+    return conns + [c for c in closed if cut is None or c[0] != cut[1]]
+
+
+def _fast_open_loop(
+    syss: list[Any], conns: list[list[str]], cut: tuple[str, str], dt: float, dmc: Response
+) -> Response:
+    """:func:`_open_loop`'s frequency response, from the blocks' own (``dmc`` the DMC's)."""
+    evaluate = Network.of(syss, _links(conns, cut)).evaluator(cut[1], cut[0], dt, {"dmc": dmc})
+    return lambda w: -evaluate(w)
+
+
 def _spectral_radius(closed: control.StateSpace) -> float:
     """Largest closed-loop pole modulus, leaving out the unobservable modes at exactly 1."""
-    eigvals, vectors = np.linalg.eig(np.asarray(closed.A))
-    # leave out the modes at exactly 1 that no output sees: eq. (19) makes a constant added to
-    # the free response (and the matching input) invisible, so they are internal invariances
-    seen = np.abs(np.asarray(closed.C) @ vectors).ravel() > 1e-9 * np.abs(vectors).max(axis=0)
-    keep = ~((np.abs(eigvals - 1.0) < 1e-9) & ~seen)
-    radii = np.abs(eigvals[keep])
-    return float(radii.max()) if radii.size else 0.0
+    return spectral_radius(np.asarray(closed.A), np.asarray(closed.C))
