@@ -270,3 +270,27 @@ def test_drawn_tunings_equal_the_reference_path(tuning: tuple[int, int, float, f
 def test_unknown_method_is_a_problem_error_naming_it(method: str) -> None:
     with pytest.raises(ProblemError, match=r"^method: .* is not one of 'fast', 'interconnect'"):
         lin.cascade_margins(admc.dmc_loop(), method=method)
+
+
+# --------------------------------------------------------------------------- 6. the benchmark
+
+
+def test_bench_rows_describe_the_calls_made(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The benchmark's statistics over the calls it made (counted by a wrapper), not a
+    verdict on their speed."""
+    from admc.apps.bench import margins as bench
+
+    calls: list[str] = []
+    real = lin.cascade_margins
+
+    def counted(*args: Any, **kwargs: Any) -> lin.CascadeMargins:
+        calls.append(kwargs.get("method", "fast"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(lin, "cascade_margins", counted)
+    rows = bench.margins_timing(calls=3, reference_calls=0, n_freq=100)
+    assert [r.method for r in rows] == ["fast"] and rows[0].calls == 3
+    assert calls == ["fast"] * 4  # one untimed call first
+    r = rows[0]
+    assert 0 < r.median_s <= r.p99_s <= r.max_s and r.cpu_median_s > 0
+    assert bench.timing_markdown_row(r).count("|") == bench.TIMING_MARKDOWN_HEAD.count("|") // 2

@@ -98,13 +98,21 @@ def dmc_frequency_response(dmc: Any, dt: float, alpha: float | None = None) -> R
     b = np.correlate(sd_pad[: m + p - 1], k, mode="valid")[: m - 1]  # b_0 .. b_{M-2}
     one_minus_a = np.concatenate([[1.0], -a])  # 1 - A(z), coefficients of z^0, z^-1, ...
 
+    has_d = bool(np.any(b))
+    last: list[np.ndarray] = []  # the last grid and its response: both loop breaks share it
+
     def response(w: np.ndarray) -> np.ndarray:
         w = np.asarray(w, dtype=float)
+        if last and last[0].shape == w.shape and np.array_equal(last[0], w):
+            return last[1]
         zinv = np.exp(-1j * w * dt)
         den = _fir(one_minus_a, w, dt)
-        out = np.empty((w.size, 1, 2), dtype=complex)
+        out = np.zeros((w.size, 1, 2), dtype=complex)
         out[:, 0, 0] = ky / (den * (1.0 - zinv))
-        out[:, 0, 1] = _fir(b, w, dt) / den
+        if has_d:
+            out[:, 0, 1] = _fir(b, w, dt) / den
+        if w.size > 32:
+            last[:] = [w.copy(), out]
         return out
 
     return response
@@ -121,27 +129,6 @@ def _fir(c: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
         acc *= zinv
         acc += cj
     return acc
-
-
-# --------------------------------------------------------------------------- small blocks
-
-
-def state_space_response(sys: Any, dt: float) -> Response:
-    r""":math:`C(zI - A)^{-1}B + D` of a (small) discrete state-space system ``sys`` (any
-    object with ``A, B, C, D``), batched over the frequencies."""
-    A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
-    C, D = np.asarray(sys.C, dtype=float), np.asarray(sys.D, dtype=float)
-    n = A.shape[0]
-
-    def response(w: np.ndarray) -> np.ndarray:
-        z = np.exp(1j * np.asarray(w, dtype=float) * dt)
-        if n == 0:
-            return np.broadcast_to(D.astype(complex), (z.size, *D.shape)).copy()
-        resolvent = z[:, None, None] * np.eye(n) - A
-        x = np.linalg.solve(resolvent, np.broadcast_to(B, (z.size, *B.shape)))
-        return C @ x + D
-
-    return response
 
 
 # --------------------------------------------------------------------------- the network
@@ -202,29 +189,55 @@ class Network:
     def evaluator(
         self, inp: str, out: str, dt: float, custom: dict[str, Response] | None = None
     ) -> Callable[[np.ndarray], np.ndarray]:
-        """:meth:`response` as a function of ``w``, with the blocks' evaluators built once."""
+        """:meth:`response` as a function of ``w``: the blocks not in ``custom`` evaluated
+        together as one block-diagonal state space (one small solve per frequency)."""
         custom = custom or {}
-        responses = [custom.get(b.name) or state_space_response(b, dt) for b in self.blocks]
+        A, B, C, D = self._stacked(skip=set(custom))
         k = self._k()
-        n_o, n_i = len(self.outputs), len(self.inputs)
+        n_o, n_x = len(self.outputs), A.shape[0]
         i_ext, o_ext = self.inputs[inp], self.outputs[out]
-        spans = []
+        placed = []
         io, ii = 0, 0
         for b in self.blocks:
             no, ni = len(b.output_labels), len(b.input_labels)
-            spans.append((io, io + no, ii, ii + ni))
+            if b.name in custom:
+                placed.append((custom[b.name], slice(io, io + no), slice(ii, ii + ni)))
             io, ii = io + no, ii + ni
-        eye = np.eye(n_o)
+        eye_o, eye_x = np.eye(n_o), np.eye(n_x)
 
         def evaluate(w: np.ndarray) -> np.ndarray:
             w = np.atleast_1d(np.asarray(w, dtype=float))
-            g = np.zeros((w.size, n_o, n_i), dtype=complex)
-            for (o0, o1, i0, i1), resp in zip(spans, responses, strict=True):
-                g[:, o0:o1, i0:i1] = resp(w)
-            v = np.linalg.solve(eye - g @ k, g[:, :, i_ext : i_ext + 1])
+            z = np.exp(1j * w * dt)
+            rhs = np.broadcast_to(B, (w.size, *B.shape))
+            x = np.linalg.solve(z[:, None, None] * eye_x - A, rhs)
+            g = C @ x + D
+            for resp, rows, cols in placed:
+                g[:, rows, cols] = resp(w)
+            v = np.linalg.solve(eye_o - g @ k, g[:, :, i_ext : i_ext + 1])
             return v[:, o_ext, 0]
 
         return evaluate
+
+    def _stacked(
+        self, skip: set[str] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The blocks' ``A, B, C, D`` stacked block-diagonally on all the network's inputs and
+        outputs; the blocks named in ``skip`` left out (no states, no feedthrough)."""
+        skip = skip or set()
+        ns = [0 if b.name in skip else np.asarray(b.A).shape[0] for b in self.blocks]
+        n, n_o, n_i = sum(ns), len(self.outputs), len(self.inputs)
+        Ab, Bb = np.zeros((n, n)), np.zeros((n, n_i))
+        Cb, Db = np.zeros((n_o, n)), np.zeros((n_o, n_i))
+        xs, io, ii = 0, 0, 0
+        for b, nx in zip(self.blocks, ns, strict=True):
+            no, ni = len(b.output_labels), len(b.input_labels)
+            if b.name not in skip:
+                Ab[xs : xs + nx, xs : xs + nx] = b.A
+                Bb[xs : xs + nx, ii : ii + ni] = b.B
+                Cb[io : io + no, xs : xs + nx] = b.C
+                Db[io : io + no, ii : ii + ni] = b.D
+            xs, io, ii = xs + nx, io + no, ii + ni
+        return Ab, Bb, Cb, Db
 
     def closed_loop(self, out: str) -> tuple[np.ndarray, np.ndarray]:
         r"""``(A, c)``: the state matrix of the network with every connection closed and no
@@ -234,20 +247,9 @@ class Network:
         :math:`v = C_b x + D_b u` (block-diagonal) and :math:`u = K v`:
         :math:`v = (I - D_b K)^{-1} C_b x`, :math:`A = A_b + B_b K (I - D_b K)^{-1} C_b`.
         """
-        ns = [np.asarray(b.A).shape[0] for b in self.blocks]
-        n, n_o, n_i = sum(ns), len(self.outputs), len(self.inputs)
-        Ab, Bb = np.zeros((n, n)), np.zeros((n, n_i))
-        Cb, Db = np.zeros((n_o, n)), np.zeros((n_o, n_i))
-        xs, io, ii = 0, 0, 0
-        for b, nx in zip(self.blocks, ns, strict=True):
-            no, ni = len(b.output_labels), len(b.input_labels)
-            Ab[xs : xs + nx, xs : xs + nx] = b.A
-            Bb[xs : xs + nx, ii : ii + ni] = b.B
-            Cb[io : io + no, xs : xs + nx] = b.C
-            Db[io : io + no, ii : ii + ni] = b.D
-            xs, io, ii = xs + nx, io + no, ii + ni
+        Ab, Bb, Cb, Db = self._stacked()
         k = self._k()
-        read = np.linalg.solve(np.eye(n_o) - Db @ k, Cb)  # v = read x
+        read = np.linalg.solve(np.eye(len(self.outputs)) - Db @ k, Cb)  # v = read x
         return Ab + Bb @ (k @ read), read[self.outputs[out]]
 
 
@@ -273,40 +275,38 @@ class Crossings:
 
 def loop_crossings(loop: Callable[[np.ndarray], np.ndarray], w: np.ndarray) -> Crossings:
     r"""The crossings of ``loop`` (angular frequencies to :math:`L`) bracketed on the grid
-    ``w`` and refined on ``loop`` itself, all at once (Chandrupatla's bracketing method,
-    ``scipy.optimize.elementwise.find_root``, to a relative 1e-13 in frequency).
+    ``w`` and refined on ``loop`` itself (Brent's method, ``scipy.optimize.brentq``, to
+    1e-13 rad/s).
 
     The brackets are those of python-control's ``stability_margins`` on the grid's data: sign
     changes of :math:`|L| - 1`, and of :math:`\operatorname{Im} L` where
     :math:`\operatorname{Re} L \le 0` at the bracket's left end. Two crossings closer than
     the grid's spacing are missed, as they are there.
     """
-    from scipy.optimize.elementwise import find_root
+    from scipy.optimize import brentq
 
     w = np.asarray(w, dtype=float)
     lw = loop(w)
+
+    def mod(x: float) -> float:
+        return float(abs(loop(np.array([x]))[0]) - 1.0)
+
+    def imag(x: float) -> float:
+        return float(loop(np.array([x]))[0].imag)
+
+    def roots(f: Callable[[float], float], idx: np.ndarray) -> np.ndarray:
+        return np.array([brentq(f, w[i], w[i + 1], xtol=1e-13) for i in idx], dtype=float)
+
     i_gain = np.nonzero(np.diff(np.sign(np.abs(lw) - 1.0)))[0]
     i_phase = np.nonzero(np.diff(np.sign(lw.imag)))[0]
     i_phase = i_phase[lw.real[i_phase] <= 0]
-    idx = np.concatenate([i_gain, i_phase])
-    is_gain = np.arange(idx.size) < i_gain.size
-    if idx.size:
-
-        def f(x: np.ndarray, gain: np.ndarray) -> np.ndarray:
-            lx = loop(x.ravel()).reshape(x.shape)
-            return np.where(gain, np.abs(lx) - 1.0, lx.imag)
-
-        res = find_root(
-            f, (w[idx], w[idx + 1]), args=(is_gain,), tolerances={"xrtol": 1e-13, "fatol": 0.0}
-        )
-        roots = np.asarray(res.x, dtype=float)
-    else:
-        roots = np.zeros(0)
-    lr = loop(roots) if roots.size else np.zeros(0, dtype=complex)
+    w_gain, w_phase = roots(mod, i_gain), roots(imag, i_phase)
+    l_gain = loop(w_gain) if w_gain.size else np.zeros(0, dtype=complex)
+    l_phase = loop(w_phase) if w_phase.size else np.zeros(0, dtype=complex)
     with np.errstate(divide="ignore"):
-        gain = 1.0 / np.abs(lr[~is_gain])
-    phase = np.remainder(np.angle(lr[is_gain], deg=True), 360.0) - 180.0
-    return Crossings(gain=gain, phase=phase, w_phase=roots[~is_gain], w_gain=roots[is_gain])
+        gain = 1.0 / np.abs(l_phase)
+    phase = np.remainder(np.angle(l_gain, deg=True), 360.0) - 180.0
+    return Crossings(gain=gain, phase=phase, w_phase=w_phase, w_gain=w_gain)
 
 
 def margin_grid(dt: float, n_freq: int) -> np.ndarray:
