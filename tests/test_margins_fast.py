@@ -24,7 +24,7 @@ from typing import Any
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import admc
@@ -70,7 +70,7 @@ def blocks(cascade: Any, feed_forward: bool | None) -> tuple[list[Any], list[lis
     return syss, conns, dmc, mode_alpha
 
 
-def assert_margins_equal(fast: lin.CascadeMargins, ref: lin.CascadeMargins) -> None:
+def assert_margins_equal(fast: lin.CascadeMargins, ref: lin.CascadeMargins, db: float = DB) -> None:
     for brk in ("outer", "sensor"):
         a, b = getattr(fast, brk), getattr(ref, brk)
         for name in ("gain_margin_db", "lower_gain_margin_db"):
@@ -78,7 +78,7 @@ def assert_margins_equal(fast: lin.CascadeMargins, ref: lin.CascadeMargins) -> N
             if math.isinf(y):
                 assert x == y, (brk, name)
             else:
-                assert x == pytest.approx(y, abs=DB), (brk, name)
+                assert x == pytest.approx(y, abs=db), (brk, name)
         if math.isinf(b.phase_margin):
             assert a.phase_margin == b.phase_margin and math.isnan(a.crossover_frequency)
         else:
@@ -229,12 +229,9 @@ def tuned(p: int, c: int, r: float, alpha: float) -> Any:
     return admc.dmc_loop(p=p, c=min(c, p), r=r, alpha=alpha)
 
 
-@settings(max_examples=6)
-@given(TUNINGS)
-def test_drawn_tunings_crossings_are_the_references(tuning: tuple[int, int, float, float]) -> None:
+def assert_crossings_are_the_interconnects(cascade: Any) -> None:
     """At the fast path's crossings, the interconnect's loop (python-control) has |L| = 1
     or a real negative value, and the margins read off it are the fast path's."""
-    cascade = tuned(*tuning)
     syss, conns, dmc, _ = blocks(cascade, None)
     dmc_response = frequency.dmc_frequency_response(dmc, DT)
     grid = frequency.margin_grid(DT, 800)
@@ -254,13 +251,34 @@ def test_drawn_tunings_crossings_are_the_references(tuning: tuple[int, int, floa
             np.testing.assert_allclose(got.gain, 1.0 / np.abs(at), rtol=1e-8, atol=0)
 
 
+@settings(max_examples=6)
+@given(TUNINGS)
+@example((5, 1, 1e-4, 0.0))  # the reference's spline is 0.012 dB off here (sensor break)
+@example((5, 1, 0.0078125, 0.0))  # the reference fails here (FITPACK refuses its grid data)
+def test_drawn_tunings_crossings_are_the_interconnects(
+    tuning: tuple[int, int, float, float],
+) -> None:
+    assert_crossings_are_the_interconnects(tuned(*tuning))
+
+
 @slow
 @settings(max_examples=25)
 @given(TUNINGS)
 def test_drawn_tunings_equal_the_reference_path(tuning: tuple[int, int, float, float]) -> None:
+    """To 0.05 dB here: the reference's spline is off by up to 0.012 dB on drawn tunings (at
+    (5, 1, 1e-4, 0) it gives 12.6795 dB where python-control's interconnect evaluated at the
+    crossing gives 12.6918 dB, the fast path's value). Where the reference fails (its grid
+    meets a numerically singular point near z = 1, control's FRD spline refuses the data and
+    ``stability_margins`` raises ValueError: (5, 1, 0.0078125, 0)), the fast path's
+    crossings are checked on the interconnect instead."""
     cascade = tuned(*tuning)
     fast = lin.cascade_margins(cascade)
-    assert_margins_equal(fast, lin.cascade_margins(cascade, method="interconnect"))
+    try:
+        ref = lin.cascade_margins(cascade, method="interconnect")
+    except ValueError:
+        assert_crossings_are_the_interconnects(cascade)
+        return
+    assert_margins_equal(fast, ref, db=0.05)
 
 
 # --------------------------------------------------------------------------- 5. bad input

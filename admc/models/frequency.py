@@ -297,8 +297,11 @@ def loop_crossings(loop: Callable[[np.ndarray], np.ndarray], w: np.ndarray) -> C
     def roots(f: Callable[[float], float], idx: np.ndarray) -> np.ndarray:
         return np.array([brentq(f, w[i], w[i + 1], xtol=1e-13) for i in idx], dtype=float)
 
-    i_gain = np.nonzero(np.diff(np.sign(np.abs(lw) - 1.0)))[0]
-    i_phase = np.nonzero(np.diff(np.sign(lw.imag)))[0]
+    finite = np.isfinite(lw)
+    both = finite[:-1] & finite[1:]  # a pole on the grid (never seen) brackets nothing
+    with np.errstate(invalid="ignore"):
+        i_gain = np.nonzero(both & (np.diff(np.sign(np.abs(lw) - 1.0)) != 0))[0]
+        i_phase = np.nonzero(both & (np.diff(np.sign(lw.imag)) != 0))[0]
     i_phase = i_phase[lw.real[i_phase] <= 0]
     w_gain, w_phase = roots(mod, i_gain), roots(imag, i_phase)
     l_gain = loop(w_gain) if w_gain.size else np.zeros(0, dtype=complex)
