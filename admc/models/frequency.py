@@ -172,25 +172,13 @@ class Network:
             k[i, o] += sign
         return k
 
-    def response(
-        self,
-        w: np.ndarray,
-        inp: str,
-        out: str,
-        dt: float,
-        custom: dict[str, Response] | None = None,
-    ) -> np.ndarray:
-        """The transfer from the (unconnected) block input ``inp`` to the block output ``out``
-        at the angular frequencies ``w``; ``custom`` gives some blocks' responses by name (the
-        DMC's, :func:`dmc_frequency_response`), the others are evaluated from their state
-        spaces."""
-        return self.evaluator(inp, out, dt, custom)(w)
-
     def evaluator(
         self, inp: str, out: str, dt: float, custom: dict[str, Response] | None = None
     ) -> Callable[[np.ndarray], np.ndarray]:
-        """:meth:`response` as a function of ``w``: the blocks not in ``custom`` evaluated
-        together as one block-diagonal state space (one small solve per frequency)."""
+        """The transfer from the (unconnected) block input ``inp`` to the block output ``out``,
+        as a function of the angular frequencies; ``custom`` gives some blocks' responses by
+        name (the DMC's, :func:`dmc_frequency_response`), the others are evaluated together
+        as one block-diagonal state space (one small solve per frequency)."""
         custom = custom or {}
         A, B, C, D = self._stacked(skip=set(custom))
         k = self._k()

@@ -325,8 +325,8 @@ def cascade_margins(
         ``"fast"`` (default): each block's own frequency response, the connections solved per
         frequency and the crossings refined on the exact loop (:mod:`admc.models.frequency`);
         ``"interconnect"``: the reference, the whole cascade joined by ``control.interconnect``
-        and evaluated on the grid, the crossings refined on a spline through it (~50 times
-        slower). On the shipped cascades they differ by at most 0.005 dB and 0.007°, the
+        and evaluated on the grid, the crossings refined on a spline through it (~80 times
+        the CPU). On the shipped cascades they differ by at most 0.005 dB and 0.007°, the
         reference's spline error: refined to 3,200 points it meets the fast path's values
         (docs/performance.md, "Margins: how fast, how exact").
 
