@@ -36,6 +36,7 @@ _OPTIONS = {
     "simulate": {"solver", "repeats", "t_end", "calls"},
     "plant": {"calls"},
     "cases": {"seeds", "csv", "workers"},
+    "margins": {"calls"},
 }
 
 #: Each option's value when it is not given (``store_true`` flags: False).
@@ -101,6 +102,10 @@ def _bench_cases(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.what == "cases":
         return _bench_cases(args)
+    if args.what == "margins":
+        from ..bench.margins import print_margins_bench
+
+        return print_margins_bench(calls=args.calls or 100)
     if args.what == "simulate":
         return _bench_simulate(args)
     if args.what == "plant":
@@ -246,18 +251,20 @@ def add_parser(sub: Any) -> None:
         "admc bench adaptive\nadmc bench peers --contender admc:daqp --contender hand:daqp\n"
         "admc bench peers --scaling --plot docs/scaling.png\n"
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
-        "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv",
+        "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv\n"
+        "admc bench margins --calls 100",
         _bench,
         _check,
     )
     bench.add_argument(
         "what",
-        choices=["solve", "adaptive", "peers", "simulate", "plant", "cases"],
+        choices=["solve", "adaptive", "peers", "simulate", "plant", "cases", "margins"],
         help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
         "cases: PID/DMC/ADMC over the plant-change, no-change and sensor-fault cases at 0, 1 "
         "and 2 cm of noise (docs/adaptive.md); "
         "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
-        "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call",
+        "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call; "
+        "margins: cascade_margins per call, fast against the interconnect reference",
     )
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
     bench.add_argument(
@@ -291,7 +298,8 @@ def add_parser(sub: Any) -> None:
     bench.add_argument(
         "--calls",
         type=_int_in(1, MAX_CALLS),
-        help=f"plant, simulate: timed calls, 1 to {MAX_CALLS:,} (default 20000)",
+        help=f"plant, simulate, margins: timed calls, 1 to {MAX_CALLS:,} "
+        "(default 20000; margins 100)",
     )
     bench.add_argument(
         "--seeds",
