@@ -125,6 +125,9 @@ def test_wrong_setpoint_shape_is_a_problem_error() -> None:
     dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1)
     with pytest.raises(admc.ProblemError, match=r"^setpoint"):
         dmc.step(0.0, np.ones(4))
+    for bad in ("x", [1.0, [2.0]], object()):  # not numbers: admc's type error, not numpy's
+        with pytest.raises(admc.InputTypeError, match=r"^setpoint: expected a number or 5"):
+            dmc.step(0.0, bad)
 
 
 def test_setpoint_preview_array_matches_reference() -> None:

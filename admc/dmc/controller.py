@@ -23,7 +23,7 @@ import solvers
 from solvers import Status
 
 from .._validate import optional, real
-from ..exceptions import ProblemError
+from ..exceptions import InputTypeError, ProblemError
 from .auxiliary import AuxiliaryOutput
 from .construct import check_arguments, make_backend
 from .fallbacks import FALLBACKS, ITERATE_TOL, fallback_moves
@@ -279,7 +279,12 @@ class DMC(ModelSwap, KnownInputs):
             if self.alpha == 0.0:
                 return np.full(self.p, sp)
             return self._alpha_pow * y + (1.0 - self._alpha_pow) * sp
-        sp_arr = np.asarray(setpoint, dtype=np.float64)
+        try:
+            sp_arr = np.asarray(setpoint, dtype=np.float64)
+        except (TypeError, ValueError) as err:  # a string, a ragged list, an object
+            raise InputTypeError(
+                f"setpoint: expected a number or {self.p} numbers, got {type(setpoint).__name__}"
+            ) from err
         if sp_arr.ndim == 0:
             return self._reference(y, float(sp_arr))
         if sp_arr.shape != (self.p,):
