@@ -46,7 +46,7 @@ def dmc_gains(
     :math:`\Delta u = k_y y + \mathbf k_x^\top \mathbf y^{0\prime}`, with its extended step
     response :math:`\mathbf s` and disturbance response :math:`\mathbf s^d` (zeros if none).
 
-    The gains of :func:`admc.models.linear.dmc_state_space` (same formulas): with
+    :func:`admc.models.linear.dmc_state_space` is built from these gains: with
     :math:`\mathbf h_1` the first row of :math:`H` (eq. 20),
     :math:`k_y = \mathbf h_1^\top(\boldsymbol\alpha - \mathbf 1)`,
     :math:`k_{x,0} = \sum \mathbf h_1`, :math:`k_{x,1..p} = -\mathbf h_1`.

@@ -38,6 +38,7 @@ from .frequency import (
     Network,
     Response,
     dmc_frequency_response,
+    dmc_gains,
     loop_crossings,
     margin_grid,
     spectral_radius,
@@ -147,15 +148,8 @@ def dmc_state_space(
     """
     import control
 
-    s = dmc._s_ext
-    m, p = s.size, dmc.p
-    h1 = dmc.H[0]
-    alpha_pow = dmc._alpha_pow if alpha is None else float(alpha) ** np.arange(1, p + 1)
-    ky = float(h1 @ (alpha_pow - 1.0))
-    kx = np.zeros(m)
-    kx[1 : p + 1] -= h1
-    kx[0] += h1.sum()
-    sd = dmc._sd if dmc._sd is not None else np.zeros(m)
+    s, sd, kx, ky = dmc_gains(dmc, alpha)
+    m = s.size
     n = m + 2  # [y0, u_prev, d_prev]
     shift = np.zeros((m, m))
     shift[np.arange(m - 1), np.arange(1, m)] = 1.0
@@ -481,8 +475,8 @@ def _insert_filter(
     adaptation = getattr(cascade, "adaptation", None)
     fast = bool(mode) if mode is not None else getattr(adaptation, "mode", "nominal") != "nominal"
     quiet = getattr(adaptation, "quiet", None)
-    if quiet is not None and quiet(estimator.sigma_y):  # no fast gain, no feed-forward
-        fast = False
+    quiet = quiet is not None and quiet(estimator.sigma_y)  # no fast gain, no feed-forward
+    fast = fast and not quiet
     syss.append(
         control.ss(
             filter_state_space(estimator, fast), inputs=["y", "u1"], outputs=["h", "f"], name="kf"
@@ -495,11 +489,7 @@ def _insert_filter(
         if c[0] in rewired:
             c[1] = rewired[c[0]]
     conns += [["kf.y", "sensor.y"], ["kf.u1", "pid.u1"]]
-    if (
-        adaptation is not None
-        and getattr(adaptation, "feed_forward", False)
-        and not (quiet is not None and quiet(estimator.sigma_y))
-    ):
+    if adaptation is not None and getattr(adaptation, "feed_forward", False) and not quiet:
         ff = feed_forward_state_space(adaptation, estimator, fast)
         syss.append(control.ss(ff, inputs=["f"], outputs=["uf"], name="ff"))
         i = next(i for i, b in enumerate(syss) if b.name == "pid")

@@ -452,7 +452,7 @@ def _physical_loop(
     from collections.abc import Mapping
 
     from ..adaptive.change_supervisor import ChangeSupervisorConfig
-    from ..adaptive.physical import FULL_FORCE_RATE, QUIET_SIGMA, PhysicalAdaptation
+    from ..adaptive.physical import FULL_FORCE_RATE, PhysicalAdaptation
 
     options = {k: kwargs.pop(k) for k in PHYSICAL_OPTIONS if k in kwargs}
     sup = options.pop("supervisor", None)
@@ -465,12 +465,8 @@ def _physical_loop(
     filter_options = options.pop("filter", None) or {}
     if not isinstance(filter_options, Mapping):
         raise ProblemError("filter: expected a mapping of VerticalKalman options")
-    quiet_sigma = options.get("quiet_sigma", QUIET_SIGMA)
-    if quiet_sigma is not None:
-        quiet_sigma = real("quiet_sigma", quiet_sigma, low=0.0, max_abs=1e3)
-    sigma = real("sigma_y", sigma_y, low=0.0, low_open=True, max_abs=1e3)
-    full = quiet_sigma is None or sigma <= quiet_sigma
-    if full:  # a quiet sensor: the force estimate may be fast (docs/adaptive.md)
+    adaptation = PhysicalAdaptation(params, dt, supervisor=sup, **options)
+    if not adaptation.quiet(float(sigma_y)):  # the full adaptation: a fast force state
         filter_options = {"force_rate": FULL_FORCE_RATE, **filter_options}
     if "rls" in kwargs:
         raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
@@ -487,7 +483,7 @@ def _physical_loop(
         cascade.estimator = vertical_filter(sigma_y, dt, params, **filter_options)
     except TypeError as err:
         raise ProblemError(f"filter: {err}") from err
-    cascade.adaptation = PhysicalAdaptation(params, dt, supervisor=sup, **options)
+    cascade.adaptation = adaptation
     cascade.name = f"ADMC({cascade.outer.solver})"
     return cascade
 
