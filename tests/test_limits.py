@@ -65,6 +65,7 @@ def test_the_limits_are_the_documented_numbers() -> None:
     assert (MAX_HORIZON, MAX_CONTROL_HORIZON, MAX_MODEL_LENGTH) == (10_000, 200, 100_000)
     assert admc.dmc.problem.MAX_HORIZON == MAX_HORIZON
     assert linear.MAX_FORCE_SAMPLES == 10_000 and linear.MAX_LINEARISED_SAMPLES == 400
+    assert linear.MAX_FAST_SAMPLES == 1000
     assert MAX_UNROLLED == 30_000
     assert max_unrolled_samples(2, 1) == 10_000 and max_unrolled_samples(4, 4) == 3_750
 
@@ -194,7 +195,13 @@ def test_reference_trajectory_length_limit() -> None:
 
 def test_cascade_margins_refuses_a_model_it_cannot_linearise_in_time() -> None:
     ctl = dmc_loop(n_model=linear.MAX_LINEARISED_SAMPLES + 1, thrust_limits=False)
-    refused(lambda: linear.cascade_margins(ctl), "cascade", linear.MAX_LINEARISED_SAMPLES)
+    refused(
+        lambda: linear.cascade_margins(ctl, method="interconnect"),
+        "cascade",
+        linear.MAX_LINEARISED_SAMPLES,
+    )
+    longer = dmc_loop(n_model=linear.MAX_FAST_SAMPLES + 1, thrust_limits=False)
+    refused(lambda: linear.cascade_margins(longer), "cascade", linear.MAX_FAST_SAMPLES)
     default = dmc_loop()
     refused(lambda: linear.cascade_margins(default, n_freq=10**9), "n_freq", 100_000)
 

@@ -53,6 +53,11 @@ MAX_FORCE_SAMPLES = MAX_HORIZON
 #: the model's samples and python-control's interconnection grows as their cube (here, loaded:
 #: 288 samples, the default loop's, 14 s; 400, 68 s; 1,000, 430 s).
 MAX_LINEARISED_SAMPLES = 400
+#: The longest DMC model the fast path (``cascade_margins(method="fast")``) takes: it never
+#: forms the interconnection, but the spectral radius is an eigenvalue problem dense in the
+#: model's samples (CPU, one thread: 288 samples 0.14 s, 600 1.0 s, 1,000 2.3 s, 2,000 10 s).
+#: A slower PID (``pid_tuning={"omega": 1.5}``) needs 451 samples to settle.
+MAX_FAST_SAMPLES = 1000
 #: The most frequencies :func:`cascade_margins` evaluates.
 MAX_FREQUENCIES = 100_000
 
@@ -350,13 +355,15 @@ def cascade_margins(
     the PID's output: the ``sensor`` break cuts the measurement before the filter, so its
     margins include the filter's dynamics.
     """
-    dmc = _linearised_dmc(cascade)
+    if method not in ("fast", "interconnect"):
+        raise ProblemError(f"method: {method!r} is not one of 'fast', 'interconnect'")
+    dmc = _linearised_dmc(
+        cascade, MAX_FAST_SAMPLES if method == "fast" else MAX_LINEARISED_SAMPLES, method
+    )
     params = _loop_arguments(cascade.inner.gains, params)
     if feed_forward is not None:
         feed_forward = boolean("feed_forward", feed_forward)
     n_freq = size("n_freq", n_freq, MAX_FREQUENCIES, "the frequencies evaluated", low=2)
-    if method not in ("fast", "interconnect"):
-        raise ProblemError(f"method: {method!r} is not one of 'fast', 'interconnect'")
     import control  # after the checks: it takes seconds to import
 
     outer = cascade.outer
@@ -388,7 +395,7 @@ def cascade_margins(
     )
 
 
-def _linearised_dmc(cascade: object) -> Any:
+def _linearised_dmc(cascade: object, limit: int, method: str) -> Any:
     """The DMC of a cascade :func:`cascade_margins` can linearise (duck-typed: models sit below
     :mod:`admc.sim`), else admc's error naming ``cascade``."""
     from ..dmc.controller import DMC
@@ -402,10 +409,10 @@ def _linearised_dmc(cascade: object) -> Any:
             f"got {type(cascade).__name__}"
         )
     m = dmc._s_ext.size
-    if m > MAX_LINEARISED_SAMPLES:
+    if m > limit:
         raise ProblemError(
-            f"cascade: its DMC's model has {m} samples; at most {MAX_LINEARISED_SAMPLES} are "
-            "linearised (the limit on a linearised model: the state space is dense in them)"
+            f"cascade: its DMC's model has {m} samples; at most {limit} are linearised by "
+            f"method={method!r} (the limit on a linearised model: it is dense in them)"
         )
     return dmc
 
