@@ -28,6 +28,7 @@ from admc.adaptive.change_supervisor import ChangeSupervisor, ChangeSupervisorCo
 from admc.adaptive.modes import DISTURBANCE, NOMINAL
 from admc.adaptive.physical import FULL_FORCE_RATE, QUIET_SIGMA
 from admc.estimation.effective_mass import EffectiveMassEstimator
+from admc.exceptions import InputTypeError
 from admc.models.pid import PID, PIDGains, tune_altitude_pid
 
 P = QuadrotorParams()
@@ -403,15 +404,23 @@ def test_physical_no_sustained_oscillation(name: str) -> None:
 # --------------------------------------------------------------------------- noise schedule
 
 
-def test_quiet_adaptation_flies_as_the_filtered_dmc_while_the_mass_holds() -> None:
+@pytest.mark.parametrize("filter_pid", [True, False])
+def test_quiet_adaptation_flies_as_the_filtered_dmc_while_the_mass_holds(filter_pid: bool) -> None:
     """Above QUIET_SIGMA a 1 N force (no mass change) leaves the model at m0, so the quiet
     ADMC must apply exactly the thrust of the filtered DMC built by dmc_loop (another code
-    path: no adaptation object at all), sample for sample."""
+    path: no adaptation object at all), sample for sample; ``filter_pid`` reaches the PID
+    in both (it was once dropped by admc_loop)."""
     case = SCENARIOS["disturbance"].with_(noise_std=0.02)
-    admc = admc_loop(variant="physical", sigma_y=0.02)
+    admc = admc_loop(variant="physical", sigma_y=0.02, filter_pid=filter_pid)
     assert admc.adaptation.quiet(0.02)
+    assert admc.filter_pid is filter_pid
     a = simulate(Quadrotor(), admc, case, seed=3)
-    b = simulate(Quadrotor(), dmc_loop(sigma_y=0.02, alpha=0.7), case, seed=3)
+    dmc = dmc_loop(sigma_y=0.02, alpha=0.7, filter_pid=filter_pid)
+    b = simulate(Quadrotor(), dmc, case, seed=3)
+    other = simulate(
+        Quadrotor(), dmc_loop(sigma_y=0.02, alpha=0.7, filter_pid=not filter_pid), case, seed=3
+    )
+    assert np.max(np.abs(other.thrust - b.thrust)) > 1e-3  # the flag changes the loop
     assert admc.adaptation.n_refresh == 0
     assert admc.adaptation.switch_times == []
     np.testing.assert_allclose(a.thrust, b.thrust, rtol=0, atol=1e-12)
@@ -486,3 +495,18 @@ def test_physical_loop_unknown_supervisor_field() -> None:
 def test_a_keyword_the_variant_does_not_take_is_a_problem_error_naming_it(make, key) -> None:
     with pytest.raises(ProblemError, match=rf"^{key}: not a keyword of"):
         make()
+
+
+def test_dmc_loop_filter_options_reach_the_filter_and_bad_ones_are_named() -> None:
+    ctl = dmc_loop(sigma_y=0.02, filter={"rate_noise": 0.5, "force_rate": 0.1})
+    assert (ctl.estimator.rate_noise, ctl.estimator.force_rate) == (0.5, 0.1)
+    admc = admc_loop(variant="physical", sigma_y=0.02, filter={"rate_noise": 0.5})
+    assert admc.estimator.rate_noise == 0.5
+    with pytest.raises(ProblemError, match=r"filter: .*need sigma_y"):
+        dmc_loop(filter={"rate_noise": 0.5})
+    with pytest.raises(InputTypeError, match="filter"):
+        dmc_loop(sigma_y=0.02, filter=[("rate_noise", 0.5)])  # type: ignore[arg-type]
+    with pytest.raises(ProblemError, match="filter"):
+        dmc_loop(sigma_y=0.02, filter={"no_such_option": 1.0})
+    with pytest.raises(ProblemError, match="rate_noise"):
+        dmc_loop(sigma_y=0.02, filter={"rate_noise": -1.0})

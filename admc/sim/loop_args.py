@@ -242,7 +242,18 @@ def check_dmc_loop(args: Mapping[str, Any]) -> None:
     _common(args)
     _n_model(args["n_model"], int(args["p"]), MAX_MODEL_LENGTH, "a model's length")
     boolean("filter_pid", args["filter_pid"])
+    _filter_table(args["filter"])
+    if args["filter"] and args["sigma_y"] is None:
+        raise ProblemError("filter: the filter's options need sigma_y (the declared noise)")
     _keywords(args["dmc_kwargs"], dmc_keywords(), "dmc_loop")
+
+
+def _filter_table(table: Any) -> None:
+    """``filter``: ``None`` or a mapping of :class:`VerticalKalman` options."""
+    if table is not None and not isinstance(table, Mapping):
+        raise InputTypeError(
+            f"filter: expected a mapping of VerticalKalman options, got {type(table).__name__}"
+        )
 
 
 def check_admc_loop(args: Mapping[str, Any]) -> None:
@@ -286,12 +297,7 @@ def check_admc_loop(args: Mapping[str, Any]) -> None:
     for flag in ("filter_pid", "adapt", "always", "feed_forward", "estimate_mass"):
         if flag in extra:
             boolean(flag, extra[flag])
-    for table in ("filter",):
-        if table in extra and extra[table] is not None and not isinstance(extra[table], Mapping):
-            raise InputTypeError(
-                f"{table}: expected a mapping of VerticalKalman options, "
-                f"got {type(extra[table]).__name__}"
-            )
+    _filter_table(extra.get("filter"))
 
 
 def check_pid_loop(args: Mapping[str, Any]) -> None:

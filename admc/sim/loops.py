@@ -10,6 +10,7 @@ integrator with no settled step response.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
@@ -162,6 +163,7 @@ def dmc_loop(
     pid_tuning: dict[str, float] | None = None,
     sigma_y: float | None = None,
     filter_pid: bool = True,
+    filter: Mapping[str, Any] | None = None,
     **dmc_kwargs: Any,
 ) -> Cascade:
     """DMC with a fixed model commanding the altitude PID.
@@ -192,6 +194,10 @@ def dmc_loop(
         :math:`\\hat h` replaces :math:`y` in eq. (19) and, with ``filter_pid`` (default), in the
         PID. The filter's model is the loop's own, so :math:`\\mathbf s^u` is unchanged
         (docs/adaptive.md, "The estimator in the loop").
+    filter
+        Options of that filter (:class:`admc.estimation.vertical.VerticalKalman`: e.g.
+        ``rate_noise``, the loop-transfer-recovery knob, or ``force_rate``); needs
+        ``sigma_y``. :data:`ROBUST_TUNING` uses it.
     """
     loop_args.check_dmc_loop(locals())
     pid = altitude_pid(params, dt, **(pid_tuning or {}))
@@ -215,11 +221,15 @@ def dmc_loop(
         raise _keyword_error(err, "dmc_loop") from err
     if sigma_y is None:
         return Cascade(dmc, pid, name=f"DMC({dmc.solver})")
+    try:
+        estimator = vertical_filter(sigma_y, dt, params, **(filter or {}))
+    except TypeError as err:
+        raise ProblemError(f"filter: {err}") from err
     return Cascade(
         dmc,
         pid,
         name=f"DMC+filter({dmc.solver})",
-        estimator=vertical_filter(sigma_y, dt, params),
+        estimator=estimator,
         filter_pid=filter_pid,
     )
 
@@ -449,7 +459,6 @@ def _physical_loop(
 ) -> Cascade:
     """The ``physical`` ADMC: :func:`dmc_loop` with its filter, and the adaptation."""
     import dataclasses
-    from collections.abc import Mapping
 
     from ..adaptive.change_supervisor import ChangeSupervisorConfig
     from ..adaptive.physical import FULL_FORCE_RATE, PhysicalAdaptation
@@ -463,15 +472,15 @@ def _physical_loop(
             raise ProblemError(f"supervisor.{unknown[0]}: not a field (valid: {sorted(names)})")
         sup = ChangeSupervisorConfig(**sup)
     filter_options = options.pop("filter", None) or {}
-    if not isinstance(filter_options, Mapping):
-        raise ProblemError("filter: expected a mapping of VerticalKalman options")
     adaptation = PhysicalAdaptation(params, dt, supervisor=sup, **options)
     if not adaptation.quiet(float(sigma_y)):  # the full adaptation: a fast force state
         filter_options = {"force_rate": FULL_FORCE_RATE, **filter_options}
     if "rls" in kwargs:
         raise ProblemError("rls: only the 'rls' and 'paper' variants have an estimator")
     try:
-        cascade = dmc_loop(model, dt, params=params, **kwargs)
+        cascade = dmc_loop(
+            model, dt, params=params, sigma_y=sigma_y, filter=filter_options, **kwargs
+        )
     except ProblemError as err:  # a keyword no part of the physical variant takes
         if ": not a keyword of dmc_loop" not in str(err):
             raise
@@ -479,10 +488,6 @@ def _physical_loop(
             f"{str(err).split(':')[0]}: not a keyword of the 'physical' variant (it takes "
             f"dmc_loop's keywords and {', '.join(PHYSICAL_OPTIONS)})"
         ) from err
-    try:
-        cascade.estimator = vertical_filter(sigma_y, dt, params, **filter_options)
-    except TypeError as err:
-        raise ProblemError(f"filter: {err}") from err
     cascade.adaptation = adaptation
     cascade.name = f"ADMC({cascade.outer.solver})"
     return cascade

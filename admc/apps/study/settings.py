@@ -63,13 +63,13 @@ def valid_settings(controller: str) -> dict[str, set[str]]:
         names |= _params(PhysicalAdaptation.__init__, ("params", "dt", "supervisor"))
     names |= set(STUDY_SETTINGS)
     fields: dict[str, set[str]] = {"": names, "pid_tuning": pid_fields, "solver_settings": set()}
+    fields["filter"] = _params(VerticalKalman.__init__, ("params", "dt", "sigma_y"))
     if controller == "admc":
         fields["supervisor"] = (
             {f.name for f in dataclasses.fields(SupervisorConfig)}
             | {f.name for f in dataclasses.fields(ForceSupervisorConfig)}
             | {f.name for f in dataclasses.fields(ChangeSupervisorConfig)}
         )
-        fields["filter"] = _params(VerticalKalman.__init__, ("params", "dt", "sigma_y"))
         fields["rls"] = _params(RLS.__init__, ("n_params", "theta0"))
     return fields
 
