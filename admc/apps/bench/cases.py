@@ -27,7 +27,17 @@ from typing import Any
 import numpy as np
 
 #: The controllers of the benchmark, by name (docs/adaptive.md, "The benchmark").
-CONTROLLERS = ("PID", "PID+filter", "DMC0", "DMC+filter", "ADMC", "ADMC-paper", "oracle")
+CONTROLLERS = (
+    "PID",
+    "PID+filter",
+    "DMC0",
+    "DMC+filter",
+    "ADMC",
+    "ADMC-paper",
+    "oracle",
+    "DMC-robust",
+    "ADMC-robust",
+)
 #: Noise levels (m).
 NOISE_LEVELS = (0.0, 0.01, 0.02)
 #: The declared noise of a filter is the case's, at least this (m).
@@ -108,7 +118,7 @@ class OracleAdaptation:
 
 def make_controller(name: str, noise: float, scenario: Any = None, seed: int | None = None) -> Any:
     """One controller of :data:`CONTROLLERS` for a case at noise ``noise`` (m)."""
-    from ...sim.loops import admc_loop, dmc_loop, pid_loop
+    from ...sim.loops import ROBUST_ADMC, ROBUST_TUNING, admc_loop, dmc_loop, pid_loop
 
     sigma = max(noise, SIGMA_FLOOR)
     if name == "PID":
@@ -121,6 +131,10 @@ def make_controller(name: str, noise: float, scenario: Any = None, seed: int | N
         return dmc_loop(solver="daqp", sigma_y=sigma, alpha=0.7)
     if name == "ADMC":
         return admc_loop(solver="daqp", variant="physical", sigma_y=sigma)
+    if name == "DMC-robust":
+        return dmc_loop(solver="daqp", sigma_y=sigma, **ROBUST_TUNING)
+    if name == "ADMC-robust":
+        return admc_loop(solver="daqp", variant="physical", sigma_y=sigma, **ROBUST_ADMC)
     if name == "ADMC-paper":
         return admc_loop(solver="daqp", variant="paper")
     if name == "oracle":
