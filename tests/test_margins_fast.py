@@ -312,3 +312,24 @@ def test_bench_rows_describe_the_calls_made(monkeypatch: pytest.MonkeyPatch) -> 
     r = rows[0]
     assert 0 < r.median_s <= r.p99_s <= r.max_s and r.cpu_median_s > 0
     assert bench.timing_markdown_row(r).count("|") == bench.TIMING_MARKDOWN_HEAD.count("|") // 2
+
+
+def test_margins_follow_the_gain_scale_an_adaptation_sets() -> None:
+    """The altitude PID's gains are proportional to the mass and the plant is 1/(m s²), so a
+    PID scaled by 1.5 on a vehicle 1.5 times heavier is the nominal loop again (the loop
+    model, and the DMC's, are the same): its margins must be the nominal ones (DMC₀: a
+    filter's force noise is in newtons, so a filtered loop is not mass-invariant). Analysing
+    the unscaled gains instead (the gains an adaptation does not fly) differs by degrees."""
+    from admc import dmc_loop
+
+    heavy = QuadrotorParams(mass=QuadrotorParams().mass * 1.5)
+    nominal = lin.cascade_margins(dmc_loop())
+    scaled = dmc_loop()
+    scaled.inner.set_gain_scale(1.5)
+    got = lin.cascade_margins(scaled, heavy)
+    for brk in ("outer", "sensor"):
+        a, b = getattr(got, brk), getattr(nominal, brk)
+        assert a.phase_margin == pytest.approx(b.phase_margin, abs=1e-6)
+        assert a.gain_margin_db == pytest.approx(b.gain_margin_db, abs=1e-6)
+    unscaled = lin.cascade_margins(dmc_loop(), heavy)
+    assert abs(unscaled.sensor.phase_margin - nominal.sensor.phase_margin) > 1.0

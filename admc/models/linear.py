@@ -367,7 +367,7 @@ def cascade_margins(
     import control  # after the checks: it takes seconds to import
 
     outer = cascade.outer
-    gains = cascade.inner.gains
+    gains = _flown_gains(cascade.inner)
     dt = gains.dt
     observer = getattr(outer, "observer", None)
     feed_forward, mode_alpha = _analysed_mode(outer, observer, feed_forward)
@@ -393,6 +393,18 @@ def cascade_margins(
         sensor=_margins(loops["sensor"], dt, n_freq),
         spectral_radius=_spectral_radius(closed),
     )
+
+
+def _flown_gains(pid: Any) -> PIDGains:
+    r"""The gains the PID flies with: its :class:`PIDGains` times its ``gain_scale`` (an
+    adaptation's :meth:`admc.models.pid.PID.set_gain_scale`, e.g. :math:`\hat m / m`)."""
+    import dataclasses
+
+    gains: PIDGains = pid.gains
+    scale = float(getattr(pid, "gain_scale", 1.0))
+    if scale == 1.0:
+        return gains
+    return dataclasses.replace(gains, kp=gains.kp * scale, ki=gains.ki * scale, kd=gains.kd * scale)
 
 
 def _linearised_dmc(cascade: object, limit: int, method: str) -> Any:
