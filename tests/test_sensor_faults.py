@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from admc import (
+    ROBUST_ADMC,
+    ROBUST_TUNING,
     SCENARIOS,
     ProblemError,
     Quadrotor,
@@ -131,16 +133,21 @@ def test_filter_reduces_iae_at_hover_with_noise(seed: int) -> None:
     assert _iae(filtered) < _iae(raw)
 
 
+_FILTERED_LOOPS = {
+    "dmc+filter": lambda: dmc_loop(sigma_y=0.02),
+    "physical": lambda: admc_loop(variant="physical"),
+    # the PID on the raw altimeter: a rejected sample must not reach it either
+    "dmc-robust": lambda: dmc_loop(sigma_y=0.02, **ROBUST_TUNING),
+    "admc-robust": lambda: admc_loop(sigma_y=0.02, **ROBUST_ADMC),
+}
+
+
 @pytest.mark.parametrize("noise", [0.0, 0.02])
-@pytest.mark.parametrize("loop", ["dmc+filter", "physical"])
+@pytest.mark.parametrize("loop", list(_FILTERED_LOOPS))
 def test_a_1e6_spike_moves_the_altitude_by_less_than_5_cm(loop: str, noise: float) -> None:
     """SCENARIOS["spike"] (one reading 1e6 m off at 5 s) against the same run without the
     spike (same seed, same noise): the true altitudes differ by less than 5 cm."""
-    make = (
-        (lambda: dmc_loop(sigma_y=0.02))
-        if loop == "dmc+filter"
-        else (lambda: admc_loop(variant="physical"))
-    )
+    make = _FILTERED_LOOPS[loop]
     sc = SCENARIOS["spike"].with_(noise_std=noise, t_end=10.0)
     spiked = simulate(Quadrotor(), make(), sc, seed=6)
     clean = simulate(Quadrotor(), make(), sc.with_(sensor_fault="none"), seed=6)
@@ -161,8 +168,8 @@ def test_stuck_sensor_no_worse_than_the_pid(seed: int) -> None:
         return float(np.abs(tr.altitude[after] - tr.setpoint[after]).max())
 
     reference = peak(pid_loop())
-    assert peak(admc_loop(variant="physical")) <= reference
-    assert peak(dmc_loop(sigma_y=0.02)) <= reference
+    for make in _FILTERED_LOOPS.values():
+        assert peak(make()) <= reference
 
 
 # --------------------------------------------------------------------------- margins

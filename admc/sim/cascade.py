@@ -11,7 +11,8 @@ One sample of :meth:`Cascade.step` (docs/architecture.md draws it):
 3. the outer controller computes the altitude command from :math:`\hat h` (eq. 19's
    correction :math:`\hat h(k) - f(k|k)`) — or from :math:`y` without an estimator;
 4. the PID computes the thrust from the command and :math:`\hat h` (``filter_pid``) or
-   :math:`y`.
+   :math:`y` — :math:`\hat h` whenever the filter rejected the sample (:attr:`faulty`), so a
+   spike or a frozen reading never reaches it.
 
 The applied thrust comes back through :meth:`Cascade.record_applied`, to the PID's
 anti-windup, the estimator's prediction and the outer controller's thrust rows. Without an
@@ -118,7 +119,9 @@ class Cascade:
             self.n_faults += 1
         if adaptation is not None:
             adaptation.update(est, self.inner)
-        y_pid = h if self.filter_pid else y
+        # the PID on the raw sensor (filter_pid=False) still never sees a rejected sample:
+        # while the filter flags one (invalid, stuck, outlier) it flies on the prediction
+        y_pid = h if self.filter_pid or faulty else y
         if self.outer is None:
             return self.inner.step(y_pid, setpoint)
         command = self.outer.step(h, setpoint)
