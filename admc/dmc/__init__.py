@@ -6,3 +6,5 @@ repredict (``free_response``) and constructor checks (``construct``), the bounde
 Imports only :mod:`solvers` and admc's foundation (:mod:`admc.exceptions`,
 :mod:`admc._validate`); docs/architecture.md draws the layers.
 """
+
+from . import c_engine as _c_engine  # noqa: F401 - registers DMC(engine="c")

@@ -38,6 +38,9 @@ __all__ = ["DMC", "FALLBACKS", "ITERATE_TOL", "MAX_MAGNITUDE", "PreparedModel"]
 #: Measurements and set-points at or beyond this magnitude (or NaN) are not acted on: the input
 #: is held and :attr:`DMC.n_invalid` counts them. Below it no step can overflow float64.
 MAX_MAGNITUDE = 1e100
+#: ``engine=`` names besides ``"python"`` -> the :class:`DMC` subclass that runs them
+#: (``"c"``: :class:`admc.dmc.c_engine.CDMC`, registered when :mod:`admc.dmc` is imported).
+ENGINES: dict[str, type] = {}
 
 
 class DMC(ModelSwap, KnownInputs):
@@ -94,6 +97,15 @@ class DMC(ModelSwap, KnownInputs):
     non-finite ``y`` or ``setpoint`` holds the input and is counted in :attr:`n_invalid`.
     """
 
+    engine = "python"
+
+    def __new__(cls, *args: Any, engine: str = "python", **kwargs: Any) -> DMC:
+        if engine == "python" or cls is not DMC:
+            return super().__new__(cls)
+        if not isinstance(engine, str) or engine not in ENGINES:
+            raise ProblemError(f"engine: expected 'python' or 'c', got {engine!r}")
+        return super().__new__(ENGINES[engine])
+
     def __init__(
         self,
         step_response: np.ndarray,
@@ -112,6 +124,7 @@ class DMC(ModelSwap, KnownInputs):
         z0: float = 0.0,
         disturbance_response: np.ndarray | None = None,
         disturbance_output_response: np.ndarray | None = None,
+        engine: str = "python",
     ) -> None:
         args = check_arguments(
             step_response,

@@ -1,0 +1,350 @@
+"""The ctypes binding of the compiled controller: :class:`CDMCStep` and :class:`CCascadeStep`.
+
+Knows only arrays and numbers (the controllers above this layer hand their configuration
+over as a :class:`DMCData`, :class:`PIDData`, :class:`KalmanData`); one object owns one C
+controller whose memory Python allocates (a ctypes array): the C code allocates nothing.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import ProblemError
+from .build import Sizes
+
+_D = ctypes.POINTER(ctypes.c_double)
+#: Field order of ``admc_dmc_offsets``.
+_FIELDS = (
+    "u_prev",
+    "n_steps",
+    "n_solves",
+    "n_fast_path",
+    "n_fallbacks",
+    "n_invalid",
+    "last_status",
+    "last_exitflag",
+    "last_fallback",
+    "last_fast_path",
+    "last_iterations",
+    "y0",
+    "plan",
+    "d",
+    "arena_used",
+    "arena_failed",
+    "model_ok",
+    "started",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class DMCData:
+    """Everything ``admc_dmc_configure`` loads (float64 arrays, row-major).
+
+    ``flags``: bounded | fast_path<<1 | has_aux<<2 | aux_rate<<3 | has_sd<<4 | has_sdz<<5 |
+    prefix<<6; ``scal`` and ``daqp`` as documented in ``admc_dmc.h``.
+    """
+
+    sizes: Sizes
+    flags: int
+    scal: np.ndarray
+    daqp: np.ndarray
+    A: np.ndarray
+    g: np.ndarray | None
+    sd: np.ndarray | None
+    sdz: np.ndarray | None
+    s_ext: np.ndarray
+    H: np.ndarray
+    neg_Gt: np.ndarray
+    P: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PIDData:
+    """``admc_pid_configure``'s 12 numbers (``admc_cascade.h``)."""
+
+    gains: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class KalmanData:
+    """``admc_kalman_configure``'s 27 numbers (``admc_cascade.h``)."""
+
+    values: np.ndarray
+
+
+@lru_cache(maxsize=64)
+def load(path: Path) -> ctypes.CDLL:
+    """The library at ``path`` with its prototypes declared."""
+    lib = ctypes.CDLL(str(path))
+    v, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    protos: dict[str, tuple[object, list[object]]] = {
+        "admc_dmc_size": (ctypes.c_size_t, []),
+        "admc_cascade_size": (ctypes.c_size_t, []),
+        "admc_dmc_sizes": (i, [ctypes.POINTER(ctypes.c_int), i]),
+        "admc_dmc_offsets": (i, [ctypes.POINTER(ctypes.c_long), i]),
+        "admc_dmc_configure": (i, [v, i, _D, _D, _D, _D, _D, _D, _D, _D, _D, _D, _D, _D]),
+        "admc_dmc_set_model": (i, [v, _D, _D, _D, _D, i]),
+        "admc_dmc_reset": (None, [v, i, d, d]),
+        "admc_dmc_step": (d, [v, d, _D, i]),
+        "admc_dmc_feed_forward": (None, [v, d]),
+        "admc_dmc_record_output": (None, [v, d]),
+        "admc_dmc_record_applied": (None, [v, d]),
+        "admc_dmc_add_known_input": (None, [v, d]),
+        "admc_dmc_set_alpha": (None, [v, d]),
+        "admc_pid_configure": (None, [v, _D]),
+        "admc_pid_reset": (None, [v]),
+        "admc_pid_step": (d, [v, d, d]),
+        "admc_pid_record_applied": (None, [v, d]),
+        "admc_kalman_configure": (None, [v, _D]),
+        "admc_kalman_reset": (None, [v, i, d]),
+        "admc_kalman_update": (d, [v, d]),
+        "admc_kalman_record_applied": (None, [v, d]),
+        "admc_cascade_configure": (None, [v, i, i, i]),
+        "admc_cascade_step": (d, [v, d, _D, i]),
+        "admc_cascade_record_applied": (None, [v, d]),
+    }
+    for name, (res, args) in protos.items():
+        f = getattr(lib, name)
+        f.restype = res
+        f.argtypes = args
+    return lib
+
+
+def _ptr(a: np.ndarray | None) -> object:
+    if a is None:
+        return None
+    return a.ctypes.data_as(_D)
+
+
+def _c(a: np.ndarray | None) -> np.ndarray | None:
+    return None if a is None else np.ascontiguousarray(a, dtype=np.float64)
+
+
+class _Memory:
+    """8-byte aligned memory owned by Python for one C object."""
+
+    def __init__(self, nbytes: int) -> None:
+        self.buf = (ctypes.c_double * (nbytes // 8 + 2))()
+        self.addr = ctypes.addressof(self.buf)
+
+
+class CDMCStep:
+    """One C DMC (``admc_dmc``) in memory owned by this object.
+
+    Parameters
+    ----------
+    path
+        The compiled library (:func:`admc.codegen.build.library`).
+    data
+        The configuration and the prepared model.
+    base
+        The address of the ``admc_dmc`` inside a larger C object (a cascade), or ``None`` to
+        allocate a stand-alone one.
+    """
+
+    def __init__(self, path: Path, data: DMCData, base: int | None = None, keep: object = None):
+        lib = load(path)
+        self.lib = lib
+        self.sizes = data.sizes
+        got = (ctypes.c_int * 7)()
+        lib.admc_dmc_sizes(got, 7)
+        want = (data.sizes.p, data.sizes.c, data.sizes.m, data.sizes.nz, data.sizes.hz)
+        if tuple(got[:5]) != want or got[5] != data.sizes.nrows:
+            raise ProblemError(f"engine: library built for sizes {tuple(got)}, need {want}")
+        if base is None:
+            self._mem: object = _Memory(int(lib.admc_dmc_size()))
+            base = self._mem.addr
+        else:
+            self._mem = keep
+        self.addr = base
+        self._data = data  # keeps the configuration arrays alive for the call below
+        arrays = [
+            _c(a)
+            for a in (
+                *(data.scal, data.daqp, data.A, data.g, data.sd, data.sdz, data.s_ext),
+                *(data.H, data.neg_Gt, data.P, data.lower, data.upper),
+            )
+        ]
+        self.setup_flag = int(lib.admc_dmc_configure(base, data.flags, *map(_ptr, arrays)))
+        off = (ctypes.c_long * len(_FIELDS))()
+        lib.admc_dmc_offsets(off, len(_FIELDS))
+        o = dict(zip(_FIELDS, off, strict=True))
+        self._u_prev = ctypes.c_double.from_address(base + o["u_prev"])
+        self._d = ctypes.c_double.from_address(base + o["d"])
+        self._longs = {
+            k: ctypes.c_long.from_address(base + o[k])
+            for k in ("n_steps", "n_solves", "n_fast_path", "n_fallbacks", "n_invalid")
+        }
+        self._ints = {
+            k: ctypes.c_int.from_address(base + o[k])
+            for k in (
+                "last_status",
+                "last_exitflag",
+                "last_fallback",
+                "last_fast_path",
+                "last_iterations",
+                "model_ok",
+                "started",
+            )
+        }
+        self._arena = (
+            ctypes.c_size_t.from_address(base + o["arena_used"]),
+            ctypes.c_size_t.from_address(base + o["arena_failed"]),
+        )
+        m, c, p = data.sizes.m, data.sizes.c, data.sizes.p
+        self.y0 = np.ctypeslib.as_array((ctypes.c_double * m).from_address(base + o["y0"]))
+        self.plan_view = np.ctypeslib.as_array((ctypes.c_double * c).from_address(base + o["plan"]))
+        self._sp1 = (ctypes.c_double * 1)()
+        self._spp = (ctypes.c_double * p)()
+        self._spp_view = np.ctypeslib.as_array(self._spp)
+        self._step = lib.admc_dmc_step
+        self.p = p
+
+    # -- the per-sample calls ----------------------------------------------------------------
+    def step(self, y: float, setpoint: object) -> float:
+        """``admc_dmc_step``: a scalar or ``p`` set-points (checked as :meth:`admc.DMC.step`)."""
+        sp = self.setpoint(setpoint)
+        if sp is None:
+            return float(self._step(self.addr, y, self._sp1, 1))
+        return float(self._step(self.addr, y, self._spp, self.p))
+
+    def setpoint(self, setpoint: object) -> int | None:
+        """Put ``setpoint`` into the call buffers: ``None`` for a scalar, else ``p``."""
+        tp = type(setpoint)
+        if tp is float or tp is int or tp is np.float64 or tp is bool or tp is np.float32:
+            self._sp1[0] = float(setpoint)  # type: ignore[arg-type]
+            return None
+        arr = np.asarray(setpoint, dtype=np.float64)
+        if arr.ndim == 0:
+            self._sp1[0] = float(arr)
+            return None
+        if arr.shape != (self.p,):
+            raise ProblemError(f"setpoint: expected a scalar or shape ({self.p},), got {arr.shape}")
+        self._spp_view[:] = arr
+        return self.p
+
+    def reset(self, y: float | None, u: float) -> None:
+        """``admc_dmc_reset``."""
+        self.lib.admc_dmc_reset(self.addr, 0 if y is None else 1, 0.0 if y is None else y, u)
+
+    def set_model(
+        self, s_ext: np.ndarray, H: np.ndarray, neg_Gt: np.ndarray, P: np.ndarray, repredict: bool
+    ) -> int:
+        """``admc_dmc_set_model``: DAQP's flag for the Hessian update (< 0: refused)."""
+        arrays = [_c(a) for a in (s_ext, H, neg_Gt, P)]
+        return int(self.lib.admc_dmc_set_model(self.addr, *map(_ptr, arrays), int(repredict)))
+
+    def feed_forward(self, d: float) -> None:
+        self.lib.admc_dmc_feed_forward(self.addr, d)
+
+    def record_output(self, z: float) -> None:
+        self.lib.admc_dmc_record_output(self.addr, z)
+
+    def record_applied(self, u: float) -> None:
+        self.lib.admc_dmc_record_applied(self.addr, u)
+
+    def add_known_input(self, delta: float) -> None:
+        self.lib.admc_dmc_add_known_input(self.addr, delta)
+
+    def set_alpha(self, alpha: float) -> None:
+        self.lib.admc_dmc_set_alpha(self.addr, alpha)
+
+    # -- state ---------------------------------------------------------------------------------
+    @property
+    def u_prev(self) -> float:
+        return float(self._u_prev.value)
+
+    @property
+    def disturbance(self) -> float:
+        return float(self._d.value)
+
+    def count(self, name: str) -> int:
+        """One of ``n_steps``, ``n_solves``, ``n_fast_path``, ``n_fallbacks``, ``n_invalid``."""
+        return int(self._longs[name].value)
+
+    def flag(self, name: str) -> int:
+        """``last_status``, ``last_exitflag``, ``last_fallback``, ``last_fast_path``,
+        ``last_iterations``, ``model_ok``, ``started``."""
+        return int(self._ints[name].value)
+
+    @property
+    def arena(self) -> tuple[int, int]:
+        """DAQP's static arena: bytes in use and requests that did not fit."""
+        return int(self._arena[0].value), int(self._arena[1].value)
+
+
+class CCascadeStep:
+    """One C cascade (``admc_cascade``): the DMC, the PID and the Kalman filter in one object.
+
+    Parameters
+    ----------
+    path
+        The compiled library.
+    dmc, pid, kalman
+        The parts' data; ``dmc`` and ``kalman`` may be ``None`` (no outer controller, the raw
+        sensor).
+    filter_pid
+        The PID acts on the estimate (as :class:`admc.sim.cascade.Cascade`).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        dmc: DMCData | None,
+        pid: PIDData,
+        kalman: KalmanData | None,
+        filter_pid: bool,
+    ) -> None:
+        lib = load(path)
+        self.lib = lib
+        self._mem = _Memory(int(lib.admc_cascade_size()))
+        base = self._mem.addr
+        self.addr = base
+        # admc_cascade = {admc_dmc dmc; admc_pid pid; admc_kalman kf; ...}: the parts'
+        # addresses from the C struct (offsets are not assumed)
+        self.dmc: CDMCStep | None = None
+        if dmc is not None:
+            self.dmc = CDMCStep(path, dmc, base, self._mem)
+        self._pid_addr = _field_addr(lib, base, "pid")
+        self._kf_addr = _field_addr(lib, base, "kf")
+        self._gains = _c(pid.gains)
+        lib.admc_pid_configure(self._pid_addr, _ptr(self._gains))
+        if kalman is not None:
+            self._kv = _c(kalman.values)
+            lib.admc_kalman_configure(self._kf_addr, _ptr(self._kv))
+        lib.admc_cascade_configure(base, int(dmc is not None), int(kalman is not None), filter_pid)
+        self._step = lib.admc_cascade_step
+        self._record = lib.admc_cascade_record_applied
+
+    def step(self, y: float, setpoint: object) -> float:
+        """``admc_cascade_step``."""
+        dmc = self.dmc
+        if dmc is None:
+            buf = (ctypes.c_double * 1)(float(setpoint))  # type: ignore[arg-type]
+            return float(self._step(self.addr, y, buf, 1))
+        if dmc.setpoint(setpoint) is None:
+            return float(self._step(self.addr, y, dmc._sp1, 1))
+        return float(self._step(self.addr, y, dmc._spp, dmc.p))
+
+    def record_applied(self, thrust: float) -> None:
+        """``admc_cascade_record_applied``."""
+        self._record(self.addr, thrust)
+
+
+def _field_addr(lib: ctypes.CDLL, base: int, name: str) -> int:
+    """The address of a part of an ``admc_cascade``: ``admc_cascade_parts`` gives offsets."""
+    f = lib.admc_cascade_parts
+    f.restype = ctypes.c_long
+    f.argtypes = [ctypes.c_int]
+    return base + int(f(_PARTS[name]))
+
+
+#: ``admc_cascade_parts``' numbering.
+_PARTS = {"pid": 0, "kf": 1, "n_faults": 2, "last_command": 3, "x": 4, "fault": 5}
