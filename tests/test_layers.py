@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("qp layer", ("solvers",)),
     ("foundation", ("admc.exceptions", "admc._validate")),
+    ("generated C", ("admc.codegen",)),
     ("dmc core", ("admc.dmc",)),
     ("models", ("admc.models",)),
     ("estimation", ("admc.estimation",)),
