@@ -247,3 +247,88 @@ def test_sizes_above_the_limits_and_bad_engines_are_refused() -> None:
     with pytest.raises(ProblemError, match=r"^engine: "):
         DMC(np.linspace(0.1, 1, 30), 6, 3, 0.1, engine="fortran")
     assert issubclass(ExportError, ProblemError) and issubclass(ExportError, ValueError)
+
+
+# -- the whole cascade in C (estimator + DMC + PID): admc.sim.c_cascade ---------------------------
+
+
+class CascadeLockstep:
+    """The Python cascade flies; the C cascade gets the same measurements and thrusts."""
+
+    def __init__(self, py: Any, c: Any) -> None:
+        self.py, self.c = py, c
+        self.p = getattr(py, "p", None)
+        self.worst = 0.0
+        self.scale = 1.0
+        self.mismatch: list[tuple[str, str]] = []
+
+    def step(self, y: float, setpoint: Any) -> float:
+        if math.isfinite(y):
+            self.scale = max(self.scale, abs(y))
+        a = self.py.step(y, setpoint)
+        b = self.c.step(y, setpoint)
+        self.worst = max(self.worst, abs(a - b) / self.scale)
+        if hasattr(self.py, "last_command"):
+            cmd_a, cmd_b = self.py.last_command, self.c.last_command
+            if not (math.isnan(cmd_a) and math.isnan(cmd_b)):
+                self.worst = max(self.worst, abs(cmd_a - cmd_b) / self.scale)
+            sa, sb = str(self.py.last_status), str(self.c.last_status)
+            fa = self.py.trace_fields() if self.py.estimator is not None else {}
+            fb = self.c.trace_fields() if self.c.trace_fields is not None else {}
+            if sa != sb or fa.get("sensor_fault") != fb.get("sensor_fault"):
+                self.mismatch.append((sa, sb))
+        return a
+
+    def record_applied(self, thrust: float) -> None:
+        self.py.record_applied(thrust)
+        self.c.record_applied(thrust)
+
+
+@needs_cc
+@pytest.mark.parametrize("sigma_y", [None, 0.02], ids=["DMC0", "DMC+filter"])
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_c_cascade_equals_python_cascade_on_every_shipped_case(
+    name: str, sigma_y: float | None
+) -> None:
+    from admc.sim.c_cascade import compile_cascade
+
+    c = compile_cascade(dmc_loop(sigma_y=sigma_y))
+    assert c is not None
+    lock = CascadeLockstep(dmc_loop(sigma_y=sigma_y), c)
+    simulate(Quadrotor(), lock, SCENARIOS[name], seed=11)
+    assert lock.worst <= TOL, name
+    assert lock.mismatch == []
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["step", "sensor", "pid"])
+def test_simulate_with_engine_c_gives_the_python_trace(name: str) -> None:
+    """Closed loop, each engine flying its own plant: the traces agree to rounding (the
+    1e-13 differences of one sample propagate through the plant, stay that small)."""
+    from admc.sim.loops import pid_loop
+
+    scenario = SCENARIOS["dropout" if name == "sensor" else "payload80"]
+    make = (lambda: pid_loop()) if name == "pid" else (lambda: dmc_loop(sigma_y=0.02))
+    a = simulate(Quadrotor(), make(), scenario, seed=2)
+    b = simulate(Quadrotor(), make(), scenario, seed=2, engine="c")
+    np.testing.assert_allclose(b.thrust, a.thrust, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.altitude, a.altitude, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.command, a.command, rtol=0, atol=1e-9)
+    assert a.status == b.status and a.controller == b.controller
+    assert set(a.extra) == set(b.extra)
+    for key in a.extra:
+        if a.extra[key].dtype.kind == "f":
+            np.testing.assert_allclose(b.extra[key], a.extra[key], rtol=0, atol=1e-8)
+        else:
+            assert (a.extra[key] == b.extra[key]).all()
+
+
+def test_what_has_no_c_path_is_refused_before_the_run() -> None:
+    from admc.sim.loops import admc_loop
+
+    with pytest.raises(ExportError, match=r"^adaptation: "):
+        simulate(Quadrotor(), admc_loop(), SCENARIOS["step"], engine="c")
+    with pytest.raises(ExportError, match=r"^solver: "):
+        simulate(Quadrotor(), dmc_loop(solver="osqp"), SCENARIOS["step"], engine="c")
+    with pytest.raises(ProblemError, match=r"^engine: "):
+        simulate(Quadrotor(), dmc_loop(), SCENARIOS["step"], engine="fortran")  # type: ignore[arg-type]

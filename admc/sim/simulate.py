@@ -30,6 +30,7 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     preview: bool | None = None,
     deadline: Literal["flag", "hold"] = "flag",
     name: str | None = None,
+    engine: Literal["python", "c"] = "python",
 ) -> Trace:
     """Run ``controller`` against ``plant`` through ``scenario`` and record everything.
 
@@ -68,6 +69,13 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
         the plant keep, for a late sample, the command computed at the sample before (as a
         real-time loop whose output register still holds the last value); the late command
         itself is superseded by the next sample's unless that one is late too.
+    engine
+        ``"python"`` (default) steps ``controller`` itself; ``"c"`` runs a fresh copy of its
+        configuration as one compiled call per sample (:func:`admc.sim.c_cascade.compile_cascade`:
+        a :class:`Cascade` of a DAQP DMC, the PID and the Kalman filter, or a PID; equal to
+        the Python step to rounding, docs/codegen.md); the object passed is then not stepped.
+        A part with no C path raises :class:`admc.codegen.exceptions.ExportError` before the
+        run; without a C compiler one warning line says so and the Python controller runs.
 
     Notes
     -----
@@ -77,6 +85,13 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     Reference counting still frees every per-sample object.
     """
     dt, n, preview = _checked(plant, controller, scenario, dt, t_end, seed, preview, deadline, name)
+    choice("engine", engine, ("python", "c"))
+    if engine == "c":
+        from .c_cascade import compile_cascade
+
+        compiled = compile_cascade(controller)  # ExportError before the run
+        if compiled is not None:
+            controller = compiled
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
     gust_rng = np.random.default_rng(seeds.spawn(1)[0])
@@ -115,6 +130,8 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     hold = deadline == "hold"
     thrust_prev = plant.last_thrust
     mass, eta = plant.mass, plant.thrust_efficiency
+    block_start = block_end = 0
+    block = np.empty((0, 0))
     # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
     # its pauses (up to milliseconds once the trace holds many objects) are not the
     # controller's compute time; reference counting frees everything meanwhile
@@ -142,8 +159,10 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
             reading[k] = y
             sp: Any = setpoint[k]
             if horizon:
-                tk = times[k]
-                sp = np.array([scenario.setpoint(tk + i * dt) for i in range(1, horizon + 1)])
+                if k >= block_end:
+                    block_start, block_end = k, min(n, k + _PREVIEW_BLOCK)
+                    block = _preview(scenario, t[block_start:block_end], dt, horizon)
+                sp = block[k - block_start]
             t0 = clock()
             thrust = float(control_step(y, sp))
             elapsed = clock() - t0
@@ -192,6 +211,23 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
         info={"seed": seed, "preview": preview, "deadline": deadline, "scenario": scenario},
         **cols,
     )
+
+
+#: Samples whose set-point preview :func:`_preview` computes at once.
+_PREVIEW_BLOCK = 2048
+
+
+def _preview(scenario: Scenario, t: np.ndarray, dt: float, horizon: int) -> np.ndarray:
+    """``scenario.setpoint(t[k] + i * dt)`` for ``i = 1 … horizon``, one row per sample.
+
+    The times are the same floats the loop used to form one by one (``t[k] + i * dt``: the
+    same two roundings elementwise), and the set-point is asked once per distinct time (most
+    are shared by neighbouring rows), so the rows are bitwise the arrays built per sample.
+    """
+    times = t[:, None] + (np.arange(1, horizon + 1) * dt)[None, :]
+    distinct, where = np.unique(times, return_inverse=True)
+    values = np.array([scenario.setpoint(v) for v in distinct.tolist()], dtype=np.float64)
+    return values[where.reshape(times.shape)]
 
 
 def _checked(
