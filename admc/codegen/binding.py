@@ -11,6 +11,7 @@ import ctypes
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -206,12 +207,14 @@ class CDMCStep:
         self._spp_view = np.ctypeslib.as_array(self._spp)
         self._step = lib.admc_dmc_step
         self.p = p
+        self.step = _fast_step(self, self._step, base)  # type: ignore[method-assign]
 
     # -- the per-sample calls ----------------------------------------------------------------
     def step(self, y: float, setpoint: object) -> float:
-        """``admc_dmc_step``: a scalar or ``p`` set-points (checked as :meth:`admc.DMC.step`)."""
-        sp = self.setpoint(setpoint)
-        if sp is None:
+        """``admc_dmc_step``: a scalar or ``p`` set-points (checked as :meth:`admc.DMC.step`).
+
+        Replaced per object by :func:`_fast_step` (the same, with its lookups bound)."""
+        if self.setpoint(setpoint) is None:
             return float(self._step(self.addr, y, self._sp1, 1))
         return float(self._step(self.addr, y, self._spp, self.p))
 
@@ -322,20 +325,46 @@ class CCascadeStep:
         lib.admc_cascade_configure(base, int(dmc is not None), int(kalman is not None), filter_pid)
         self._step = lib.admc_cascade_step
         self._record = lib.admc_cascade_record_applied
+        if self.dmc is not None:
+            self.step = _fast_step(self.dmc, self._step, base)  # type: ignore[method-assign]
+        record, addr = self._record, base
+
+        def record_applied(thrust: float) -> None:
+            record(addr, thrust)
+
+        self.record_applied = record_applied  # type: ignore[method-assign]
 
     def step(self, y: float, setpoint: object) -> float:
-        """``admc_cascade_step``."""
-        dmc = self.dmc
-        if dmc is None:
-            buf = (ctypes.c_double * 1)(float(setpoint))  # type: ignore[arg-type]
-            return float(self._step(self.addr, y, buf, 1))
-        if dmc.setpoint(setpoint) is None:
-            return float(self._step(self.addr, y, dmc._sp1, 1))
-        return float(self._step(self.addr, y, dmc._spp, dmc.p))
+        """``admc_cascade_step`` (a cascade with a DMC binds :func:`_fast_step` instead)."""
+        buf = (ctypes.c_double * 1)(float(setpoint))  # type: ignore[arg-type]
+        return float(self._step(self.addr, y, buf, 1))
 
     def record_applied(self, thrust: float) -> None:
         """``admc_cascade_record_applied``."""
         self._record(self.addr, thrust)
+
+
+def _fast_step(dmc: CDMCStep, fn: Any, addr: int) -> Any:
+    """``step(y, setpoint)`` calling ``fn(addr, y, setpoint buffer, n)`` with every lookup
+    bound: a float64 array of the horizon's shape and a float take the short paths."""
+    sp1, spp, view, p = dmc._sp1, dmc._spp, dmc._spp_view, dmc.p
+    shape = (p,)
+    ndarray = np.ndarray
+    slow = dmc.setpoint
+
+    def step(y: float, setpoint: Any) -> float:
+        tp = type(setpoint)
+        if tp is ndarray and setpoint.shape == shape:
+            view[:] = setpoint
+            return fn(addr, y, spp, p)
+        if tp is float:
+            sp1[0] = setpoint
+            return fn(addr, y, sp1, 1)
+        if slow(setpoint) is None:
+            return fn(addr, y, sp1, 1)
+        return fn(addr, y, spp, p)
+
+    return step
 
 
 def _field_addr(lib: ctypes.CDLL, base: int, name: str) -> int:

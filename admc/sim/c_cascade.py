@@ -33,6 +33,8 @@ _DAQP_STATUS = {
     -3: "dual_infeasible",
 }
 _DAQP_STATUS |= {-4: "max_iter", -7: "time_limit"}
+_FALLBACK_TEXT = tuple(f"fallback:{name}" for name in _FALLBACK_NAMES)
+_STATUS_TEXT = ("reset", "optimal", "invalid_input", "error")
 
 
 def pid_data(pid: PID) -> PIDData:
@@ -124,6 +126,11 @@ class CCascade:
         )
         self._fault = ctypes.c_int.from_address(_field_addr(lib, base, "fault"))
         self._has_kf = has_kf
+        d = step.dmc
+        self._flags = None
+        if d is not None:
+            names = ("last_fallback", "last_fast_path", "last_status", "last_exitflag")
+            self._flags = tuple(d._ints[k] for k in names)
         if not has_kf:
             self.trace_fields = None  # type: ignore[assignment]
 
@@ -148,18 +155,16 @@ class CCascade:
     @property
     def last_status(self) -> str:
         """As :attr:`admc.sim.cascade.Cascade.last_status`."""
-        d = self._c.dmc
-        if d is None:
+        if self._flags is None:
             return "ok"
-        fb = d.flag("last_fallback")
-        if fb:
-            return f"fallback:{_FALLBACK_NAMES[fb]}"
-        if d.flag("last_fast_path"):
+        fb, fast, code, exitflag = self._flags
+        if fb.value:
+            return _FALLBACK_TEXT[fb.value]
+        if fast.value:
             return "fast_path"
-        code = d.flag("last_status")
-        if code == 4:
-            return _DAQP_STATUS.get(d.flag("last_exitflag"), "error")
-        return ("reset", "optimal", "invalid_input", "error")[code]
+        if code.value == 4:
+            return _DAQP_STATUS.get(exitflag.value, "error")
+        return _STATUS_TEXT[code.value]
 
     def trace_fields(self) -> dict[str, Any]:
         """As :meth:`admc.sim.cascade.Cascade.trace_fields` (the estimator's columns)."""

@@ -1,0 +1,243 @@
+"""``admc bench codegen``: the generated C step against the Python step (docs/codegen.md).
+
+Three measurements, each Python against C:
+
+- :func:`step_timing`: ``DMC.step`` of the default cascade (``dmc_loop()``: p = 20, c = 5,
+  the loop model, thrust rows, DAQP) in closed loop on the plant, every call timed with
+  ``perf_counter_ns`` around the call (so the C figure includes the ctypes binding);
+- :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``
+  and ``engine="c"`` interleaved;
+- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StepTiming:
+    """Per-call times of ``DMC.step`` (µs) over ``steps`` closed-loop samples."""
+
+    engine: str
+    scenario: str
+    steps: int
+    median_us: float
+    p99_us: float
+    p9999_us: float
+    max_us: float
+    qp_share: float
+
+
+class _Timed:
+    """The cascade's outer DMC with each ``step`` call timed into ``times`` (ns)."""
+
+    def __init__(self, dmc: Any, steps: int) -> None:
+        self._dmc = dmc
+        self.times = np.zeros(steps, dtype=np.int64)
+        self._k = 0
+        self.p = dmc.p
+
+    def step(self, y: float, setpoint: Any) -> float:
+        clock = time.perf_counter_ns
+        inner = self._dmc.step
+        t0 = clock()
+        u = inner(y, setpoint)
+        t1 = clock()
+        k = self._k
+        if k < self.times.size:
+            self.times[k] = t1 - t0
+            self._k = k + 1
+        return float(u)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._dmc, name)
+
+
+def step_timing(
+    engine: str, steps: int = 1_000_000, scenario: str = "noise", dt: float = 0.025
+) -> StepTiming:
+    """``DMC.step`` of ``dmc_loop(engine=engine)`` timed over ``steps`` samples of ``scenario``
+    (stretched to ``steps * dt`` seconds)."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    casc = dmc_loop(dt=dt, engine=engine)
+    dmc = casc.outer
+    timed = _Timed(dmc, steps)
+    casc.outer = timed
+    simulate(Quadrotor(), casc, SCENARIOS[scenario].with_(t_end=steps * dt), dt=dt, seed=1)
+    us = timed.times[: timed._k] * 1e-3
+    return StepTiming(
+        engine,
+        scenario,
+        int(us.size),
+        float(np.median(us)),
+        float(np.percentile(us, 99)),
+        float(np.percentile(us, 99.99)),
+        float(us.max()),
+        dmc.n_solves / max(dmc.n_steps, 1),
+    )
+
+
+@dataclass(frozen=True)
+class SimulateRate:
+    """:func:`admc.simulate` steps/s (median, min, max over ``repeats``) of one loop."""
+
+    loop: str
+    scenario: str
+    engine: str
+    steps: int
+    repeats: int
+    median: float
+    low: float
+    high: float
+
+
+def _loop(which: str) -> Any:
+    from ...sim.loops import dmc_loop
+
+    return dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)
+
+
+def simulate_rates(
+    loops: tuple[str, ...] = ("DMC", "DMC+filter"),
+    scenarios: tuple[str, ...] = ("hover", "disturbance"),
+    repeats: int = 5,
+    t_end: float = 60.0,
+    on_row: Callable[[SimulateRate], None] | None = None,
+) -> list[SimulateRate]:
+    """Steps/s of ``simulate`` at dt = 25 ms, the engines interleaved within each repeat
+    (a fresh controller and plant per run, not timed; the collector off)."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    for which in loops:
+        for case in scenarios:
+            scenario = SCENARIOS[case].with_(t_end=t_end)
+            rates: dict[str, list[float]] = {"python": [], "c": []}
+            n = 0
+            for rep in range(repeats):
+                for engine in ("python", "c"):
+                    controller, plant = _loop(which), Quadrotor()
+                    gc.collect()
+                    gc.disable()
+                    try:
+                        t0 = time.perf_counter()
+                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=engine)
+                        wall = time.perf_counter() - t0
+                    finally:
+                        gc.enable()
+                    n = len(tr)
+                    rates[engine].append(n / wall)
+            for engine, r in rates.items():
+                row = SimulateRate(
+                    which,
+                    case,
+                    engine,
+                    n,
+                    repeats,
+                    float(np.median(r)),
+                    float(np.min(r)),
+                    float(np.max(r)),
+                )
+                rows.append(row)
+                if on_row is not None:
+                    on_row(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class DeadlineRow:
+    """Deadline misses of one loop at ``dt`` over ``steps`` samples."""
+
+    loop: str
+    engine: str
+    dt: float
+    steps: int
+    misses: int
+    median_us: float
+    p99_us: float
+    max_us: float
+
+
+def deadline_misses(
+    loops: tuple[str, ...] = ("DMC", "DMC+filter"),
+    dt: float = 1e-4,
+    steps: int = 60_000,
+    scenario: str = "step",
+) -> list[DeadlineRow]:
+    """``simulate`` at ``dt`` for ``steps`` samples; the samples whose controller time
+    (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    sc = SCENARIOS[scenario].with_(t_end=steps * dt)
+    for which in loops:
+        for engine in ("python", "c"):
+            controller = dmc_loop(dt=dt) if which == "DMC" else dmc_loop(dt=dt, sigma_y=0.02)
+            tr = simulate(Quadrotor(), controller, sc, dt=dt, seed=1, engine=engine)
+            us = tr.compute_time * 1e6
+            rows.append(
+                DeadlineRow(
+                    which,
+                    engine,
+                    dt,
+                    len(tr),
+                    int(np.count_nonzero(tr.deadline_miss)),
+                    float(np.median(us)),
+                    float(np.percentile(us, 99)),
+                    float(us.max()),
+                )
+            )
+    return rows
+
+
+STEP_HEAD = (
+    "| engine | scenario | steps | median µs | p99 µs | p99.99 µs | max µs | QP share |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+RATE_HEAD = (
+    "| loop | scenario | engine | steps | steps/s (median) | min – max |\n|---|---|---|---|---|---|"
+)
+DEADLINE_HEAD = (
+    "| loop | engine | dt | samples | misses | median µs | p99 µs | max µs |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+
+
+def step_row(r: StepTiming) -> str:
+    """One Markdown row of :data:`STEP_HEAD`."""
+    return (
+        f"| {r.engine} | {r.scenario} | {r.steps:,} | {r.median_us:.2f} | {r.p99_us:.2f} | "
+        f"{r.p9999_us:.2f} | {r.max_us:.1f} | {r.qp_share:.0%} |"
+    )
+
+
+def rate_row(r: SimulateRate) -> str:
+    """One Markdown row of :data:`RATE_HEAD`."""
+    return (
+        f"| {r.loop} | {r.scenario} | {r.engine} | {r.steps:,} | {r.median:,.0f} | "
+        f"{r.low:,.0f} – {r.high:,.0f} |"
+    )
+
+
+def deadline_row(r: DeadlineRow) -> str:
+    """One Markdown row of :data:`DEADLINE_HEAD`."""
+    return (
+        f"| {r.loop} | {r.engine} | {r.dt:g} | {r.steps:,} | {r.misses} | {r.median_us:.2f} | "
+        f"{r.p99_us:.2f} | {r.max_us:.1f} |"
+    )
