@@ -106,7 +106,7 @@ def arena_bytes(n: int, m: int) -> int:
     (measured use at n = 5, m = 50 is in docs/codegen.md; the build checks it fits)."""
     doubles = 4 * n * n + 3 * m * n + 16 * (n + m) + 64
     ints = 8 * (n + m) + 64
-    return 8 * doubles + 4 * ints + 32 * 1024
+    return 8 * doubles + 4 * ints + 4096
 
 
 def cache_dir() -> Path:
@@ -157,18 +157,40 @@ def library_key(sizes: Sizes, cc: str) -> str:
     return h.hexdigest()[:24]
 
 
-def compile_commands(cc: str, folder: Path, out: Path) -> list[list[str]]:
-    """The compiler commands building the library ``out`` from the sources, with
-    ``admc_sizes.h`` and the object files in ``folder``: DAQP's objects, admc's, the link."""
-    include = [f"-I{folder}", f"-I{C_DIR}", f"-I{C_DIR / 'daqp' / 'include'}"]
-    daqp = [str(C_DIR / "daqp" / "src" / name) for name in DAQP_SOURCES]
+def _includes(folder: Path) -> list[str]:
+    return [f"-I{folder}", f"-I{C_DIR}", f"-I{C_DIR / 'daqp' / 'include'}"]
+
+
+def daqp_commands(cc: str, folder: Path) -> list[list[str]]:
+    """The commands compiling DAQP's sources into object files in ``folder`` (they do not
+    depend on the sizes, so they are built once per compiler and shared)."""
+    return [
+        [
+            cc,
+            *DAQP_CFLAGS,
+            *_includes(folder),
+            "-include",
+            "admc_arena.h",
+            "-c",
+            str(C_DIR / "daqp" / "src" / name),
+            "-o",
+            str(folder / (Path(name).stem + ".o")),
+        ]
+        for name in DAQP_SOURCES
+    ]
+
+
+def compile_commands(cc: str, folder: Path, daqp: Path, out: Path) -> list[list[str]]:
+    """The commands building the library ``out``: admc's sources against ``admc_sizes.h`` in
+    ``folder``, linked with DAQP's objects in ``daqp``."""
     ours = [str(C_DIR / name) for name in ADMC_SOURCES]
-    objects = [str(folder / (Path(src).stem + ".o")) for src in daqp + ours]
-    cmds = []
-    for src, obj in zip(daqp + ours, objects, strict=True):
-        flags = DAQP_CFLAGS if src in daqp else CFLAGS
-        cmds.append([cc, *flags, *include, "-include", "admc_arena.h", "-c", src, "-o", obj])
-    cmds.append([cc, "-shared", *objects, "-o", str(out), "-lm"])
+    objects = [str(folder / (Path(src).stem + ".o")) for src in ours]
+    cmds = [
+        [cc, *CFLAGS, *_includes(folder), "-c", src, "-o", obj]
+        for src, obj in zip(ours, objects, strict=True)
+    ]
+    daqp_objects = [str(daqp / (Path(name).stem + ".o")) for name in DAQP_SOURCES]
+    cmds.append([cc, "-shared", *objects, *daqp_objects, "-o", str(out), "-lm"])
     return cmds
 
 
@@ -203,14 +225,41 @@ def _built(sizes: Sizes, cc: str, folder: Path) -> Path:
     lib = folder / f"admc_ctl-{library_key(sizes, cc)}{_suffix()}"
     if lib.exists():
         return lib
-    folder.mkdir(parents=True, exist_ok=True)
+    daqp = _daqp_objects(cc, folder)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         (Path(tmp) / "admc_sizes.h").write_text(sizes.header())
         out = Path(tmp) / lib.name
-        for cmd in compile_commands(cc, Path(tmp), out):
+        for cmd in compile_commands(cc, Path(tmp), daqp, out):
             subprocess.run(cmd, check=True, capture_output=True, timeout=300)
         os.replace(out, lib)
     return lib
+
+
+def _daqp_objects(cc: str, folder: Path) -> Path:
+    """DAQP's object files, compiled once per compiler and sources (a folder renamed into
+    place when complete)."""
+    h = hashlib.sha256()
+    for path in [C_DIR / "admc_arena.h", *source_files()]:
+        if "daqp" in path.parts or path.name == "admc_arena.h":
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    h.update(" ".join((cc, *DAQP_CFLAGS, platform.machine())).encode())
+    target = folder / f"daqp-{h.hexdigest()[:24]}"
+    if target.is_dir():
+        return target
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=folder))
+    try:
+        for cmd in daqp_commands(cc, tmp):
+            subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+        try:
+            os.replace(tmp, target)
+        except OSError:  # another process finished first: use its objects
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return target
 
 
 def _suffix() -> str:

@@ -241,3 +241,24 @@ def deadline_row(r: DeadlineRow) -> str:
         f"| {r.loop} | {r.engine} | {r.dt:g} | {r.steps:,} | {r.misses} | {r.median_us:.2f} | "
         f"{r.p99_us:.2f} | {r.max_us:.1f} |"
     )
+
+
+def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
+    """``admc bench codegen``: the three tables, Markdown, with the machine and load."""
+    import os
+
+    from .common import machine
+
+    print(f"admc bench codegen — {machine()}, load average {os.getloadavg()[0]:.2f}")
+    print("\nDMC.step of dmc_loop() (p = 20, c = 5, thrust rows, DAQP), closed loop, 'noise'\n")
+    print(STEP_HEAD, flush=True)
+    for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
+        print(step_row(step_timing(engine, n)), flush=True)
+    print(f"\nsimulate steps/s, dt = 25 ms, 60 s, {repeats} repeats, engines interleaved\n")
+    print(RATE_HEAD, flush=True)
+    simulate_rates(repeats=repeats, on_row=lambda r: print(rate_row(r), flush=True))
+    print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step')\n")
+    print(DEADLINE_HEAD, flush=True)
+    for row in deadline_misses():
+        print(deadline_row(row), flush=True)
+    return 0

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 from ...exceptions import AdmcError
 from ..interrupt import deferred_sigint
-from . import bench, demo, paper, report, simulate, soak, solve, solvers
+from . import bench, demo, export, paper, report, simulate, soak, solve, solvers
 from .common import (
     EXIT_BROKEN_PIPE,
     EXIT_INTERNAL,
@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    for command in (demo, solve, simulate, bench, soak, paper, report):
+    for command in (demo, solve, simulate, bench, soak, paper, report, export):
         command.add_parser(sub)
 
     from ..study.cli import add_parser as add_study

@@ -37,6 +37,7 @@ _OPTIONS = {
     "plant": {"calls"},
     "cases": {"seeds", "csv", "workers"},
     "margins": {"calls"},
+    "codegen": {"steps", "repeats"},
 }
 
 #: Each option's value when it is not given (``store_true`` flags: False).
@@ -100,6 +101,10 @@ def _bench_cases(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.what == "codegen":
+        from ..bench.codegen import print_bench
+
+        return print_bench(steps=args.steps or 1_000_000, repeats=args.repeats or 5)
     if args.what == "cases":
         return _bench_cases(args)
     if args.what == "margins":
@@ -252,19 +257,20 @@ def add_parser(sub: Any) -> None:
         "admc bench peers --scaling --plot docs/scaling.png\n"
         "admc bench simulate --repeats 5\nadmc bench plant --calls 20000\n"
         "admc bench cases --seeds 32 --csv studies/results/adaptive_benchmark.csv\n"
-        "admc bench margins --calls 100",
+        "admc bench margins --calls 100\nadmc bench codegen --steps 1000000 --repeats 5",
         _bench,
         _check,
     )
     bench.add_argument(
         "what",
-        choices=["solve", "adaptive", "peers", "simulate", "plant", "cases", "margins"],
+        choices=["solve", "adaptive", "peers", "simulate", "plant", "cases", "margins", "codegen"],
         help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
         "cases: PID/DMC/ADMC over the plant-change, no-change and sensor-fault cases at 0, 1 "
         "and 2 cm of noise (docs/adaptive.md); "
         "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
         "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call; "
-        "margins: cascade_margins per call, fast against the interconnect reference",
+        "margins: cascade_margins per call, fast against the interconnect reference; "
+        "codegen: the generated C step against the Python step (docs/codegen.md)",
     )
     bench.add_argument("--solver", action="append", help="backend (repeatable; default: all)")
     bench.add_argument(

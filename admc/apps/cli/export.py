@@ -1,0 +1,74 @@
+"""``admc export``: a configured cascade as a C99 library folder (docs/codegen.md)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from .common import DT_RANGE, CliError, _check_solver, _float_in, _int_in, _sub
+
+
+def _check(args: argparse.Namespace) -> None:
+    """The options, before anything is imported or written."""
+    if args.controller == "pid" and (args.solver or args.p or args.c or args.sigma_y):
+        raise CliError("--solver, --p, --c, --sigma-y: only for --controller dmc")
+    if args.p is not None and args.c is not None and args.c > args.p:
+        raise CliError(f"--c: {args.c} is above --p {args.p} (need 1 <= c <= p)")
+
+
+def _export(args: argparse.Namespace) -> int:
+    from ...exceptions import ProblemError
+    from ...sim.export import export
+    from ...sim.loops import dmc_loop, pid_loop
+
+    _check_solver(args.solver)
+    kwargs: dict[str, Any] = {"dt": args.dt}
+    try:
+        if args.controller == "pid":
+            ctl = pid_loop(args.dt)
+        else:
+            for name in ("solver", "p", "c", "sigma_y"):
+                if getattr(args, name) is not None:
+                    kwargs[name] = getattr(args, name)
+            ctl = dmc_loop(**kwargs)
+    except ProblemError as err:
+        raise CliError(f"the {args.controller} controller: {err}") from err
+    result = export(ctl, args.folder, plant=args.plant, overwrite=args.overwrite)
+    print(f"wrote {len(result.files)} files to {result.folder}")
+    print(f"build: cd {result.folder} && make   (or: {result.build_command})")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Add the ``export`` subcommand to the ``admc`` parser."""
+    parser = _sub(
+        sub,
+        "export",
+        "write a configured cascade (DMC + PID + Kalman filter) as a C99 library folder",
+        "admc export build/controller --plant\n"
+        "admc export build/dmc_filter --sigma-y 0.02 --p 20 --c 5",
+        _export,
+        _check,
+    )
+    parser.add_argument("folder", help="the folder to write (created; must be empty)")
+    parser.add_argument("--controller", choices=["dmc", "pid"], default="dmc")
+    parser.add_argument("--solver", help="QP backend (default auto: DAQP; only DAQP has C)")
+    parser.add_argument("--p", type=_int_in(1, 1000), help="prediction horizon (default 20)")
+    parser.add_argument("--c", type=_int_in(1, 64), help="control horizon (default 5)")
+    parser.add_argument(
+        "--sigma-y",
+        type=_float_in(1e-6, 1e3, unit="m"),
+        help="declared sensor noise: the Kalman filter in the feedback path (default none)",
+    )
+    parser.add_argument(
+        "--dt",
+        type=_float_in(*DT_RANGE, unit="s"),
+        default=0.025,
+        help=f"sampling time in s, {DT_RANGE[0]:g} to {DT_RANGE[1]:g} (default 0.025)",
+    )
+    parser.add_argument(
+        "--plant", action="store_true", help="also write the quadrotor's step (CasADi C)"
+    )
+    parser.add_argument(
+        "--overwrite", action="store_true", help="write into a folder that is not empty"
+    )
