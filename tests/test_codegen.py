@@ -332,3 +332,17 @@ def test_what_has_no_c_path_is_refused_before_the_run() -> None:
         simulate(Quadrotor(), dmc_loop(solver="osqp"), SCENARIOS["step"], engine="c")
     with pytest.raises(ProblemError, match=r"^engine: "):
         simulate(Quadrotor(), dmc_loop(), SCENARIOS["step"], engine="fortran")  # type: ignore[arg-type]
+
+
+@needs_cc
+def test_the_codegen_bench_measures_what_it_says() -> None:
+    """``admc bench codegen``'s parts on short runs: one timing per step, and the QP engines
+    agree (OSQP polished, a second solver, against DAQP, the C step's engine)."""
+    from admc.apps.bench import codegen as bench
+
+    row = bench.step_timing("c", 300)
+    assert row.steps == 300 and 0.0 < row.median_us <= row.p99_us <= row.max_us
+    assert 0.0 <= row.qp_share <= 1.0
+    engines = bench.qp_engines(300)
+    assert engines[0].qps > 0 and engines[0].max_error == 0.0
+    assert engines[-1].max_error < 1e-6  # OSQP eps 1e-6 + polishing finds DAQP's optimum

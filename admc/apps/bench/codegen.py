@@ -254,11 +254,111 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(STEP_HEAD, flush=True)
     for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
         print(step_row(step_timing(engine, n)), flush=True)
-    print(f"\nsimulate steps/s, dt = 25 ms, 60 s, {repeats} repeats, engines interleaved\n")
+    print(f"\nsimulate steps/s, dt = 25 ms, 600 s, {repeats} repeats, engines interleaved\n")
     print(RATE_HEAD, flush=True)
-    simulate_rates(repeats=repeats, on_row=lambda r: print(rate_row(r), flush=True))
+    simulate_rates(repeats=repeats, t_end=600.0, on_row=lambda r: print(rate_row(r), flush=True))
+    print("\nthe QP engine: the QPs of dmc_loop() on 'noise', warm-started, solver's own clock\n")
+    print(ENGINE_HEAD, flush=True)
+    for erow in qp_engines():
+        print(engine_row(erow), flush=True)
     print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step')\n")
     print(DEADLINE_HEAD, flush=True)
     for row in deadline_misses():
         print(deadline_row(row), flush=True)
     return 0
+
+
+@dataclass(frozen=True)
+class EngineRow:
+    """One QP engine on the QPs the default cascade meets (times measured inside the C
+    library by the solver itself; ``error``: largest distance from DAQP's answer)."""
+
+    engine: str
+    qps: int
+    median_us: float
+    p99_us: float
+    max_error: float
+
+
+def recorded_qps(steps: int = 2000, scenario: str = "noise") -> tuple[Any, list[tuple[Any, ...]]]:
+    """The QPs ``dmc_loop()``'s DMC solves on ``scenario``: ``(P, A)`` and ``(q, l, u)`` each."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    casc = dmc_loop()
+    dmc = casc.outer
+    backend = dmc._backend
+    qps: list[tuple[Any, ...]] = []
+    solve = backend.solve_trusted
+
+    def record(q: Any, lo: Any, up: Any) -> Any:
+        qps.append((q.copy(), lo.copy(), up.copy()))
+        return solve(q, lo, up)
+
+    backend.solve_trusted = record
+    simulate(Quadrotor(), casc, SCENARIOS[scenario].with_(t_end=steps * 0.025), seed=1)
+    return (backend._P.copy(), dmc._A.copy()), qps
+
+
+def qp_engines(steps: int = 2000) -> list[EngineRow]:
+    """DAQP (the engine of the C step) against OSQP 1.x (whose embedded code generation runs
+    the same C kernels as its Python module), warm-started, on the recorded QPs."""
+    import daqp
+    import osqp
+    import scipy.sparse as sp
+
+    (P, A), qps = recorded_qps(steps)
+    rows = []
+    from solvers.daqp_ import DAQPSettings
+
+    model = daqp.Model()
+    model.settings = DAQPSettings().native()  # admc's DAQP settings, as the C step's
+    z = np.zeros(P.shape[0])
+    q0, l0, u0 = qps[0]
+    model.setup(P, q0, A, u0, l0, np.zeros(u0.size, dtype=np.intc))
+    ref, t_daqp = [], []
+    for q, lo, up in qps:
+        model.update(f=q, bupper=up, blower=lo)
+        x, _f, _flag, info = model.solve()
+        ref.append(x)
+        t_daqp.append(info["solve_time"] * 1e6)
+    rows.append(EngineRow("DAQP 0.11 (C, vendored)", len(qps), *_stats(t_daqp), 0.0))
+    for eps, polish in ((1e-3, False), (1e-6, True)):
+        solver = osqp.OSQP()
+        solver.setup(
+            sp.csc_matrix(np.triu(P)),
+            z,
+            sp.csc_matrix(A),
+            l0,
+            u0,
+            eps_abs=eps,
+            eps_rel=eps,
+            polishing=polish,
+            verbose=False,
+        )
+        times, err = [], 0.0
+        for (q, lo, up), x_ref in zip(qps, ref, strict=True):
+            solver.update(q=q, l=lo, u=up)
+            res = solver.solve(raise_error=False)
+            times.append(res.info.solve_time * 1e6)
+            err = max(err, float(np.max(np.abs(res.x - x_ref))))
+        name = f"OSQP 1.1 eps {eps:g}" + (" + polishing" if polish else "")
+        rows.append(EngineRow(name, len(qps), *_stats(times), err))
+    return rows
+
+
+def _stats(times_us: list[float]) -> tuple[float, float]:
+    a = np.asarray(times_us)
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+ENGINE_HEAD = (
+    "| engine | QPs | median µs | p99 µs | max distance from DAQP |\n|---|---|---|---|---|"
+)
+
+
+def engine_row(r: EngineRow) -> str:
+    """One Markdown row of :data:`ENGINE_HEAD`."""
+    return f"| {r.engine} | {r.qps} | {r.median_us:.2f} | {r.p99_us:.2f} | {r.max_error:.1e} |"
