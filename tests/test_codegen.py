@@ -346,3 +346,19 @@ def test_the_codegen_bench_measures_what_it_says() -> None:
     engines = bench.qp_engines(300)
     assert engines[0].qps > 0 and engines[0].max_error == 0.0
     assert engines[-1].max_error < 1e-6  # OSQP eps 1e-6 + polishing finds DAQP's optimum
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["payload80", "noise"])
+def test_the_admc_with_its_dmc_in_c_flies_the_python_trace(name: str) -> None:
+    """``admc_loop(engine="c")``: the adaptation and the filter in Python, the DMC in C."""
+    from admc.dmc.c_engine import CDMC
+    from admc.sim.loops import admc_loop
+
+    a = simulate(Quadrotor(), admc_loop(), SCENARIOS[name], seed=4)
+    loop = admc_loop(engine="c")
+    assert type(loop.outer) is CDMC
+    b = simulate(Quadrotor(), loop, SCENARIOS[name], seed=4)
+    np.testing.assert_allclose(b.thrust, a.thrust, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.command, a.command, rtol=0, atol=1e-9)
+    assert a.status == b.status

@@ -102,14 +102,18 @@ class SimulateRate:
     high: float
 
 
-def _loop(which: str) -> Any:
-    from ...sim.loops import dmc_loop
+def _loop(which: str, engine: str) -> tuple[Any, str]:
+    """The controller and ``simulate``'s engine: the ADMC's adaptation has no C path, so its
+    C row is ``admc_loop(engine="c")`` (the DMC in C, the rest Python) under the Python loop."""
+    from ...sim.loops import admc_loop, dmc_loop
 
-    return dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)
+    if which == "ADMC":
+        return (admc_loop(), "python") if engine == "python" else (admc_loop(engine="c"), "python")
+    return (dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)), engine
 
 
 def simulate_rates(
-    loops: tuple[str, ...] = ("DMC", "DMC+filter"),
+    loops: tuple[str, ...] = ("DMC", "DMC+filter", "ADMC"),
     scenarios: tuple[str, ...] = ("hover", "disturbance"),
     repeats: int = 5,
     t_end: float = 60.0,
@@ -129,22 +133,23 @@ def simulate_rates(
             n = 0
             for rep in range(repeats):
                 for engine in ("python", "c"):
-                    controller, plant = _loop(which), Quadrotor()
+                    (controller, loop_engine), plant = _loop(which, engine), Quadrotor()
                     gc.collect()
                     gc.disable()
                     try:
                         t0 = time.perf_counter()
-                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=engine)
+                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=loop_engine)
                         wall = time.perf_counter() - t0
                     finally:
                         gc.enable()
                     n = len(tr)
                     rates[engine].append(n / wall)
             for engine, r in rates.items():
+                label = "c (DMC)" if which == "ADMC" and engine == "c" else engine
                 row = SimulateRate(
                     which,
                     case,
-                    engine,
+                    label,
                     n,
                     repeats,
                     float(np.median(r)),
