@@ -138,7 +138,7 @@ def simulate_rates(
                     gc.disable()
                     try:
                         t0 = time.perf_counter()
-                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=loop_engine)
+                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=loop_engine)  # type: ignore[arg-type]
                         wall = time.perf_counter() - t0
                     finally:
                         gc.enable()
