@@ -1,7 +1,7 @@
 /* admc example: the exported controller flying the exported plant, in C only.
  *
  * Build it against a folder written by `admc export --plant FOLDER` (docs/codegen.md):
- *   cc -std=c99 -O2 -ffp-contract=off -D_POSIX_C_SOURCE=199309L -IFOLDER -IFOLDER/daqp/include -include admc_arena.h \
+ *   cc -std=c99 -O3 -ffp-contract=off -D_POSIX_C_SOURCE=199309L -IFOLDER -IFOLDER/daqp/include -include admc_arena.h \
  *      examples/codegen_closed_loop.c FOLDER/admc_*.c FOLDER/quadrotor_plant.c FOLDER/daqp/src/*.c \
  *      -lm -o closed_loop
  *   ./closed_loop [samples [print_every]]

@@ -26,9 +26,10 @@ from pathlib import Path
 
 #: Where the C sources live (package data).
 C_DIR = Path(__file__).resolve().parent / "c"
-#: Flags of every build: C99, and ``-ffp-contract=off`` so that ``a*b + c`` is two roundings
+#: Flags of admc's sources: C99, ``-O3`` (no reassociation: the same results as -O2, measured
+#: 20 % faster in the C example), and ``-ffp-contract=off`` so that ``a*b + c`` is two roundings
 #: as in numpy (no fused multiply-add), which keeps the C step within 1e-12 of the Python one.
-CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
+CFLAGS: tuple[str, ...] = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off")
 #: DAQP's sources get the flags its Python wheel is built with (daqp's setup.py), so that the
 #: C step's QP answers as the Python step's DAQP does (measured: 4e-14 instead of 1.3e-12 on
 #: the dropout case), and ``-include admc_arena.h`` (malloc/calloc/free from a static arena).

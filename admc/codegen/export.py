@@ -124,7 +124,7 @@ def controller_header(dmc: DMCData | None, kalman: KalmanData | None, dt: float)
 def build_command(main: str = "main.c") -> str:
     """The one-line build of a program ``main`` against the library (from the folder)."""
     return (
-        "cc -std=c99 -O2 -ffp-contract=off -I. -Idaqp/include -include admc_arena.h "
+        "cc -std=c99 -O3 -ffp-contract=off -I. -Idaqp/include -include admc_arena.h "
         f"{main} admc_*.c daqp/src/*.c -lm -o controller"
     )
 

@@ -311,24 +311,40 @@ static void start(admc_dmc *s, double y) { /* DMC._start */
 }
 
 static void apply_move(admc_dmc *s, double move) { /* DMC._apply */
+    /* y0[:-1] = y0[1:]; y0 += s_ext * move: one pass, the same two roundings per element */
     int i, pos;
-    for (i = 0; i + 1 < ADMC_M; i++) s->y0[i] = s->y0[i + 1];
-    if (move != 0.0)
-        for (i = 0; i < ADMC_M; i++) s->y0[i] += s->s_ext[i] * move;
+    double *y0 = s->y0;
+    const double *se = s->s_ext;
+    if (move != 0.0) {
+        for (i = 0; i + 1 < ADMC_M; i++) y0[i] = y0[i + 1] + se[i] * move;
+        y0[ADMC_M - 1] += se[ADMC_M - 1] * move;
+    } else {
+        for (i = 0; i + 1 < ADMC_M; i++) y0[i] = y0[i + 1];
+    }
     pos = s->hpos + 1 < ADMC_M ? s->hpos + 1 : 0;
     s->hist_old += s->hist[pos];
     s->hist[pos] = move;
     s->hpos = pos;
 #if ADMC_NZ > 0
     if (s->has_aux) {
-        if (s->has_z_meas) {
-            double corr = s->z_meas - s->z0[0];
-            for (i = 0; i < ADMC_NZ; i++) s->z0[i] += corr;
-            s->has_z_meas = 0;
+        /* z0 += corr (the measured correction), z0[:-1] = z0[1:], z0 += g * move: one pass */
+        double corr = s->has_z_meas ? s->z_meas - s->z0[0] : 0.0;
+        double *z0 = s->z0;
+        const double *g = s->g;
+        int meas = s->has_z_meas;
+        s->has_z_meas = 0;
+        if (meas && move != 0.0) {
+            for (i = 0; i + 1 < ADMC_NZ; i++) z0[i] = (z0[i + 1] + corr) + g[i] * move;
+            z0[ADMC_NZ - 1] = (z0[ADMC_NZ - 1] + corr) + g[ADMC_NZ - 1] * move;
+        } else if (meas) {
+            for (i = 0; i + 1 < ADMC_NZ; i++) z0[i] = z0[i + 1] + corr;
+            z0[ADMC_NZ - 1] += corr;
+        } else if (move != 0.0) {
+            for (i = 0; i + 1 < ADMC_NZ; i++) z0[i] = z0[i + 1] + g[i] * move;
+            z0[ADMC_NZ - 1] += g[ADMC_NZ - 1] * move;
+        } else {
+            for (i = 0; i + 1 < ADMC_NZ; i++) z0[i] = z0[i + 1];
         }
-        for (i = 0; i + 1 < ADMC_NZ; i++) s->z0[i] = s->z0[i + 1];
-        if (move != 0.0)
-            for (i = 0; i < ADMC_NZ; i++) s->z0[i] += s->g[i] * move;
     }
 #endif
     s->u_prev += move;
