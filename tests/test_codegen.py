@@ -248,6 +248,12 @@ def test_sizes_above_the_limits_and_bad_engines_are_refused() -> None:
         DMC(np.linspace(0.1, 1, 30), 6, 3, 0.1, engine="fortran")
     assert issubclass(ExportError, ProblemError) and issubclass(ExportError, ValueError)
 
+    class Sub(DMC):  # a subclass has no C engine: refused, not silently the Python step
+        pass
+
+    with pytest.raises(ProblemError, match=r"^engine: "):
+        Sub(np.linspace(0.1, 1, 30), 6, 3, 0.1, engine="c")
+
 
 # -- the whole cascade in C (estimator + DMC + PID): admc.sim.c_cascade ---------------------------
 

@@ -126,6 +126,11 @@ class DMC(ModelSwap, KnownInputs):
         disturbance_output_response: np.ndarray | None = None,
         engine: str = "python",
     ) -> None:
+        if engine != type(self).engine:  # a subclass of DMC has no C engine: never ignored
+            raise ProblemError(
+                f"engine: {engine!r} is not available for {type(self).__name__} (only "
+                "admc.DMC itself has engine='c')"
+            )
         args = check_arguments(
             step_response,
             p,
