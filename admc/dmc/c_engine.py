@@ -185,7 +185,7 @@ class CDMC(DMC):
 
     def __init__(self, *args: Any, engine: str = "c", **kwargs: Any) -> None:
         self._shadow: dict[str, Any] = {}
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, engine="c", **kwargs)
         data = dmc_data(self)  # ExportError before anything is built
         path = library(data.sizes)
         if path is None:
