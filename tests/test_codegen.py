@@ -368,3 +368,18 @@ def test_the_admc_with_its_dmc_in_c_flies_the_python_trace(name: str) -> None:
     np.testing.assert_allclose(b.thrust, a.thrust, rtol=0, atol=1e-9)
     np.testing.assert_allclose(b.command, a.command, rtol=0, atol=1e-9)
     assert a.status == b.status
+
+
+@needs_cc
+def test_the_ctypes_path_without_cffi_gives_the_same_inputs(monkeypatch) -> None:
+    """cffi is only faster: with it hidden the binding calls the same C through ctypes."""
+    from admc.codegen import binding
+
+    monkeypatch.setattr(binding, "_cffi", lambda path: None)
+    box = Constraints(u_min=0, u_max=1, du_min=-0.1, du_max=0.1)
+    c = _small_dmc("c", 1.0, 0.6, 0.05, 0.5, constraints=box)
+    py = _small_dmc("python", 1.0, 0.6, 0.05, 0.5, constraints=box)
+    lock = Lockstep(py, c)
+    for k in range(200):
+        lock.step(0.3 * math.sin(k / 7), [0.8] * 6 if k % 2 else 0.8)
+    assert lock.worst <= TOL and lock.mismatch == [] and c.n_solves > 0
