@@ -383,3 +383,19 @@ def test_the_ctypes_path_without_cffi_gives_the_same_inputs(monkeypatch) -> None
     for k in range(200):
         lock.step(0.3 * math.sin(k / 7), [0.8] * 6 if k % 2 else 0.8)
     assert lock.worst <= TOL and lock.mismatch == [] and c.n_solves > 0
+
+
+@pytest.mark.parametrize("name", ["step", "ramp", "sinusoid", "hover"])
+@pytest.mark.parametrize("dt", [0.025, 1e-3, 0.0137])
+def test_simulate_preview_blocks_are_bitwise_the_per_sample_arrays(name: str, dt: float) -> None:
+    """The block-wise preview (for speed) against the expression it replaced, sample by sample."""
+    from admc.sim.simulate import _preview
+
+    scenario = SCENARIOS[name]
+    n = min(round(scenario.t_end / dt), 3000)
+    t = np.arange(n) * dt
+    block = _preview(scenario, t[5:n], dt, 20)
+    times = t.tolist()
+    for k in range(5, n, 7):
+        old = np.array([scenario.setpoint(times[k] + i * dt) for i in range(1, 21)])
+        assert np.array_equal(block[k - 5], old)
