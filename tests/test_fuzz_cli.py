@@ -255,6 +255,7 @@ BASE = {
     "paper": ["paper"],
     "report": ["report", "--out", "{tmp}/report"],
     "solve": ["solve", "-"],
+    "export": ["export", "{tmp}/exported"],
 }
 
 NOT_AN_INTEGER = st.one_of(
@@ -351,6 +352,14 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("report", "--study"): st.sampled_from(["", "/dev/zero", tmp, f"{tmp}/none.csv"]),
         ("solve", "--solver"): NAME.filter(lambda t: t not in ("closed-form", "unconstrained")),
         ("solve", "--no-fast-path"): st.just("=x"),  # a flag takes no value
+        ("export", "--controller"): NAME.filter(lambda t: t not in ("dmc", "pid")),
+        ("export", "--solver"): NAME,
+        ("export", "--p"): ints_outside(1, 1000),
+        ("export", "--c"): ints_outside(1, 64),
+        ("export", "--sigma-y"): floats_outside(1e-6, 1e3),
+        ("export", "--dt"): floats_outside(*c.DT_RANGE),
+        ("export", "--plant"): st.just("=x"),  # a flag takes no value
+        ("export", "--overwrite"): st.just("=x"),
     }
 
 
