@@ -307,14 +307,15 @@ def test_c_cascade_equals_python_cascade_on_every_shipped_case(
 
 
 @needs_cc
-@pytest.mark.parametrize("name", ["step", "sensor", "pid"])
+@pytest.mark.parametrize("name", ["step", "sensor", "pid", "pid+filter"])
 def test_simulate_with_engine_c_gives_the_python_trace(name: str) -> None:
     """Closed loop, each engine flying its own plant: the traces agree to rounding (the
     1e-13 differences of one sample propagate through the plant, stay that small)."""
     from admc.sim.loops import pid_loop
 
     scenario = SCENARIOS["dropout" if name == "sensor" else "payload80"]
-    make = (lambda: pid_loop()) if name == "pid" else (lambda: dmc_loop(sigma_y=0.02))
+    makers = {"pid": lambda: pid_loop(), "pid+filter": lambda: pid_loop(sigma_y=0.02)}
+    make = makers.get(name, lambda: dmc_loop(sigma_y=0.02))
     a = simulate(Quadrotor(), make(), scenario, seed=2)
     b = simulate(Quadrotor(), make(), scenario, seed=2, engine="c")
     np.testing.assert_allclose(b.thrust, a.thrust, rtol=0, atol=1e-9)
