@@ -31,7 +31,8 @@ def _build_example(folder: Path, out: Path, cc: str) -> None:
     sources = [str(p) for p in sorted(folder.glob("admc_*.c"))]
     sources += [str(folder / "quadrotor_plant.c")]
     sources += [str(p) for p in sorted((folder / "daqp" / "src").glob("*.c"))]
-    cmd = [cc, "-std=c99", "-O3", "-ffp-contract=off", "-D_POSIX_C_SOURCE=199309L"]
+    # -O1: a faster build for the test (no optimisation level reassociates floating point)
+    cmd = [cc, "-std=c99", "-O1", "-ffp-contract=off", "-D_POSIX_C_SOURCE=199309L"]
     cmd += [f"-I{folder}", f"-I{folder / 'daqp' / 'include'}", "-include", "admc_arena.h"]
     cmd += [str(EXAMPLE), *sources, "-lm", "-o", str(out)]
     subprocess.run(cmd, check=True, capture_output=True, timeout=600)
