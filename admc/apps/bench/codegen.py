@@ -266,6 +266,10 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(ENGINE_HEAD, flush=True)
     for erow in qp_engines():
         print(engine_row(erow), flush=True)
+    print("\nthe C step against the Python step, lockstep, 1e5 closed-loop samples\n")
+    print(LOCKSTEP_HEAD, flush=True)
+    for lrow in lockstep():
+        print(lockstep_row(lrow), flush=True)
     print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step')\n")
     print(DEADLINE_HEAD, flush=True)
     for row in deadline_misses():
@@ -367,3 +371,90 @@ ENGINE_HEAD = (
 def engine_row(r: EngineRow) -> str:
     """One Markdown row of :data:`ENGINE_HEAD`."""
     return f"| {r.engine} | {r.qps} | {r.median_us:.2f} | {r.p99_us:.2f} | {r.max_error:.1e} |"
+
+
+@dataclass(frozen=True)
+class LockstepRow:
+    """The C step against the Python step over one long closed-loop run (lockstep)."""
+
+    loop: str
+    scenario: str
+    steps: int
+    worst: float
+    status_mismatches: int
+    solves: int
+    fallbacks: int
+    invalid: int
+
+
+class _Lockstep:
+    """The Python DMC flies; the C DMC gets the same inputs; the largest difference is kept."""
+
+    def __init__(self, py: Any, c: Any) -> None:
+        self.py, self.c, self.p = py, c, py.p
+        self.worst, self.mismatches = 0.0, 0
+
+    def step(self, y: float, setpoint: Any) -> float:
+        a, b = self.py.step(y, setpoint), self.c.step(y, setpoint)
+        self.worst = max(self.worst, abs(a - b))
+        if (str(self.py.last_status), self.py.last_fallback) != (
+            str(self.c.last_status),
+            self.c.last_fallback,
+        ):
+            self.mismatches += 1
+        return float(a)
+
+    def record_output(self, z: float) -> None:
+        self.py.record_output(z)
+        self.c.record_output(z)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.py, name)
+
+
+def lockstep(
+    steps: int = 100_000, scenarios: tuple[str, ...] = ("noise", "payload80")
+) -> list[LockstepRow]:
+    """``dmc_loop()`` and ``dmc_loop(sigma_y=0.02)``, Python and C in lockstep over ``steps``
+    samples of each scenario (stretched): the largest difference of the applied input."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    for which, sigma in (("DMC", None), ("DMC+filter", 0.02)):
+        for case in scenarios:
+            casc = dmc_loop(sigma_y=sigma)
+            lock = _Lockstep(casc.outer, dmc_loop(sigma_y=sigma, engine="c").outer)
+            casc.outer = lock
+            sc = SCENARIOS[case].with_(t_end=steps * 0.025)
+            simulate(Quadrotor(), casc, sc, seed=1)
+            c = lock.c
+            rows.append(
+                LockstepRow(
+                    which,
+                    case,
+                    c.n_steps,
+                    lock.worst,
+                    lock.mismatches,
+                    c.n_solves,
+                    c.n_fallbacks,
+                    c.n_invalid,
+                )
+            )
+    return rows
+
+
+LOCKSTEP_HEAD = (
+    "| loop | scenario | steps | max abs Δu | status mismatches | QP solves | fallbacks | "
+    "invalid |\n|---|---|---|---|---|---|---|---|"
+)
+
+
+def lockstep_row(r: LockstepRow) -> str:
+    """One Markdown row of :data:`LOCKSTEP_HEAD`."""
+    return (
+        f"| {r.loop} | {r.scenario} | {r.steps:,} | {r.worst:.1e} | {r.status_mismatches} | "
+        f"{r.solves:,} | {r.fallbacks:,} | {r.invalid:,} |"
+    )
