@@ -1,0 +1,460 @@
+"""``admc bench codegen``: the generated C step against the Python step (docs/codegen.md).
+
+Three measurements, each Python against C:
+
+- :func:`step_timing`: ``DMC.step`` of the default cascade (``dmc_loop()``: p = 20, c = 5,
+  the loop model, thrust rows, DAQP) in closed loop on the plant, every call timed with
+  ``perf_counter_ns`` around the call (so the C figure includes the ctypes binding);
+- :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``
+  and ``engine="c"`` interleaved;
+- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StepTiming:
+    """Per-call times of ``DMC.step`` (µs) over ``steps`` closed-loop samples."""
+
+    engine: str
+    scenario: str
+    steps: int
+    median_us: float
+    p99_us: float
+    p9999_us: float
+    max_us: float
+    qp_share: float
+
+
+class _Timed:
+    """The cascade's outer DMC with each ``step`` call timed into ``times`` (ns)."""
+
+    def __init__(self, dmc: Any, steps: int) -> None:
+        self._dmc = dmc
+        self.times = np.zeros(steps, dtype=np.int64)
+        self._k = 0
+        self.p = dmc.p
+
+    def step(self, y: float, setpoint: Any) -> float:
+        clock = time.perf_counter_ns
+        inner = self._dmc.step
+        t0 = clock()
+        u = inner(y, setpoint)
+        t1 = clock()
+        k = self._k
+        if k < self.times.size:
+            self.times[k] = t1 - t0
+            self._k = k + 1
+        return float(u)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._dmc, name)
+
+
+def step_timing(
+    engine: str, steps: int = 1_000_000, scenario: str = "noise", dt: float = 0.025
+) -> StepTiming:
+    """``DMC.step`` of ``dmc_loop(engine=engine)`` timed over ``steps`` samples of ``scenario``
+    (stretched to ``steps * dt`` seconds)."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    casc = dmc_loop(dt=dt, engine=engine)
+    dmc = casc.outer
+    timed = _Timed(dmc, steps)
+    casc.outer = timed
+    simulate(Quadrotor(), casc, SCENARIOS[scenario].with_(t_end=steps * dt), dt=dt, seed=1)
+    us = timed.times[: timed._k] * 1e-3
+    return StepTiming(
+        engine,
+        scenario,
+        int(us.size),
+        float(np.median(us)),
+        float(np.percentile(us, 99)),
+        float(np.percentile(us, 99.99)),
+        float(us.max()),
+        dmc.n_solves / max(dmc.n_steps, 1),
+    )
+
+
+@dataclass(frozen=True)
+class SimulateRate:
+    """:func:`admc.simulate` steps/s (median, min, max over ``repeats``) of one loop."""
+
+    loop: str
+    scenario: str
+    engine: str
+    steps: int
+    repeats: int
+    median: float
+    low: float
+    high: float
+
+
+def _loop(which: str, engine: str) -> tuple[Any, str]:
+    """The controller and ``simulate``'s engine: the ADMC's adaptation has no C path, so its
+    C row is ``admc_loop(engine="c")`` (the DMC in C, the rest Python) under the Python loop."""
+    from ...sim.loops import admc_loop, dmc_loop
+
+    if which == "ADMC":
+        return (admc_loop(), "python") if engine == "python" else (admc_loop(engine="c"), "python")
+    return (dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)), engine
+
+
+def simulate_rates(
+    loops: tuple[str, ...] = ("DMC", "DMC+filter", "ADMC"),
+    scenarios: tuple[str, ...] = ("hover", "disturbance"),
+    repeats: int = 5,
+    t_end: float = 60.0,
+    on_row: Callable[[SimulateRate], None] | None = None,
+) -> list[SimulateRate]:
+    """Steps/s of ``simulate`` at dt = 25 ms, the engines interleaved within each repeat
+    (a fresh controller and plant per run, not timed; the collector off)."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    for which in loops:
+        for case in scenarios:
+            scenario = SCENARIOS[case].with_(t_end=t_end)
+            rates: dict[str, list[float]] = {"python": [], "c": []}
+            n = 0
+            for rep in range(repeats):
+                for engine in ("python", "c"):
+                    (controller, loop_engine), plant = _loop(which, engine), Quadrotor()
+                    gc.collect()
+                    gc.disable()
+                    try:
+                        t0 = time.perf_counter()
+                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=loop_engine)  # type: ignore[arg-type]
+                        wall = time.perf_counter() - t0
+                    finally:
+                        gc.enable()
+                    n = len(tr)
+                    rates[engine].append(n / wall)
+            for engine, r in rates.items():
+                label = "c (DMC)" if which == "ADMC" and engine == "c" else engine
+                row = SimulateRate(
+                    which,
+                    case,
+                    label,
+                    n,
+                    repeats,
+                    float(np.median(r)),
+                    float(np.min(r)),
+                    float(np.max(r)),
+                )
+                rows.append(row)
+                if on_row is not None:
+                    on_row(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class DeadlineRow:
+    """Deadline misses of one loop at ``dt`` over ``steps`` samples."""
+
+    loop: str
+    engine: str
+    dt: float
+    steps: int
+    misses: int
+    median_us: float
+    p99_us: float
+    max_us: float
+
+
+def deadline_misses(
+    loops: tuple[str, ...] = ("DMC", "DMC+filter"),
+    dt: float = 1e-4,
+    steps: int = 60_000,
+    scenario: str = "step",
+) -> list[DeadlineRow]:
+    """``simulate`` at ``dt`` for ``steps`` samples; the samples whose controller time
+    (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    sc = SCENARIOS[scenario].with_(t_end=steps * dt)
+    for which in loops:
+        for engine in ("python", "c"):
+            controller = dmc_loop(dt=dt) if which == "DMC" else dmc_loop(dt=dt, sigma_y=0.02)
+            tr = simulate(Quadrotor(), controller, sc, dt=dt, seed=1, engine=engine)
+            us = tr.compute_time * 1e6
+            rows.append(
+                DeadlineRow(
+                    which,
+                    engine,
+                    dt,
+                    len(tr),
+                    int(np.count_nonzero(tr.deadline_miss)),
+                    float(np.median(us)),
+                    float(np.percentile(us, 99)),
+                    float(us.max()),
+                )
+            )
+    return rows
+
+
+STEP_HEAD = (
+    "| engine | scenario | steps | median µs | p99 µs | p99.99 µs | max µs | QP share |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+RATE_HEAD = (
+    "| loop | scenario | engine | steps | steps/s (median) | min – max |\n|---|---|---|---|---|---|"
+)
+DEADLINE_HEAD = (
+    "| loop | engine | dt | samples | misses | median µs | p99 µs | max µs |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+
+
+def step_row(r: StepTiming) -> str:
+    """One Markdown row of :data:`STEP_HEAD`."""
+    return (
+        f"| {r.engine} | {r.scenario} | {r.steps:,} | {r.median_us:.2f} | {r.p99_us:.2f} | "
+        f"{r.p9999_us:.2f} | {r.max_us:.1f} | {r.qp_share:.0%} |"
+    )
+
+
+def rate_row(r: SimulateRate) -> str:
+    """One Markdown row of :data:`RATE_HEAD`."""
+    return (
+        f"| {r.loop} | {r.scenario} | {r.engine} | {r.steps:,} | {r.median:,.0f} | "
+        f"{r.low:,.0f} – {r.high:,.0f} |"
+    )
+
+
+def deadline_row(r: DeadlineRow) -> str:
+    """One Markdown row of :data:`DEADLINE_HEAD`."""
+    return (
+        f"| {r.loop} | {r.engine} | {r.dt:g} | {r.steps:,} | {r.misses} | {r.median_us:.2f} | "
+        f"{r.p99_us:.2f} | {r.max_us:.1f} |"
+    )
+
+
+def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
+    """``admc bench codegen``: the three tables, Markdown, with the machine and load."""
+    import os
+
+    from .common import machine
+
+    print(f"admc bench codegen — {machine()}, load average {os.getloadavg()[0]:.2f}")
+    print("\nDMC.step of dmc_loop() (p = 20, c = 5, thrust rows, DAQP), closed loop, 'noise'\n")
+    print(STEP_HEAD, flush=True)
+    for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
+        print(step_row(step_timing(engine, n)), flush=True)
+    print(f"\nsimulate steps/s, dt = 25 ms, 600 s, {repeats} repeats, engines interleaved\n")
+    print(RATE_HEAD, flush=True)
+    simulate_rates(repeats=repeats, t_end=600.0, on_row=lambda r: print(rate_row(r), flush=True))
+    print("\nthe QP engine: the QPs of dmc_loop() on 'noise', warm-started, solver's own clock\n")
+    print(ENGINE_HEAD, flush=True)
+    for erow in qp_engines():
+        print(engine_row(erow), flush=True)
+    print("\nthe C step against the Python step, lockstep, 1e5 closed-loop samples\n")
+    print(LOCKSTEP_HEAD, flush=True)
+    for lrow in lockstep():
+        print(lockstep_row(lrow), flush=True)
+    print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step')\n")
+    print(DEADLINE_HEAD, flush=True)
+    for row in deadline_misses():
+        print(deadline_row(row), flush=True)
+    return 0
+
+
+@dataclass(frozen=True)
+class EngineRow:
+    """One QP engine on the QPs the default cascade meets (times measured inside the C
+    library by the solver itself; ``error``: largest distance from DAQP's answer)."""
+
+    engine: str
+    qps: int
+    median_us: float
+    p99_us: float
+    max_error: float
+
+
+def recorded_qps(steps: int = 2000, scenario: str = "noise") -> tuple[Any, list[tuple[Any, ...]]]:
+    """The QPs ``dmc_loop()``'s DMC solves on ``scenario``: ``(P, A)`` and ``(q, l, u)`` each."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    casc = dmc_loop()
+    dmc = casc.outer
+    backend = dmc._backend
+    qps: list[tuple[Any, ...]] = []
+    solve = backend.solve_trusted
+
+    def record(q: Any, lo: Any, up: Any) -> Any:
+        qps.append((q.copy(), lo.copy(), up.copy()))
+        return solve(q, lo, up)
+
+    backend.solve_trusted = record
+    simulate(Quadrotor(), casc, SCENARIOS[scenario].with_(t_end=steps * 0.025), seed=1)
+    return (backend._P.copy(), dmc._A.copy()), qps
+
+
+def qp_engines(steps: int = 2000) -> list[EngineRow]:
+    """DAQP (the engine of the C step) against OSQP 1.x (whose embedded code generation runs
+    the same C kernels as its Python module), warm-started, on the recorded QPs."""
+    import daqp
+    import osqp
+    import scipy.sparse as sp
+
+    (P, A), qps = recorded_qps(steps)
+    rows = []
+    from solvers.daqp_ import DAQPSettings
+
+    model = daqp.Model()
+    model.settings = DAQPSettings().native()  # admc's DAQP settings, as the C step's
+    z = np.zeros(P.shape[0])
+    q0, l0, u0 = qps[0]
+    model.setup(P, q0, A, u0, l0, np.zeros(u0.size, dtype=np.intc))
+    ref, t_daqp = [], []
+    for q, lo, up in qps:
+        model.update(f=q, bupper=up, blower=lo)
+        x, _f, _flag, info = model.solve()
+        ref.append(x)
+        t_daqp.append(info["solve_time"] * 1e6)
+    rows.append(EngineRow("DAQP 0.11 (C, vendored)", len(qps), *_stats(t_daqp), 0.0))
+    for eps, polish in ((1e-3, False), (1e-6, True)):
+        solver = osqp.OSQP()
+        solver.setup(
+            sp.csc_matrix(np.triu(P)),
+            z,
+            sp.csc_matrix(A),
+            l0,
+            u0,
+            eps_abs=eps,
+            eps_rel=eps,
+            polishing=polish,
+            verbose=False,
+        )
+        times, err = [], 0.0
+        for (q, lo, up), x_ref in zip(qps, ref, strict=True):
+            solver.update(q=q, l=lo, u=up)
+            res = solver.solve(raise_error=False)
+            times.append(res.info.solve_time * 1e6)
+            err = max(err, float(np.max(np.abs(res.x - x_ref))))
+        name = f"OSQP 1.1 eps {eps:g}" + (" + polishing" if polish else "")
+        rows.append(EngineRow(name, len(qps), *_stats(times), err))
+    return rows
+
+
+def _stats(times_us: list[float]) -> tuple[float, float]:
+    a = np.asarray(times_us)
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+ENGINE_HEAD = (
+    "| engine | QPs | median µs | p99 µs | max distance from DAQP |\n|---|---|---|---|---|"
+)
+
+
+def engine_row(r: EngineRow) -> str:
+    """One Markdown row of :data:`ENGINE_HEAD`."""
+    return f"| {r.engine} | {r.qps} | {r.median_us:.2f} | {r.p99_us:.2f} | {r.max_error:.1e} |"
+
+
+@dataclass(frozen=True)
+class LockstepRow:
+    """The C step against the Python step over one long closed-loop run (lockstep)."""
+
+    loop: str
+    scenario: str
+    steps: int
+    worst: float
+    status_mismatches: int
+    solves: int
+    fallbacks: int
+    invalid: int
+
+
+class _Lockstep:
+    """The Python DMC flies; the C DMC gets the same inputs; the largest difference is kept."""
+
+    def __init__(self, py: Any, c: Any) -> None:
+        self.py, self.c, self.p = py, c, py.p
+        self.worst, self.mismatches = 0.0, 0
+
+    def step(self, y: float, setpoint: Any) -> float:
+        a, b = self.py.step(y, setpoint), self.c.step(y, setpoint)
+        self.worst = max(self.worst, abs(a - b))
+        if (str(self.py.last_status), self.py.last_fallback) != (
+            str(self.c.last_status),
+            self.c.last_fallback,
+        ):
+            self.mismatches += 1
+        return float(a)
+
+    def record_output(self, z: float) -> None:
+        self.py.record_output(z)
+        self.c.record_output(z)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.py, name)
+
+
+def lockstep(
+    steps: int = 100_000, scenarios: tuple[str, ...] = ("noise", "payload80")
+) -> list[LockstepRow]:
+    """``dmc_loop()`` and ``dmc_loop(sigma_y=0.02)``, Python and C in lockstep over ``steps``
+    samples of each scenario (stretched): the largest difference of the applied input."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import dmc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    rows = []
+    for which, sigma in (("DMC", None), ("DMC+filter", 0.02)):
+        for case in scenarios:
+            casc = dmc_loop(sigma_y=sigma)
+            lock = _Lockstep(casc.outer, dmc_loop(sigma_y=sigma, engine="c").outer)
+            casc.outer = lock
+            sc = SCENARIOS[case].with_(t_end=steps * 0.025)
+            simulate(Quadrotor(), casc, sc, seed=1)
+            c = lock.c
+            rows.append(
+                LockstepRow(
+                    which,
+                    case,
+                    c.n_steps,
+                    lock.worst,
+                    lock.mismatches,
+                    c.n_solves,
+                    c.n_fallbacks,
+                    c.n_invalid,
+                )
+            )
+    return rows
+
+
+LOCKSTEP_HEAD = (
+    "| loop | scenario | steps | max abs Δu | status mismatches | QP solves | fallbacks | "
+    "invalid |\n|---|---|---|---|---|---|---|---|"
+)
+
+
+def lockstep_row(r: LockstepRow) -> str:
+    """One Markdown row of :data:`LOCKSTEP_HEAD`."""
+    return (
+        f"| {r.loop} | {r.scenario} | {r.steps:,} | {r.worst:.1e} | {r.status_mismatches} | "
+        f"{r.solves:,} | {r.fallbacks:,} | {r.invalid:,} |"
+    )
