@@ -307,6 +307,23 @@ def test_c_cascade_equals_python_cascade_on_every_shipped_case(
 
 
 @needs_cc
+@pytest.mark.parametrize("name", ["spike", "stuck", "nan_burst", "dropout", "payload80"])
+def test_c_cascade_with_the_pid_on_the_raw_sensor_equals_python(name: str) -> None:
+    """The robust preset (filter_pid=False): a rejected sample reaches the PID as the
+    filter's prediction in C as in Python (the fault cases exercise the switch)."""
+    from admc import ROBUST_TUNING
+    from admc.sim.c_cascade import compile_cascade
+
+    make = lambda: dmc_loop(sigma_y=0.02, **ROBUST_TUNING)  # noqa: E731
+    c = compile_cascade(make())
+    assert c is not None
+    lock = CascadeLockstep(make(), c)
+    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=0.02), seed=11)
+    assert lock.worst <= TOL, name
+    assert lock.mismatch == []
+
+
+@needs_cc
 @pytest.mark.parametrize("name", ["step", "sensor", "pid", "pid+filter"])
 def test_simulate_with_engine_c_gives_the_python_trace(name: str) -> None:
     """Closed loop, each engine flying its own plant: the traces agree to rounding (the

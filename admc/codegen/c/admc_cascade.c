@@ -213,6 +213,7 @@ void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, i
 
 double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int n_setpoint) {
     double h, command, y_pid;
+    int rejected;
     if (!c->has_estimator) {
         if (!c->has_outer) return admc_pid_step(&c->pid, y, setpoint[0]);
         command = admc_dmc_step(&c->dmc, y, setpoint, n_setpoint);
@@ -220,9 +221,11 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
         return admc_pid_step(&c->pid, y, command);
     }
     h = admc_kalman_update(&c->kf, y);
-    c->pid.integrate = !faulty(&c->kf);
-    if (faulty(&c->kf)) c->n_faults++;
-    y_pid = c->filter_pid ? h : y;
+    rejected = faulty(&c->kf);
+    c->pid.integrate = !rejected;
+    if (rejected) c->n_faults++;
+    /* the PID on the raw sensor never sees a rejected sample: the filter's prediction then */
+    y_pid = (c->filter_pid || rejected) ? h : y;
     if (!c->has_outer) return admc_pid_step(&c->pid, y_pid, setpoint[0]);
     command = admc_dmc_step(&c->dmc, h, setpoint, n_setpoint);
     c->last_command = command;
