@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 from ...exceptions import AdmcError
 from ..interrupt import deferred_sigint
-from . import bench, demo, paper, report, simulate, soak, solve, solvers
+from . import bench, demo, paper, report, simulate, soak, solve, solvers, tune
 from .common import (
     EXIT_BROKEN_PIPE,
     EXIT_INTERNAL,
@@ -82,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_study(sub, _sub, _positive_int)
 
     solvers.add_parser(sub)
+    tune.add_parser(sub)
     return parser
 
 

@@ -65,3 +65,15 @@ __all__ = [
     "valid_settings",
     "write_report",
 ]
+
+#: The tuning API (:mod:`admc.apps.tune`, docs/tuning.md), importable from here too:
+#: ``admc.study.tune(admc.study.load_tune_spec("studies/dmc_tune.toml"))``.
+_TUNE = ("TuneResult", "TuneSpec", "load_tune_spec", "load_tuning", "tune")
+
+
+def __getattr__(name: str) -> object:
+    if name in _TUNE:
+        from .. import tune as _tune
+
+        return getattr(_tune, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
