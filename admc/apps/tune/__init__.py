@@ -10,8 +10,9 @@ it through the study runner (:mod:`.evaluate`: the same runs, CSV, process pool 
 study) and writes it to the database; :class:`TuneResult` reads it back (:mod:`.result`).
 
 Modules: :mod:`.spec` (the declaration), :mod:`.evaluate` (a batch of trials),
-:mod:`.search` (the samplers, the database, resume), :mod:`.result` (best, table, front,
-figure, sensitivity), :mod:`.grid` (replaying a search against a stored grid).
+:mod:`.session` (the database, the locks, the pool), :mod:`.search` (the samplers, resume),
+:mod:`.result` (best, table, front, figure, sensitivity), :mod:`.replay` (a search replayed
+against a stored grid, for measuring it).
 """
 
 from .evaluate import Outcome, aggregate, score

@@ -51,6 +51,8 @@ def trial_runs(spec: TuneSpec, params: Mapping[str, Any]) -> list[Run]:
 def margins(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, float]:
     """The trial's :data:`MARGIN_METRICS` (nan each when the controller cannot be built or
     analysed: then a margin constraint is violated, the trial is not lost)."""
+    from threadpoolctl import threadpool_limits
+
     from ...models.linear import cascade_margins
     from ..study.settings import build_controller
 
@@ -59,7 +61,10 @@ def margins(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, float]:
     nan = dict.fromkeys(MARGIN_METRICS, math.nan)
     try:
         ctl = build_controller(study.controller, settings, float(settings.get("dt", study.dt)))
-        m = cascade_margins(ctl)
+        # One BLAS thread: the closed loop's 296 x 296 eig takes 0.05 s on one, 0.3-0.8 s
+        # on a shared machine's every core (measured on the 2-core CI box, docs/tuning.md).
+        with threadpool_limits(1):
+            m = cascade_margins(ctl)
     except Exception:  # a setting the linear analysis refuses: the trial is infeasible
         return nan
     return {

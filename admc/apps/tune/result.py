@@ -213,7 +213,7 @@ class TuneResult:
         """
         import pandas as pd
 
-        from .search import open_study, session
+        from .session import open_study, session
 
         if self.spec is None:
             raise ProblemError("sensitivity: needs the tuning's spec (admc.study.tune's result)")
@@ -275,7 +275,7 @@ def load_tuning(
     from optuna.trial import TrialState
 
     from ..study.paths import check_file_path
-    from .search import BASELINE, METRICS_ATTR, SLOT
+    from .session import BASELINE, METRICS_ATTR, SLOT
 
     p = check_file_path(Path(path), "tuning", reading=True)
     if not p.exists():
