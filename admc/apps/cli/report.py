@@ -23,6 +23,8 @@ def _check(args: argparse.Namespace) -> None:
     _check_output_folder("--out", args.out)
     for path in args.study or ():
         _check_input_file("--study", path)
+    for path in args.tuning or ():
+        _check_input_file("--tuning", path)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -44,7 +46,9 @@ def _report(args: argparse.Namespace) -> int:
             shown[stage] = done
             print(f"  {stage} {done}/{total}", file=sys.stderr, flush=True)
 
-    extra = {"studies": args.study} if args.study else {}
+    extra: dict[str, Any] = {"studies": args.study} if args.study else {}
+    if args.tuning:
+        extra["tunings"] = args.tuning
     with _output_errors("--out", args.out, "failed in"):
         index = report.write_report(args.out, seeds=args.seeds, progress=progress, **extra)
     print(f"report written to {index}")
@@ -73,4 +77,10 @@ def add_parser(sub: Any) -> None:
         action="append",
         metavar="CSV",
         help="a tuning study's result file to include (repeatable; admc study run)",
+    )
+    rep.add_argument(
+        "--tuning",
+        action="append",
+        metavar="DB",
+        help="a tuning database to include (repeatable; admc tune, docs/tuning.md)",
     )

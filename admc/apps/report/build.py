@@ -23,6 +23,7 @@ from . import (
     stability_margins,
     summary,
     traces,
+    tuning_search,
     tuning_studies,
 )
 from .backends import BENCH_HORIZONS
@@ -47,6 +48,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
     margins: bool = True,
     workers: int | None = None,
     studies: Sequence[str | Path] = (),
+    tunings: Sequence[str | Path] = (),
 ) -> Path:
     """Build the comparison report in the folder ``out``; returns the path of index.html.
 
@@ -72,6 +74,9 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         each, its summary (median and 10-90 % per point over replicates), the best setting per
         scenario, the heatmap and the Pareto fronts (:func:`admc.study.write_report`) under
         ``studies/<file stem>/``, in a section of their own.
+    tunings
+        Tuning databases (``admc tune``, docs/tuning.md) to include: the best feasible setting
+        against the shipped default, the front, the figure and any stored sensitivity.
 
     Raises
     ------
@@ -100,6 +105,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         studies,
     )
     study_frames = tuning_studies.load(studies)  # read errors before any work
+    tuning_results = tuning_search.load(tunings)
     root = prepare(out)
     load_start = summary.load_average()
     from .. import paper
@@ -129,6 +135,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         stats,
     )
     study_parts = tuning_studies.write(b, study_frames)
+    tuning_parts = tuning_search.write(b, tuning_results)
 
     verdicts = _verdicts(s4, rls_rows, st_rows, cf_rows, mt, stats)
     b.metrics["verdicts"] = verdicts
@@ -160,6 +167,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         *seed_statistics.section(stats, seeds, verdicts, b.figs),
         *stability_margins.section(mt, verdicts),
         *tuning_studies.section(study_parts),
+        *tuning_search.section(tuning_parts),
         *traces.section(sorted(csvs)),
     ]
     index = root / "index.html"
