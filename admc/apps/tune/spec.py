@@ -380,12 +380,14 @@ class TuneSpec:
 
     def trial_study(self, params: Mapping[str, Any], name: str | None = None) -> Study:
         """The study one trial runs: ``fixed`` with the trial's parameters added."""
+        from ..study.settings import nest
+
         s = self.study
         return Study(
             name=name or s.name,
             controller=s.controller,
             scenarios=s.scenarios,
-            fixed={**s.fixed, **dict(params)},
+            fixed=nest({**s.fixed, **dict(params)}),  # the study takes TOML's nesting
             seed=s.seed,
             dt=s.dt,
             margins=False,
@@ -426,17 +428,28 @@ def _path(name: str, value: Any) -> Path:
     return Path(value)
 
 
-def shipped_defaults(controller: str, names: Sequence[str]) -> dict[str, Any]:
+def shipped_defaults(
+    controller: str, names: Sequence[str], fixed: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The factory's default value of each setting in ``names`` (``None`` where there is
-    none): :func:`admc.sim.loops.dmc_loop` / ``admc_loop`` keywords, their mapping settings'
-    dataclass fields (``supervisor.threshold``)."""
+    none, e.g. ``alpha=None`` meaning "the variant's"): :func:`admc.sim.loops.dmc_loop` /
+    ``admc_loop`` keywords, and the fields of the ``supervisor`` config of the variant
+    ``fixed`` names (``ChangeSupervisorConfig`` for ``physical``, ``ForceSupervisorConfig``
+    for ``force``, ``SupervisorConfig`` for ``rls``/``paper``)."""
     import dataclasses
     import inspect
 
+    from ...adaptive import ForceSupervisorConfig, SupervisorConfig
+    from ...adaptive.change_supervisor import ChangeSupervisorConfig
     from ...sim.loops import admc_loop, dmc_loop
 
     factory = dmc_loop if controller == "dmc" else admc_loop
     sig = inspect.signature(factory).parameters
+    variant = (fixed or {}).get("variant", sig["variant"].default if "variant" in sig else None)
+    config = {"physical": ChangeSupervisorConfig, "force": ForceSupervisorConfig}.get(
+        str(variant), SupervisorConfig
+    )
+    supervisor = {f.name: f.default for f in dataclasses.fields(config)}
     out: dict[str, Any] = {}
     for name in names:
         head, _, sub = name.partition(".")
@@ -444,10 +457,7 @@ def shipped_defaults(controller: str, names: Sequence[str]) -> dict[str, Any]:
         if not sub and head in sig and sig[head].default is not inspect.Parameter.empty:
             value = sig[head].default
         elif sub and head == "supervisor":
-            from ...adaptive import SupervisorConfig
-
-            fields = {f.name: f.default for f in dataclasses.fields(SupervisorConfig)}
-            value = fields.get(sub)
+            value = supervisor.get(sub)
         out[name] = value
     return out
 
@@ -564,7 +574,7 @@ def spec_from_dict(data: Mapping[str, Any], path: str | Path | None = None) -> T
         if study.controller == "pid":
             baseline = dict(given) if given else None
         else:
-            defaults = shipped_defaults(study.controller, names)
+            defaults = shipped_defaults(study.controller, names, study.fixed)
             baseline = {n: given.get(n, defaults[n]) for n in names}
             missing = [n for n in names if baseline[n] is None]
             if missing and not given:
