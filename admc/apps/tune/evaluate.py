@@ -48,16 +48,32 @@ def trial_runs(spec: TuneSpec, params: Mapping[str, Any]) -> list[Run]:
     return spec.trial_study(params).runs()
 
 
+#: Margins by (controller, dt, settings) in this process: a point a sampler proposes again,
+#: or a replay's, is analysed once (the linear loop depends on the settings only).
+_MARGINS: dict[tuple[Any, ...], dict[str, float]] = {}
+
+
 def margins(spec: TuneSpec, params: Mapping[str, Any]) -> dict[str, float]:
     """The trial's :data:`MARGIN_METRICS` (nan each when the controller cannot be built or
     analysed: then a margin constraint is violated, the trial is not lost)."""
+    study = spec.trial_study(params)
+    settings = study.settings({})
+    key = (
+        study.controller,
+        settings.get("dt", study.dt),
+        tuple(sorted((k, repr(v)) for k, v in settings.items())),
+    )
+    if key not in _MARGINS:
+        _MARGINS[key] = _margins(study, settings)
+    return dict(_MARGINS[key])
+
+
+def _margins(study: Any, settings: dict[str, Any]) -> dict[str, float]:
     from threadpoolctl import threadpool_limits
 
     from ...models.linear import cascade_margins
     from ..study.settings import build_controller
 
-    study = spec.trial_study(params)
-    settings = study.settings({})
     nan = dict.fromkeys(MARGIN_METRICS, math.nan)
     try:
         ctl = build_controller(study.controller, settings, float(settings.get("dt", study.dt)))

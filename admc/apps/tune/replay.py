@@ -118,6 +118,42 @@ def replay(
     return grid, table
 
 
+def box_share(
+    spec: TuneSpec,
+    n: int,
+    tolerance: float = 0.10,
+    workers: int | None = None,
+    best: float | None = None,
+) -> dict[str, Any]:
+    """How easy the box is to tune: ``n`` uniform random samples of it (Optuna's
+    ``RandomSampler``, the spec's seed; the shipped default left out), and the share of them
+    that are feasible and within ``tolerance`` of the best feasible first objective (of the
+    samples, or ``best`` when a search found a better one)."""
+    from .search import tune
+
+    db = spec.storage.with_name(f"{spec.storage.stem}_random.db")
+    one = dataclasses.replace(spec, sampler="random", n_trials=n, storage=db, baseline=None)
+    start = time.perf_counter()
+    result = tune(one, workers=workers)
+    seconds = time.perf_counter() - start
+    direction = spec.objectives[0].direction
+    sign = 1.0 if direction == "minimize" else -1.0
+    values = [t["values"][0] for t in result.trials]
+    ok = [t["feasible"] for t in result.trials]
+    feasible = [v for v, f in zip(values, ok, strict=True) if f]
+    ref = min((sign * v for v in feasible), default=math.inf) * sign
+    if best is not None:
+        ref = best if sign * best < sign * ref else ref
+    near = [v for v in feasible if sign * v <= sign * ref + tolerance * abs(ref)]
+    return {
+        "samples": len(values),
+        "feasible_share": len(feasible) / len(values),
+        "near_best_share": len(near) / len(values),
+        "best": ref,
+        "seconds": seconds,
+    }
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m admc.apps.tune.replay FILE``: the grid and the replayed searches."""
     parser = argparse.ArgumentParser(prog="python -m admc.apps.tune.replay")
@@ -126,7 +162,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--n-trials", type=int, default=60)
     parser.add_argument("--tolerance", type=float, default=0.05)
     parser.add_argument("--workers", type=int)
+    parser.add_argument("--share", type=int, metavar="N", help="box_share with N random samples")
+    parser.add_argument("--best", type=float, help="with --share: a best value found by a search")
     args = parser.parse_args(argv)
+    if args.share:
+        spec = load_tune_spec(args.file)
+        found = box_share(spec, args.share, args.tolerance, args.workers, args.best)
+        print(" ".join(f"{k}={v:.4g}" for k, v in found.items()))
+        return 0
     try:
         spec = load_tune_spec(args.file)
         grid, table = replay(spec, range(args.seeds), args.n_trials, args.tolerance, args.workers)
