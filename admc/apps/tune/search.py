@@ -18,7 +18,7 @@ time (the study runner's lock on ``<storage>.lock``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from concurrent.futures import Executor
 from typing import Any
 
@@ -145,8 +145,3 @@ def tune(
 
 def _is_feasible(trial: Any) -> bool:
     return all(v <= 0 for v in trial.constraints.values())
-
-
-def slot_params(result: Any) -> Mapping[int, dict[str, Any]]:
-    """Slot -> parameters of a result's trials (for comparing two searches)."""
-    return {int(r["trial"]): dict(r["params"]) for r in result.trials}

@@ -47,8 +47,8 @@ def storage_url(spec: TuneSpec) -> str:
     return f"sqlite:///{os.path.abspath(spec.storage)}"
 
 
-def open_study(spec: TuneSpec, create: bool = True) -> Any:
-    """The spec's Optuna study in its database (created if ``create``); a database holding
+def open_study(spec: TuneSpec) -> Any:
+    """The spec's Optuna study in its database (created if new); a database holding
     another spec's trials under this name is a :class:`ProblemError`."""
     import optuna
 
