@@ -364,3 +364,21 @@ def test_a_running_trial_left_in_the_database_is_failed_not_counted(tmp_path: Pa
     study = optuna.load_study(study_name="toy", storage=f"sqlite:///{spec.storage}")
     assert study.trials[leftover.number].state == optuna.trial.TrialState.FAIL
     assert _slots(result) == _slots(clean) and result.n_trials == 3
+
+
+def test_dask_scheduler_gives_the_same_trials(tmp_path: Path) -> None:
+    """The runs through a Dask scheduler (an in-process LocalCluster) and in this process:
+    the same trials."""
+    distributed = pytest.importorskip("distributed", reason="admc[cluster] not installed")
+    here = tune(load_tune_spec(_write(tmp_path, "a.toml", n_trials=3)), workers=1)
+    spec = load_tune_spec(_write(tmp_path, "b.toml", n_trials=3, storage=tmp_path / "b.db"))
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=2,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        there = tune(spec, scheduler=cluster.scheduler_address)
+    assert _slots(there) == _slots(here)
