@@ -255,6 +255,7 @@ BASE = {
     "paper": ["paper"],
     "report": ["report", "--out", "{tmp}/report"],
     "solve": ["solve", "-"],
+    "tune": ["tune", os.path.join(os.path.dirname(__file__), "..", "studies", "dmc_tune.toml")],
 }
 
 NOT_AN_INTEGER = st.one_of(
@@ -349,6 +350,13 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("report", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/r"]),
         ("report", "--seeds"): ints_outside(1, c.MAX_SEEDS),
         ("report", "--study"): st.sampled_from(["", "/dev/zero", tmp, f"{tmp}/none.csv"]),
+        ("report", "--tuning"): st.sampled_from(["", "/dev/zero", tmp, f"{tmp}/none.db"]),
+        ("tune", "--n-trials"): ints_outside(1, 100_000),
+        ("tune", "--storage"): st.sampled_from(["", tmp, "/dev/zero", f"{tmp}/fifo"]),
+        ("tune", "--workers"): ints_outside(1, c.MAX_WORKERS),
+        ("tune", "--scheduler"): st.sampled_from(["", " ", "localhost", "tcp://", "x:8786"]),
+        ("tune", "--sensitivity"): ints_outside(2, 50),
+        ("tune", "--plot"): st.one_of(paths, st.sampled_from([f"{tmp}/x.nope", "x"])),
         ("solve", "--solver"): NAME.filter(lambda t: t not in ("closed-form", "unconstrained")),
         ("solve", "--no-fast-path"): st.just("=x"),  # a flag takes no value
     }

@@ -8,14 +8,33 @@ finish; run the same command again to resume (or to extend with ``--n-trials``).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from typing import Any
 
-from .common import _check_input_file, _int_in, _positive_int, _sub
+from .common import (
+    MAX_WORKERS,
+    CliError,
+    _check_figure_format,
+    _check_input_file,
+    _check_output_file,
+    _int_in,
+    _sub,
+)
+
+#: A Dask scheduler's address: ``tcp://host:port`` (or another of Dask's protocols).
+_ADDRESS = re.compile(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+")
 
 
 def _check(args: argparse.Namespace) -> None:
+    """The file, the figure's path and format, the scheduler's address: before any trial."""
     _check_input_file("FILE", args.file)
+    _check_output_file("--plot", args.plot)
+    _check_figure_format("--plot", args.plot)
+    if args.scheduler is not None and not _ADDRESS.fullmatch(args.scheduler):
+        raise CliError(
+            f"--scheduler: expected an address like tcp://host:8786, got {args.scheduler!r}"
+        )
 
 
 class _Progress:
@@ -97,7 +116,11 @@ def add_parser(sub: Any) -> None:
     tp.add_argument("file", metavar="FILE", help="a tuning TOML file (docs/tuning.md)")
     tp.add_argument("--n-trials", type=_int_in(1, 100_000), help="trials in all (overrides [tune])")
     tp.add_argument("--storage", metavar="DB", help="the SQLite database (overrides [tune])")
-    tp.add_argument("--workers", type=_positive_int, help="local processes (default: one a core)")
+    tp.add_argument(
+        "--workers",
+        type=_int_in(1, MAX_WORKERS),
+        help=f"local processes, 1 to {MAX_WORKERS} (default: one a core)",
+    )
     tp.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://host:8786)")
     tp.add_argument(
         "--sensitivity",

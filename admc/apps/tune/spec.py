@@ -582,8 +582,10 @@ def spec_from_dict(data: Mapping[str, Any], path: str | Path | None = None) -> T
             elif missing:
                 raise ProblemError(f"baseline.{missing[0]}: no shipped default; give a value")
     name = study.name
-    storage = tune.get("storage", f"results/{name}.db")
-    runs = tune.get("runs", str(Path(str(storage)).with_suffix(".csv")))
+    storage = _path("storage", tune.get("storage", f"results/{name}.db"))
+    if not storage.name or not str(storage).strip():
+        raise ProblemError(f"tune.storage: {str(storage)!r} is not a file name")
+    runs = tune.get("runs", storage.with_suffix(".csv"))
     return TuneSpec(
         study=study,
         search=tuple(search),
