@@ -255,7 +255,10 @@ BASE = {
     "paper": ["paper"],
     "report": ["report", "--out", "{tmp}/report"],
     "solve": ["solve", "-"],
-    "tune": ["tune", os.path.join(os.path.dirname(__file__), "..", "studies", "dmc_tune.toml")],
+    "tune": [
+        "tune",
+        os.path.join(os.path.dirname(__file__), "..", "studies", "tune", "dmc_tune.toml"),
+    ],
 }
 
 NOT_AN_INTEGER = st.one_of(

@@ -324,7 +324,7 @@ def test_spec_errors_name_the_field() -> None:
 
 
 def test_shipped_tuning_files_are_valid() -> None:
-    for path in sorted((ROOT / "studies").glob("*tune*.toml")):
+    for path in sorted((ROOT / "studies" / "tune").glob("*.toml")):
         spec = load_tune_spec(path)
         assert spec.search and spec.objectives
         assert not math.isnan(float(spec.n_trials))

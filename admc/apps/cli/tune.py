@@ -109,7 +109,7 @@ def add_parser(sub: Any) -> None:
         sub,
         "tune",
         "search a controller's settings for the best one meeting hard goals (docs/tuning.md)",
-        "admc tune studies/dmc_tune.toml\nadmc tune studies/admc_tune.toml --n-trials 80",
+        "admc tune studies/tune/dmc_tune.toml\nadmc tune studies/tune/admc_tune.toml --n-trials 80",
         _tune,
         _check,
     )

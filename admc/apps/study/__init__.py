@@ -67,7 +67,7 @@ __all__ = [
 ]
 
 #: The tuning API (:mod:`admc.apps.tune`, docs/tuning.md), importable from here too:
-#: ``admc.study.tune(admc.study.load_tune_spec("studies/dmc_tune.toml"))``.
+#: ``admc.study.tune(admc.study.load_tune_spec("studies/tune/dmc_tune.toml"))``.
 _TUNE = ("TuneResult", "TuneSpec", "load_tune_spec", "load_tuning", "tune")
 
 

@@ -8,7 +8,7 @@ the number of distinct points it visited times a grid point's cost. :func:`trial
 reads off how many trials the search needed to come within a tolerance of the grid's best
 feasible objective. docs/tuning.md has the commands and the numbers::
 
-    python -m admc.apps.tune.replay studies/dmc_tune.toml --seeds 8 --n-trials 60
+    python -m admc.apps.tune.replay studies/tune/dmc_tune.toml --seeds 8 --n-trials 60
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A tuning declaration: the search box, the objectives, the hard constraints, the search.
 
-A tuning file (``studies/*_tune.toml``, format in docs/tuning.md) is a study file (controller,
+A tuning file (``studies/tune/*.toml``, format in docs/tuning.md) is a study file (controller,
 scenarios, seed, replicates, ``[fixed]``...: :mod:`admc.apps.study.spec`) without a grid and
 with a search box instead:
 
