@@ -9,16 +9,17 @@ an SQLite database). :func:`tune` proposes each trial deterministically (:mod:`.
 it through the study runner (:mod:`.evaluate`: the same runs, CSV, process pool and Dask as a
 study) and writes it to the database; :class:`TuneResult` reads it back (:mod:`.result`).
 
-Modules: :mod:`.spec` (the declaration), :mod:`.evaluate` (a batch of trials),
-:mod:`.session` (the database, the locks, the pool), :mod:`.search` (the samplers, resume),
-:mod:`.result` (best, table, front, figure, sensitivity), :mod:`.replay` (a search replayed
-against a stored grid, for measuring it).
+Modules: :mod:`.spec` (the declaration), :mod:`.parse` (its TOML), :mod:`.evaluate` (a
+batch of trials), :mod:`.session` (the database, the locks, the pool), :mod:`.search` (the
+samplers, resume), :mod:`.result` (best, table, front, figure, sensitivity), :mod:`.replay`
+(a search replayed against a stored grid, for measuring it).
 """
 
 from .evaluate import Outcome, aggregate, score
+from .parse import load_tune_spec, spec_from_dict
 from .result import Best, TuneResult, load_tuning, non_dominated
 from .search import tune
-from .spec import Constraint, Objective, Param, TuneSpec, load_tune_spec, spec_from_dict
+from .spec import Constraint, Objective, Param, TuneSpec
 
 __all__ = [
     "Best",

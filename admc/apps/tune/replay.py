@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from ...exceptions import ProblemError
-from .spec import TuneSpec, load_tune_spec
+from .parse import load_tune_spec
+from .spec import TuneSpec
 
 
 def grid_points(spec: TuneSpec) -> list[dict[str, Any]]:
