@@ -14,6 +14,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from admc.exceptions import ProblemError
+from admc.sim import metrics
 from admc.sim.metrics import (
     ComputeTimeStats,
     ConstraintViolation,
@@ -294,3 +295,22 @@ GOOD_Y = GOOD_T.copy()
 def test_bad_input_names_the_argument(call, field):
     with pytest.raises(ProblemError, match=f"^{field}:"):
         call()
+
+
+def test_limit_share_counts_samples_on_either_limit_after_t0_by_hand() -> None:
+    t = np.arange(10) * 0.5  # 0 … 4.5 s
+    u = np.array([0.0, 9.0, 5.0, 0.0, 10.0, 5.0, 5.0, 10.0 - 1e-9, 1e-9, 5.0])
+    # from t0 = 1.5 s: samples 3..9 (7 of them); 0.0, 10.0, 10-1e-9, 1e-9 are on a limit
+    assert metrics.limit_share(t, u, 0.0, 10.0, t0=1.5) == pytest.approx(4 / 7)
+    assert metrics.limit_share(t, u, 0.0, 10.0, t0=100.0) == 0.0  # nothing after t0
+    assert metrics.limit_share(t, u, -1.0, 11.0) == 0.0
+
+
+def test_oscillating_compares_the_last_window_std_with_three_sigma_plus_a_centimetre() -> None:
+    t = np.arange(0.0, 20.0, 0.01)
+    r = np.ones_like(t)
+    wave = 0.02 * np.sqrt(2.0) * np.sin(2 * np.pi * t)  # std 0.02 m over whole periods
+    assert metrics.oscillating(t, r + wave, r, sigma=0.0) == 1.0  # 0.02 > 0.01
+    assert metrics.oscillating(t, r + wave, r, sigma=0.005) == 0.0  # 0.02 < 0.025
+    early = np.where(t < 10.0, wave * 10, 0.0)  # a transient before the last 8 s is not one
+    assert metrics.oscillating(t, r + early, r, sigma=0.0) == 0.0

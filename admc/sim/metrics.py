@@ -39,6 +39,8 @@ __all__ = [
     "iae",
     "ise",
     "itae",
+    "limit_share",
+    "oscillating",
     "overshoot",
     "peak_deviation",
     "recovery_time",
@@ -379,6 +381,43 @@ def total_variation(u: ArrayLike) -> float:
     """
     u_a = _series("u", u)
     return float(np.abs(np.diff(u_a)).sum())
+
+
+def limit_share(
+    t: ArrayLike, u: ArrayLike, lo: float, hi: float, t0: float = 0.0, tol: float = 1e-6
+) -> float:
+    r"""The share of the samples from :math:`t_0` on with :math:`u` on a limit.
+
+    .. math:: \frac{1}{|K|} \#\{k \in K : u_k \ge hi - tol \ \text{or}\ u_k \le lo + tol\},
+        \quad K = \{k : t_k \ge t_0\}
+
+    0 when no sample is at or after :math:`t_0`. The adaptive benchmark takes :math:`t_0` = 2 s
+    after a disturbance's onset, :math:`[lo, hi] = [0, T_{max}]` (docs/adaptive.md).
+    """
+    t_a = _time(t)
+    u_a = _like("u", u, t_a.size)
+    late = t_a >= float(t0)
+    if not late.any():
+        return 0.0
+    v = u_a[late]
+    return float(np.mean((v >= float(hi) - tol) | (v <= float(lo) + tol)))
+
+
+def oscillating(
+    t: ArrayLike, y: ArrayLike, r: ArrayLike, sigma: float, window: float = 8.0
+) -> float:
+    r"""1.0 if the tracking error oscillates over the last ``window`` seconds, else 0.0.
+
+    .. math:: \operatorname{std}\{y_k - r_k : t_k \ge t_N - w\} > 3\sigma + 0.01
+
+    with :math:`\sigma` the sensor noise (m): three noise standard deviations and a centimetre
+    of margin (the issue's "sustained oscillation"; a moving reference is not one, the error
+    is what is measured).
+    """
+    t_a, y_a = _ty(t, y)
+    r_a = _like("r", r, t_a.size)
+    last = t_a >= t_a[-1] - float(window)
+    return float(np.std((y_a - r_a)[last]) > 3.0 * float(sigma) + 0.01)
 
 
 # -- constraints -------------------------------------------------------------------------------

@@ -181,18 +181,16 @@ def run_metrics(trace: Any, scenario: Any, sigma: float) -> dict[str, float]:
         out = np.flatnonzero(window & (e > band))
         return float(t[out[-1]] + trace.dt - onset) if out.size else 0.0
 
+    from ...sim import metrics
+
     t_max = QuadrotorParams().max_thrust
-    late = t >= onset + 2.0
-    thrust = trace.thrust[late]
-    limit = float(np.mean((thrust >= t_max - 1e-6) | (thrust <= 1e-6))) if thrust.size else 0.0
-    last = t >= t[-1] - 8.0
     return {
         "iae": float(trace.metrics()["iae"]),
         "peak": float(e[after].max()) if after.any() else 0.0,
         "back_5cm": back(0.05),
         "back_2cm": back(0.02),
-        "limit_share": limit,
-        "oscillating": float(np.std((h - sp)[last]) > 3.0 * sigma + 0.01),
+        "limit_share": metrics.limit_share(t, trace.thrust, 0.0, t_max, onset + 2.0),
+        "oscillating": metrics.oscillating(t, h, sp, sigma),
     }
 
 

@@ -88,6 +88,21 @@ def _margins_of(ctl: Any, cache_key: tuple[Any, ...]) -> dict[str, float]:
     return _MARGINS_CACHE[cache_key]
 
 
+def _limit_and_oscillation(tr: Any, scenario: Any) -> dict[str, float]:
+    """The adaptive benchmark's two verdicts (:func:`admc.metrics.limit_share` from 2 s after
+    the scenario's onset, thrust on 0 or T_max; :func:`admc.metrics.oscillating` with the
+    scenario's sensor noise), so a tuning can constrain them."""
+    from ...models.quadrotor import QuadrotorParams
+    from ...sim import metrics
+
+    onset = scenario.onset or 0.0
+    t_max = QuadrotorParams().max_thrust
+    return {
+        "limit_share": metrics.limit_share(tr.t, tr.thrust, 0.0, t_max, onset + 2.0),
+        "oscillating": metrics.oscillating(tr.t, tr.altitude, tr.setpoint, scenario.noise_std),
+    }
+
+
 def _one_line(err: BaseException) -> str:
     text = " ".join(str(err).split())
     return f"{type(err).__name__}: {text}"[:500] if text else type(err).__name__
@@ -123,6 +138,7 @@ def run_point(run: Run) -> dict[str, Any]:
         t_dist = scenario.t_dist if scenario.disturbance else None
         metrics = tr.metrics(t_dist=t_dist)
         metrics["max_abs_altitude"] = float(np.max(np.abs(tr.altitude)))
+        metrics.update(_limit_and_oscillation(tr, scenario))
         row.update({k: float(v) for k, v in metrics.items() if k in METRICS})
         if not math.isfinite(metrics["iae"]) or metrics["max_abs_altitude"] > run.envelope:
             status, error = "diverged", "altitude left the envelope or is not finite"

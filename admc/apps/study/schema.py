@@ -47,6 +47,8 @@ METRICS = (
     "compute_max_us",
     "deadline_misses",
     "max_abs_altitude",
+    "limit_share",
+    "oscillating",
 )
 #: With ``margins = true`` (:func:`admc.linear.cascade_margins`).
 MARGINS = ("outer_gm_db", "outer_pm_deg", "sensor_pm_deg", "spectral_radius")
