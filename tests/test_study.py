@@ -258,7 +258,11 @@ def test_rows_are_identical_whatever_the_executor(tmp_path: Path) -> None:
         dashboard_address=None,
     ) as cluster:
         remote = run_study(study, tmp_path / "dask.csv", scheduler=cluster.scheduler_address)
+        chunked = run_study(
+            study, tmp_path / "dask3.csv", scheduler=cluster.scheduler_address, chunk=3
+        )
     _compare(one, remote)  # four distinct runs: none merged by Dask
+    _compare(one, chunked)  # runs in tasks of 3, their rows written together
 
 
 def test_margins_column_matches_cascade_margins(tmp_path: Path) -> None:

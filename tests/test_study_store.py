@@ -231,3 +231,31 @@ def test_kill_9_at_a_random_moment_ends_the_workers_and_the_resume_is_exact(
     assert len(df) == study.n_runs == 48 and df["key"].is_unique
     assert set(df["key"]) == {r.key for r in study.runs()}
     assert len(pd.read_csv(out)) == 48 and set(df["status"]) == {"ok"}
+
+
+def test_append_many_writes_every_row_once_and_a_cut_batch_loses_only_its_tail(
+    tmp_path: Path,
+) -> None:
+    """Rows written together are the lines of the file, in order, once each; a batch cut
+    mid-line (a kill during the write) loses only its partial line, cut on the next open."""
+    from admc.apps.study.store import ResultFile, format_row
+
+    header = ["key", "status", "iae"]
+    path = tmp_path / "r.csv"
+    key = [f"{i:064x}" for i in range(6)]  # the store's keys are 64 hex digits
+    rows = [{"key": key[i], "status": "ok", "iae": 0.5 * i} for i in range(5)]
+
+    def keys() -> list[str]:
+        return [line.split(",")[0] for line in path.read_text().splitlines()[1:]]
+
+    with ResultFile(path, header) as f:
+        f.append_many(rows[:2])
+        f.append_many([])
+        f.append_many(rows[2:])
+        assert f.statuses == dict.fromkeys(key[:5], "ok")
+    assert keys() == key[:5]
+    with path.open("ab") as fh:  # half of a sixth line, as a kill mid-write leaves
+        fh.write(format_row(header, {"key": key[5], "status": "ok", "iae": 2.5})[:40])
+    with ResultFile(path, header) as f:
+        assert f.notes  # said so
+    assert keys() == key[:5]

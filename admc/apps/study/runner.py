@@ -241,7 +241,10 @@ def run_study(
     executor
         Any :class:`concurrent.futures.Executor` instead (its workers need admc).
     chunk
-        Runs per submitted task (local pool and executor); 1 keeps the least work in flight.
+        Runs per submitted task (local pool, executor and Dask), their rows written with one
+        fsync; 1 keeps the least work in flight. A cheap sweep on a cluster needs tens to
+        hundreds: one task and one fsync a row cap the client at ~56 rows/s here
+        (docs/studies.md, "A 1e5-run sweep through Dask").
     retry_failed
         Run again the keys whose row is not ``ok`` (the new row is appended; :func:`load`
         keeps the last row of a key).
@@ -286,14 +289,15 @@ def run_study(
         todo = [r for r in runs if r.key not in skip]
         done = failed = 0
 
-        def write(row: dict[str, Any]) -> None:
+        def write(rows: list[dict[str, Any]]) -> None:
             nonlocal done, failed
-            with deferred_sigint():  # a Ctrl-C waits for the whole line
-                store.append(row)
-            done += 1
-            failed += row["status"] != "ok"
-            if progress is not None:
-                progress(done, failed, len(todo))
+            with deferred_sigint():  # a Ctrl-C waits for the whole lines
+                store.append_many(rows)
+            for row in rows:
+                done += 1
+                failed += row["status"] != "ok"
+                if progress is not None:
+                    progress(done, failed, len(todo))
 
         if progress is not None:
             progress(0, 0, len(todo))
@@ -323,7 +327,7 @@ def _waiting(out: Path, holder: str) -> str:
 
 def _dispatch(
     todo: list[Run],
-    write: Callable[[dict[str, Any]], None],
+    write: Callable[[list[dict[str, Any]]], None],
     workers: int | None,
     scheduler: str | None,
     executor: Executor | None,
@@ -335,16 +339,16 @@ def _dispatch(
     if executor is not None:
         _drain(executor, todo, chunk, write)
     elif scheduler is not None:
-        _dask(scheduler, todo, write)
+        _dask(scheduler, todo, chunk, write)
     elif n == 1 or len(todo) <= 1:
         for r in todo:
-            write(run_point(r))
+            write([run_point(r)])
     else:
         _local_pool(todo, n, chunk, write)
 
 
 def _local_pool(
-    todo: list[Run], n: int, chunk: int, write: Callable[[dict[str, Any]], None]
+    todo: list[Run], n: int, chunk: int, write: Callable[[list[dict[str, Any]]], None]
 ) -> None:
     """``todo`` on a pool of at most ``n`` local worker processes (:func:`_worker_init`)."""
     pool = ProcessPoolExecutor(
@@ -362,7 +366,7 @@ def _local_pool(
 
 
 def _drain(
-    executor: Executor, todo: list[Run], chunk: int, write: Callable[[dict[str, Any]], None]
+    executor: Executor, todo: list[Run], chunk: int, write: Callable[[list[dict[str, Any]]], None]
 ) -> None:
     from concurrent.futures.process import BrokenProcessPool
 
@@ -376,11 +380,12 @@ def _drain(
             raise StudyError(
                 f"a worker process died ({err}); the rows written are kept: run again to resume"
             ) from err
-        for row in rows:
-            write(row)
+        write(rows)
 
 
-def _dask(scheduler: str, todo: list[Run], write: Callable[[dict[str, Any]], None]) -> None:
+def _dask(
+    scheduler: str, todo: list[Run], chunk: int, write: Callable[[list[dict[str, Any]]], None]
+) -> None:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -395,7 +400,7 @@ def _dask(scheduler: str, todo: list[Run], write: Callable[[dict[str, Any]], Non
     except (OSError, TimeoutError, ValueError) as err:
         raise ProblemError(f"scheduler: cannot connect to {scheduler}: {err}") from err
     with client:
-        futures = [client.submit(run_point, r, pure=False) for r in todo]
+        futures = [client.submit(run_chunk, part, pure=False) for part in _chunks(todo, chunk)]
         for fut in dask_completed(futures):
             write(fut.result())
 

@@ -303,8 +303,16 @@ class ResultFile:
 
     def append(self, row: Mapping[str, Any]) -> None:
         """Write one row (one line) and fsync it."""
-        _write_all(self._fd, format_row(self.header, row))
-        self.statuses[str(row["key"])] = str(row["status"])
+        self.append_many([row])
+
+    def append_many(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Write rows (one line each) in one write and one fsync: a kill loses at most these
+        rows, never half of one (a partial last line is cut off on the next open)."""
+        if not rows:
+            return
+        _write_all(self._fd, b"".join(format_row(self.header, row) for row in rows))
+        for row in rows:
+            self.statuses[str(row["key"])] = str(row["status"])
 
     def close(self) -> None:
         """Close the file and release its lock."""

@@ -154,7 +154,7 @@ def evaluate(
     batch: Sequence[Mapping[str, Any]],
     store: Any,
     known: dict[str, dict[str, Any]],
-    dispatch: Callable[[list[Run], Callable[[dict[str, Any]], None]], None],
+    dispatch: Callable[[list[Run], Callable[[list[dict[str, Any]]], None]], None],
 ) -> list[Outcome]:
     """Score a batch of trials: their runs not in ``known`` (key -> row, the result file's
     rows) dispatched together, each row appended to ``store`` as it arrives."""
@@ -168,10 +168,11 @@ def evaluate(
                 todo[r.key] = r
     trial_metrics = [margins(spec, p) if spec.margins_needed() else {} for p in batch]
 
-    def write(row: dict[str, Any]) -> None:
-        with deferred_sigint():  # a Ctrl-C waits for the whole line
-            store.append(row)
-        known[row["key"]] = row
+    def write(rows: list[dict[str, Any]]) -> None:
+        with deferred_sigint():  # a Ctrl-C waits for the whole lines
+            store.append_many(rows)
+        for row in rows:
+            known[row["key"]] = row
 
     dispatch(list(todo.values()), write)
     return [

@@ -142,7 +142,7 @@ def session(
                 )
             )
 
-        def dispatch(todo: list, write: Callable[[dict[str, Any]], None]) -> None:
+        def dispatch(todo: list, write: Callable[[list[dict[str, Any]]], None]) -> None:
             _dispatch(todo, write, 1 if pool is None else n, scheduler, pool, chunk)
 
         def run(batch: list[dict[str, Any]]) -> list[Outcome]:
