@@ -16,7 +16,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Samples too long for the suite, with the test that covers their code path instead.
-LONG = {("report.md", 0): "the full 16-seed report (3-4 min); tests/test_report.py runs it small"}
+LONG = {
+    ("report.md", 0): "the full 16-seed report (3-4 min); tests/test_report.py runs it small",
+    ("studies.md", 1): "the 1e5-run Dask sweep (2-3 min on 2 cores); tests/test_study.py runs "
+    "a chunked study on a LocalCluster",
+}
 
 
 def _samples() -> list[tuple[str, int, str]]:
