@@ -204,6 +204,17 @@ def test_the_cli_reports_the_fault_count(tmp_path: Path, capsys) -> None:
     assert main(["study", "run", str(toml), "--out", str(out), "--retry-failed"]) == 0
     assert out.read_bytes().startswith(before) and len(pd.read_csv(out)) == 4
     assert len(admc.apps.study.load(out)) == 2  # the last row of each key
+    chunked = tmp_path / "chunked.csv"  # two runs in one task of a pool of two
+    argv = ["study", "run", str(toml), "--out", str(chunked), "--workers", "2", "--chunk", "2"]
+    assert main(argv) == 0
+    cols = ["key", "status", "iae"]
+    a = admc.apps.study.load(out).sort_values("key")[cols].reset_index(drop=True)
+    b = admc.apps.study.load(chunked).sort_values("key")[cols].reset_index(drop=True)
+    pd.testing.assert_frame_equal(a, b)
+    capsys.readouterr()
+    assert main(["study", "run", str(toml), "--out", str(chunked), "--chunk", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--chunk" in err[0], err
 
 
 # --- 5. progress ----------------------------------------------------------------------------

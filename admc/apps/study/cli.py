@@ -107,6 +107,7 @@ def _run(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=ProgressBar(every=10),
+        chunk=args.chunk or 1,
         retry_failed=args.retry_failed,
         wait=args.wait,
         notify=_say,
@@ -206,6 +207,12 @@ def add_parser(sub: Any, make: Callable[..., argparse.ArgumentParser], positive:
     std.add_argument("--results", dest="out_csv", help="plot/report of a TOML: its CSV file")
     std.add_argument("--workers", type=positive, help="processes (default: one per core)")
     std.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); bench: local")
+    std.add_argument(
+        "--chunk",
+        type=positive,
+        help="run: runs per task, their rows written with one fsync (default 1; a cheap sweep "
+        "on Dask wants hundreds: docs/studies.md)",
+    )
     std.add_argument("--retry-failed", action="store_true", help="run: redo rows not 'ok'")
     std.add_argument(
         "--wait",
