@@ -417,3 +417,42 @@ def test_simulate_preview_blocks_are_bitwise_the_per_sample_arrays(name: str, dt
     for k in range(5, n, 7):
         old = np.array([scenario.setpoint(times[k] + i * dt) for i in range(1, 21)])
         assert np.array_equal(block[k - 5], old)
+
+
+@needs_cc
+def test_a_dmc_study_with_engine_c_gives_the_python_rows(tmp_path, monkeypatch) -> None:
+    """``fixed.engine = "c"`` flies each run's whole cascade in C (compiled once a run, in
+    this process with one worker): the metrics equal the Python runs' to rounding (a
+    different setting, so a different key)."""
+    import admc.sim.c_cascade as cc
+    from admc.apps.study.runner import run_study
+    from admc.apps.study.spec import Study
+
+    compiled = []
+    real = cc.compile_cascade
+
+    def counting(controller):
+        out = real(controller)
+        compiled.append(out is not None)
+        return out
+
+    monkeypatch.setattr(cc, "compile_cascade", counting)
+
+    def study(engine: str) -> Study:
+        return Study(
+            name=f"e_{engine}",
+            controller="dmc",
+            scenarios=("disturbance", "noise"),
+            grid={"r": (0.01, 1.0)},
+            fixed={"solver": "daqp", "engine": engine, "sigma_y": 0.02},
+            t_end=6.0,
+        )
+
+    py = run_study(study("python"), tmp_path / "py.csv", workers=1).sort_values(["r", "scenario"])
+    assert compiled == []  # the Python engine compiles nothing
+    c = run_study(study("c"), tmp_path / "c.csv", workers=1).sort_values(["r", "scenario"])
+    assert compiled == [True] * 4  # every C run was one compiled cascade
+    assert (py.status == "ok").all() and (c.status == "ok").all()
+    assert set(py.key).isdisjoint(c.key)
+    for col in ("iae", "ise", "peak_deviation", "thrust_tv", "max_abs_altitude"):
+        np.testing.assert_allclose(c[col].to_numpy(), py[col].to_numpy(), rtol=1e-9, atol=1e-12)

@@ -17,7 +17,7 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -131,10 +131,23 @@ def run_point(run: Run) -> dict[str, Any]:
         settings = dict(run.settings)
         if run.controller == "admc" and settings.get("variant", "physical") in ("rls", "paper"):
             settings.setdefault("dither_seed", run.dither_seed)
+        # engine = "c" on a DMC cascade: the whole sample in generated C (simulate's engine;
+        # the envelope and time limit then checked on the trace, not per sample); elsewhere
+        # (admc) it stays the DMC's own option, its step in C
+        wanted = settings.pop("engine", "python") if run.controller == "dmc" else "python"
+        engine: Literal["python", "c"] = "c" if wanted == "c" else "python"  # checked before
         ctl = build_controller(run.controller, settings, run.dt)
         scenario = SCENARIOS[run.scenario]
-        guard = _Guard(ctl, run.envelope, start + limit)
-        tr = simulate(Quadrotor(), guard, scenario, dt=run.dt, t_end=run.t_end, seed=run.run_seed)
+        flown = ctl if engine == "c" else _Guard(ctl, run.envelope, start + limit)
+        tr = simulate(
+            Quadrotor(),
+            flown,
+            scenario,
+            dt=run.dt,
+            t_end=run.t_end,
+            seed=run.run_seed,
+            engine=engine,
+        )
         t_dist = scenario.t_dist if scenario.disturbance else None
         metrics = tr.metrics(t_dist=t_dist)
         metrics["max_abs_altitude"] = float(np.max(np.abs(tr.altitude)))
