@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
 import subprocess
 import tempfile
 from functools import lru_cache
@@ -28,38 +27,13 @@ from typing import Any
 
 import casadi as ca
 
+from ...codegen.build import cache_dir, compiler, enabled  # one cache, one compiler lookup
+
 #: Flags of every build. ``-ffp-contract=off`` keeps ``a*b + c`` two roundings (no fused
 #: multiply-add) so that the library computes what CasADi's virtual machine computes.
 CFLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 #: The name of the generated C file; CasADi derives its internal symbol prefix from it.
 _SOURCE_NAME = "admc_codegen.c"
-
-
-def cache_dir() -> Path:
-    """The folder holding the compiled libraries (created on first build)."""
-    explicit = os.environ.get("ADMC_CACHE_DIR")
-    if explicit:
-        return Path(explicit)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else Path.home() / ".cache"
-    return base / "admc"
-
-
-def compiler() -> str | None:
-    """The C compiler: ``$CC``, else the first of ``cc``, ``gcc``, ``clang`` on the path."""
-    cc = os.environ.get("CC")
-    if cc:
-        return shutil.which(cc)
-    for name in ("cc", "gcc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
-def enabled() -> bool:
-    """False when ``ADMC_CODEGEN`` is ``0``, ``off``, ``false`` or ``no``."""
-    return os.environ.get("ADMC_CODEGEN", "1").strip().lower() not in ("0", "off", "false", "no")
 
 
 def source(f: Any) -> str:
