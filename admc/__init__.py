@@ -49,7 +49,8 @@ if TYPE_CHECKING:
     from .models.pid import PID, PIDGains, tune_altitude_pid
     from .models.quadrotor import Quadrotor, QuadrotorParams, linearize
     from .sim import metrics
-    from .sim.loops import ROBUST_ADMC, ROBUST_TUNING, Cascade, admc_loop, dmc_loop, pid_loop
+    from .sim.loops import Cascade, admc_loop, dmc_loop, pid_loop
+    from .sim.presets import ROBUST_ADMC, ROBUST_TUNING
     from .sim.scenarios import SAMPLING_TIMES, SCENARIOS, Scenario
     from .sim.simulate import simulate
     from .sim.trace import Trace
@@ -67,10 +68,8 @@ _LAZY: dict[str, str] = {
     **dict.fromkeys(
         ("fit_percent", "identify_arx", "identify_plant", "select_order"), "models.identification"
     ),
-    **dict.fromkeys(
-        ("ROBUST_ADMC", "ROBUST_TUNING", "Cascade", "admc_loop", "dmc_loop", "pid_loop"),
-        "sim.loops",
-    ),
+    **dict.fromkeys(("Cascade", "admc_loop", "dmc_loop", "pid_loop"), "sim.loops"),
+    **dict.fromkeys(("ROBUST_ADMC", "ROBUST_TUNING"), "sim.presets"),
     **dict.fromkeys(("PID", "PIDGains", "tune_altitude_pid"), "models.pid"),
     **dict.fromkeys(
         (

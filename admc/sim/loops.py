@@ -65,26 +65,6 @@ PAPER_DMC = {"p": 5, "c": 5}
 #: chosen for margins (docs/adaptive.md: ≥ 45° and ≥ 6 dB at the command) and for noise (α
 #: close to 1 keeps eq. (19)'s correction from turning 2 cm of noise into full moves).
 DEFAULT_TUNING = {"p": 20, "c": 5, "r": 0.01, "alpha": 0.9}
-#: The robust tuning of the filtered cascades (docs/adaptive.md, "The robust tuning"): phase
-#: margin >= 45° and gain margin >= 6 dB at the command *and* at the sensor break, with the
-#: filter in the loop, at every declared noise from 5 mm to 2 cm — what the default (25.6° at
-#: the sensor) does not have — at about twice the default's IAE. Found by a constrained search
-#: (Optuna TPE, 200 trials, margins as hard constraints, the IAE over 5 cases x 3 noise levels
-#: as the objective). The PID flies on the raw altimeter (``filter_pid=False``): on the
-#: filter's estimate its lag costs the sensor break 15-25°; the filter serves eq. (19)'s
-#: correction; r = 9.5 keeps the DMC's own gain low at the PID's crossover. Use
-#: ``dmc_loop(sigma_y=s, **ROBUST_TUNING)``, ``admc_loop(sigma_y=s, **ROBUST_ADMC)``.
-ROBUST_TUNING: dict[str, Any] = {
-    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
-    "alpha": 0.72,
-    "r": 9.5,
-    "filter_pid": False,
-    "filter": {"rate_noise": 0.1},
-}
-#: :data:`ROBUST_TUNING` for the ``physical`` ADMC: the quiet adaptation at every noise level
-#: (``quiet_sigma=0``: no force feed-forward, no fast gain; the model refreshed past a 50 %
-#: change of the effective mass), so every mode has the filtered DMC's margins.
-ROBUST_ADMC: dict[str, Any] = {**ROBUST_TUNING, "quiet_sigma": 0.0}
 #: Altitude-command limits: a 0-20 m flight envelope and 2 m/s command rate.
 DEFAULT_COMMAND_LIMITS = {"u_min": 0.0, "u_max": 20.0, "du_rate": 2.0}
 
@@ -217,7 +197,7 @@ def dmc_loop(
     filter
         Options of that filter (:class:`admc.estimation.vertical.VerticalKalman`: e.g.
         ``rate_noise``, the loop-transfer-recovery knob, or ``force_rate``); needs
-        ``sigma_y``. :data:`ROBUST_TUNING` uses it.
+        ``sigma_y``. :data:`admc.sim.presets.ROBUST_TUNING` uses it.
     """
     loop_args.check_dmc_loop(locals())
     pid = altitude_pid(params, dt, **(pid_tuning or {}))

@@ -118,7 +118,8 @@ class OracleAdaptation:
 
 def make_controller(name: str, noise: float, scenario: Any = None, seed: int | None = None) -> Any:
     """One controller of :data:`CONTROLLERS` for a case at noise ``noise`` (m)."""
-    from ...sim.loops import ROBUST_ADMC, ROBUST_TUNING, admc_loop, dmc_loop, pid_loop
+    from ...sim.loops import admc_loop, dmc_loop, pid_loop
+    from ...sim.presets import ROBUST_ADMC, ROBUST_TUNING
 
     sigma = max(noise, SIGMA_FLOOR)
     if name == "PID":
