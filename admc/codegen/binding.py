@@ -405,4 +405,4 @@ def _field_addr(lib: ctypes.CDLL, base: int, name: str) -> int:
 
 
 #: ``admc_cascade_parts``' numbering.
-_PARTS = {"pid": 0, "kf": 1, "n_faults": 2, "last_command": 3, "x": 4, "fault": 5}
+_PARTS = {"pid": 0, "kf": 1, "n_faults": 2, "last_command": 3, "x": 4, "fault": 5, "request": 8}

@@ -209,6 +209,7 @@ void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, i
     c->filter_pid = filter_pid;
     c->n_faults = 0;
     c->last_command = NAN;
+    c->request = 0;
 }
 
 double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int n_setpoint) {
@@ -249,6 +250,7 @@ long admc_cascade_parts(int which) {
     case 5: return (long)(offsetof(admc_cascade, kf) + offsetof(admc_kalman, fault));
     case 6: return (long)(offsetof(admc_cascade, pid) + offsetof(admc_pid, last_output));
     case 7: return (long)(offsetof(admc_cascade, pid) + offsetof(admc_pid, integral));
+    case 8: return (long)offsetof(admc_cascade, request);
     default: return -1;
     }
 }

@@ -42,6 +42,10 @@ typedef struct {
     int has_outer, has_estimator, filter_pid;
     long n_faults;
     double last_command;
+    /* nonzero after a step: Python has work to do before the next sample (e.g. an adaptation
+     * preparing a refreshed model); a whole-run loop (admc_run) pauses there and Python clears
+     * it before resuming. 0 unless a part sets it. */
+    int request;
 } admc_cascade;
 
 size_t admc_cascade_size(void);
