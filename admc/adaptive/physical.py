@@ -37,6 +37,17 @@ payloads and thrust losses, where the PID's gains must follow the mass; once ref
 model follows the estimate at ``tolerance``). Until then the cascade is exactly the filtered
 DMC.
 
+**The measured noise** (``noise="measured"``). The schedule above trusts the declared
+:math:`\sigma_y`. With ``noise="measured"`` the altimeter's noise is also measured in the loop
+(:class:`admc.estimation.noise_level.SensorNoiseEstimator`, from second differences of the
+valid readings) and, after half an estimator window (1 s), the filter is re-designed (the
+same pending swap as a mass refresh) on a ladder anchored at the declared value,
+:math:`\sigma_y 2^i`, floored at ``min_sigma``: the level steps down while
+:math:`\hat\sigma` is below :data:`DOWN_RATIO` of it and up while it is above
+:data:`UP_RATIO` times it (hysteresis: the steps are a factor 2 apart).
+A right declaration therefore changes nothing; the full or quiet schedule and the force
+state's rate follow the level in use.
+
 Nothing here raises once constructed.
 """
 
@@ -45,8 +56,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .._validate import MAX_MAGNITUDE, boolean, instance, real
+from .._validate import MAX_MAGNITUDE, boolean, choice, instance, real
 from ..estimation.effective_mass import EffectiveMassEstimator
+from ..estimation.noise_level import SensorNoiseEstimator
 from ..models.quadrotor import QuadrotorParams
 from .change_supervisor import ChangeSupervisor, ChangeSupervisorConfig
 from .modes import DISTURBANCE, NOMINAL
@@ -59,6 +71,15 @@ QUIET_SIGMA = 0.005
 #: The filter's force random walk :math:`q_F` (N per sample) under the full adaptation: on a
 #: quiet sensor the force estimate can follow a change in ~0.1 s (docs/adaptive.md).
 FULL_FORCE_RATE = 0.3
+#: The filter's force random walk of the quiet schedule (VerticalKalman's default).
+QUIET_FORCE_RATE = 0.05
+#: ``noise="measured"``: the design level steps down when the measured noise falls below this
+#: fraction of it, up when it rises above :data:`UP_RATIO` times it (hysteresis: the ladder's
+#: steps are a factor 2 apart).
+DOWN_RATIO = 0.4
+UP_RATIO = 1.5
+#: ``noise="measured"``: the lowest design noise (m), a fine altimeter's resolution.
+MIN_SIGMA = 5e-4
 
 
 class PhysicalAdaptation:
@@ -87,6 +108,11 @@ class PhysicalAdaptation:
         every noise level), ``0``: always quiet.
     quiet_tolerance
         The refresh threshold of the quiet adaptation (relative change of :math:`\hat M`).
+    noise
+        ``"declared"`` (default): the filter keeps the declared :math:`\sigma_y`;
+        ``"measured"``: re-designed for the noise measured in the loop (module docstring).
+    min_sigma
+        ``noise="measured"``: the lowest design noise (m).
     """
 
     def __init__(
@@ -101,6 +127,8 @@ class PhysicalAdaptation:
         estimate_mass: bool = True,
         quiet_sigma: float | None = QUIET_SIGMA,
         quiet_tolerance: float = 0.5,
+        noise: str = "declared",
+        min_sigma: float = MIN_SIGMA,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
         instance("params", self.params, QuadrotorParams, "admc.QuadrotorParams or None")
@@ -118,6 +146,11 @@ class PhysicalAdaptation:
         self.quiet_tolerance = real(
             "quiet_tolerance", quiet_tolerance, low=0.0, low_open=True, high=1.0
         )
+        self.noise = choice("noise", noise, ("declared", "measured"))
+        self.min_sigma = real("min_sigma", min_sigma, low=0.0, low_open=True, max_abs=1.0)
+        #: the filter's force random walk under the quiet and the full schedule (set by
+        #: :func:`admc.admc_loop` from its ``filter`` options)
+        self.force_rates = (QUIET_FORCE_RATE, FULL_FORCE_RATE)
         self.mass_estimator = EffectiveMassEstimator(
             self.params.mass, self.dt, g=self.params.gravity
         )
@@ -132,6 +165,9 @@ class PhysicalAdaptation:
         self._force_ff = 0.0
         self.n_refresh = 0
         self.n_refresh_rejected = 0
+        self.n_redesign = 0
+        self.noise_estimator: SensorNoiseEstimator | None = None
+        self.design_sigma = math.nan
 
     @property
     def mode(self) -> str:
@@ -158,14 +194,17 @@ class PhysicalAdaptation:
         pending, self._pending = self._pending, None
         if pending is None:
             return estimator
-        self.model_mass = pending.params.mass
-        self.n_refresh += 1
+        if pending.params.mass != self.model_mass:  # a noise re-design keeps the mass
+            self.model_mass = pending.params.mass
+            self.n_refresh += 1
         return pending
 
     def update(self, estimator: Any, pid: Any) -> None:
         """After ``estimator.update(y)``, before the controllers' step (module docstring).
         While the estimator rejects the sensor, the estimates hold (no learning from a
         prediction) and the last feed-forward and gains stay."""
+        if self.noise == "measured":
+            self._measure(estimator)
         if estimator.faulty:
             return
         quiet = estimator.sigma_y > self.quiet_sigma
@@ -205,3 +244,33 @@ class PhysicalAdaptation:
             u0 = m * self.params.gravity - self._force_ff
             if math.isfinite(u0):
                 pid.set_feed_forward(u0)
+
+    def _measure(self, estimator: Any) -> None:
+        """``noise="measured"``: the noise estimate and the design ladder (module docstring);
+        prepares the re-designed filter (swapped in next sample) when the level changes."""
+        est = self.noise_estimator
+        if est is None:
+            self.design_sigma = estimator.sigma_y
+            est = self.noise_estimator = SensorNoiseEstimator(estimator.sigma_y)
+        if estimator.faulty:
+            est.skip()
+            return
+        sigma = est.update(estimator.measurement)
+        if 2 * est.n < est.window or self._pending is not None:
+            return
+        level = self.design_sigma
+        while sigma > UP_RATIO * level and level < MAX_MAGNITUDE:
+            level *= 2.0
+        while sigma < DOWN_RATIO * level and level / 2.0 >= self.min_sigma:
+            level /= 2.0
+        if level == self.design_sigma:
+            return
+        quiet_rate, full_rate = self.force_rates
+        rate = quiet_rate if level > self.quiet_sigma else full_rate
+        try:
+            self._pending = estimator.redesigned(sigma_y=level, force_rate=rate)
+        except ValueError:  # no filter for that noise: keep the design
+            return
+        self.design_sigma = level
+        self.n_redesign += 1
+        return

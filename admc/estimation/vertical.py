@@ -163,13 +163,28 @@ class VerticalKalman:
         carrying the state over: the force state becomes the residual of the new model,
         :math:`F' = F + (m' - m)g` (the same thrust balance), so nothing jumps. Pure: ``self``
         is unchanged; the caller swaps the result in (it costs two DAREs, ~1 ms)."""
-        params = replace(self.params, mass=real("mass", mass, low=MIN_POSITIVE, max_abs=1e6))
+        return self.redesigned(mass=mass)
+
+    def redesigned(
+        self,
+        *,
+        mass: float | None = None,
+        sigma_y: float | None = None,
+        force_rate: float | None = None,
+    ) -> VerticalKalman:
+        r"""The same filter re-derived for a model mass, a sensor noise :math:`\sigma_y` and a
+        force random walk :math:`q_F` (each ``None``: as it is), the state carried over as
+        :meth:`with_mass` does. ``force_rate_fast`` stays, raised to ``force_rate`` if below.
+        Pure; two DAREs."""
+        m = self.params.mass if mass is None else mass
+        params = replace(self.params, mass=real("mass", m, low=MIN_POSITIVE, max_abs=1e6))
+        rate = self.force_rate if force_rate is None else force_rate
         new = VerticalKalman(
             params,
             self.dt,
-            sigma_y=self.sigma_y,
-            force_rate=self.force_rate,
-            force_rate_fast=self.force_rate_fast,
+            sigma_y=self.sigma_y if sigma_y is None else sigma_y,
+            force_rate=rate,
+            force_rate_fast=max(self.force_rate_fast, rate),
             rate_noise=self.rate_noise,
             gate=self.gate,
             min_gate=self.min_gate,
@@ -187,6 +202,11 @@ class VerticalKalman:
         new._f_avg = self._f_avg + (params.mass - self.params.mass) * self.params.gravity
         new.counts = dict(self.counts)
         return new
+
+    @property
+    def measurement(self) -> float:
+        """The last reading the filter took as valid (NaN before the first)."""
+        return self._last_y
 
     def reset(self, y: float | None = None) -> None:
         """At rest at altitude ``y`` (default: the first valid measurement), no force."""

@@ -56,6 +56,8 @@ PHYSICAL_OPTIONS = (
     "estimate_mass",
     "quiet_sigma",
     "quiet_tolerance",
+    "noise",
+    "min_sigma",
     "filter",
 )
 #: The ARX orders of the models named by a string (None: the RLS variants' default, the paper's).

@@ -275,7 +275,9 @@ def admc_loop(
     re-derived for it, the PID's gains scaled and its feed-forward :math:`M g - \\hat F`, the
     filter's bandwidth switched by a CUSUM supervisor. Keyword arguments: ``supervisor``
     (:class:`admc.adaptive.change_supervisor.ChangeSupervisorConfig` or a mapping of its
-    fields), ``tolerance``, ``adapt``, ``feed_forward``, ``estimate_mass``, ``filter_pid``,
+    fields), ``tolerance``, ``adapt``, ``feed_forward``, ``estimate_mass``, ``quiet_sigma``,
+    ``quiet_tolerance``, ``noise`` (``"measured"``: the filter re-designed for the noise
+    measured in the loop), ``min_sigma``, ``filter_pid``,
     ``filter`` (a mapping of :class:`admc.estimation.vertical.VerticalKalman` options). α
     defaults to 0.7 here (the filter, not α, keeps the noise out: docs/adaptive.md).
 
@@ -473,6 +475,9 @@ def _physical_loop(
         sup = ChangeSupervisorConfig(**sup)
     filter_options = options.pop("filter", None) or {}
     adaptation = PhysicalAdaptation(params, dt, supervisor=sup, **options)
+    if "force_rate" in filter_options:  # the user's rate under either schedule
+        rate = float(filter_options["force_rate"])
+        adaptation.force_rates = (rate, rate)
     if not adaptation.quiet(float(sigma_y)):  # the full adaptation: a fast force state
         filter_options = {"force_rate": FULL_FORCE_RATE, **filter_options}
     if "rls" in kwargs:
