@@ -429,16 +429,17 @@ def test_quiet_adaptation_flies_as_the_filtered_dmc_while_the_mass_holds(filter_
 def test_full_adaptation_below_quiet_sigma_feeds_the_force_forward() -> None:
     """On a quiet sensor the force estimate reaches the thrust: after the 1 N step the PID's
     feed-forward has left the hover thrust by about the force (the filter's estimate of a
-    known 1 N push down) through the faster force state; above QUIET_SIGMA it stays put."""
+    known 1 N push down) through the faster force state; declared above QUIET_SIGMA it stays
+    put (``noise="declared"``: a noise-free sensor would otherwise be measured quiet)."""
     case = SCENARIOS["disturbance"].with_(noise_std=0.0, t_end=8.0)
     full = admc_loop(variant="physical", sigma_y=0.005)
     assert full.estimator.force_rate == FULL_FORCE_RATE
     simulate(Quadrotor(), full, case, seed=0)
     assert full.inner.offset - P.hover_thrust == pytest.approx(1.0, abs=0.1)
-    quiet = admc_loop(variant="physical", sigma_y=0.02)
+    quiet = admc_loop(variant="physical", sigma_y=0.02, noise="declared")
     simulate(Quadrotor(), quiet, case, seed=0)
     assert quiet.inner.offset == P.hover_thrust
-    never = admc_loop(variant="physical", sigma_y=0.02, quiet_sigma=None)
+    never = admc_loop(variant="physical", sigma_y=0.02, quiet_sigma=None, noise="declared")
     simulate(Quadrotor(), never, case, seed=0)
     assert never.inner.offset - P.hover_thrust == pytest.approx(1.0, abs=0.1)
 

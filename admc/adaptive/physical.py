@@ -37,16 +37,15 @@ payloads and thrust losses, where the PID's gains must follow the mass; once ref
 model follows the estimate at ``tolerance``). Until then the cascade is exactly the filtered
 DMC.
 
-**The measured noise** (``noise="measured"``). The schedule above trusts the declared
-:math:`\sigma_y`. With ``noise="measured"`` the altimeter's noise is also measured in the loop
-(:class:`admc.estimation.noise_level.SensorNoiseEstimator`, from second differences of the
-valid readings) and, after half an estimator window (1 s), the filter is re-designed (the
-same pending swap as a mass refresh) on a ladder anchored at the declared value,
-:math:`\sigma_y 2^i`, floored at ``min_sigma``: the level steps down while
-:math:`\hat\sigma` is below :data:`DOWN_RATIO` of it and up while it is above
-:data:`UP_RATIO` times it (hysteresis: the steps are a factor 2 apart).
-A right declaration therefore changes nothing; the full or quiet schedule and the force
-state's rate follow the level in use.
+**The measured noise** (``noise="measured"``, the default). The schedule above would trust the
+declared :math:`\sigma_y`; ``noise="declared"`` does. By default the altimeter's noise is also
+measured in the loop (:class:`admc.estimation.noise_level.SensorNoiseEstimator`, from second
+differences of the valid readings) and, after half an estimator window (1 s), the filter is
+re-designed (the same pending swap as a mass refresh) on a ladder anchored at the declared
+value, :math:`\sigma_y 2^i`, floored at ``min_sigma``: the level steps down while
+:math:`\hat\sigma` is below :data:`DOWN_RATIO` of it and up while it is above :data:`UP_RATIO`
+times it (hysteresis: the steps are a factor 2 apart). A right declaration therefore changes
+nothing; the full or quiet schedule and the force state's rate follow the level in use.
 
 Nothing here raises once constructed.
 """
@@ -109,8 +108,8 @@ class PhysicalAdaptation:
     quiet_tolerance
         The refresh threshold of the quiet adaptation (relative change of :math:`\hat M`).
     noise
-        ``"declared"`` (default): the filter keeps the declared :math:`\sigma_y`;
-        ``"measured"``: re-designed for the noise measured in the loop (module docstring).
+        ``"measured"`` (default): the filter re-designed for the noise measured in the loop
+        (module docstring); ``"declared"``: the filter keeps the declared :math:`\sigma_y`.
     min_sigma
         ``noise="measured"``: the lowest design noise (m).
     """
@@ -127,7 +126,7 @@ class PhysicalAdaptation:
         estimate_mass: bool = True,
         quiet_sigma: float | None = QUIET_SIGMA,
         quiet_tolerance: float = 0.5,
-        noise: str = "declared",
+        noise: str = "measured",
         min_sigma: float = MIN_SIGMA,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params

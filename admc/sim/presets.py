@@ -22,5 +22,7 @@ ROBUST_TUNING: dict[str, Any] = {
 }
 #: :data:`ROBUST_TUNING` for the ``physical`` ADMC: the quiet adaptation at every noise level
 #: (``quiet_sigma=0``: no force feed-forward, no fast gain; the model refreshed past a 50 %
-#: change of the effective mass), so every mode has the filtered DMC's margins.
-ROBUST_ADMC: dict[str, Any] = {**ROBUST_TUNING, "quiet_sigma": 0.0}
+#: change of the effective mass), so every mode has the filtered DMC's margins; the filter
+#: kept at the declared noise (``noise="declared"``: the margins were found for σ_y 5 mm-2 cm,
+#: and a re-design for a quieter sensor would leave that range).
+ROBUST_ADMC: dict[str, Any] = {**ROBUST_TUNING, "quiet_sigma": 0.0, "noise": "declared"}
