@@ -348,6 +348,7 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("soak", "--loop"): NAME.filter(lambda t: t not in ("adaptive", "closed", "both")),
         ("soak", "--steps"): ints_outside(10, c.MAX_SOAK_STEPS),
         ("soak", "--seed"): ints_outside(0, c.MAX_SEED),
+        ("soak", "--engine"): NAME.filter(lambda t: t not in ("python", "c")),
         ("paper", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/p"]),
         ("paper", "--seeds"): ints_outside(1, c.MAX_SEEDS),
         ("paper", "--seed"): ints_outside(0, c.MAX_SEED),

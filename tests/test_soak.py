@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from admc import ProblemError
-from admc.apps.soak import soak_adaptive, soak_closed_loop
+from admc.apps.soak import SoakReport, soak_adaptive, soak_closed_loop
+from admc.codegen.build import compiler
 
 
 def test_adaptive_soak_keeps_the_contract() -> None:
@@ -69,3 +70,53 @@ def test_a_broken_contract_is_reported() -> None:
 def test_soak_steps_are_validated(bad: object) -> None:
     with pytest.raises(ProblemError, match="steps"):
         soak_adaptive(bad)  # type: ignore[arg-type]
+
+
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+
+
+def _outputs(report: SoakReport) -> dict[str, object]:
+    """What a soak reports, less its name, its wall time and its memory readings."""
+    out = dict(vars(report))
+    for key in ("loop", "seconds", "rss_after_warmup_mb", "rss_end_mb"):
+        out.pop(key)
+    return out
+
+
+@needs_cc
+@pytest.mark.parametrize("loop", ["adaptive", "closed"])
+def test_a_soak_with_the_c_step_reports_what_the_python_step_does(loop: str) -> None:
+    """``engine="c"``: the controllers' DMC step in generated C (within 1e-12 of the Python
+    step, docs/codegen.md) gives the same counts, the same switches and the same extremes (to
+    1e-9) over a short soak with every event kind; the verdict holds for both."""
+    if loop == "adaptive":
+        py, cc = (soak_adaptive(4_000, seed=3, engine=e) for e in ("python", "c"))
+    else:
+        py, cc = (soak_closed_loop(2_000, seed=5, engine=e) for e in ("python", "c"))
+    assert cc.loop == py.loop + ", C step"
+    a, b = _outputs(py), _outputs(cc)
+    notes_a, notes_b = a.pop("notes"), b.pop("notes")
+    assert notes_a.keys() == notes_b.keys()  # type: ignore[attr-defined]
+    for key, value in [*a.items(), *notes_a.items()]:  # type: ignore[attr-defined]
+        other = b[key] if key in b else notes_b[key]  # type: ignore[index]
+        if isinstance(value, str):
+            assert other == value, key
+        else:
+            assert other == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    assert py.ok and cc.ok
+
+
+@pytest.mark.parametrize("bad", ["C", "cython", "", None, 1])
+def test_soak_engine_is_validated(bad: object) -> None:
+    with pytest.raises(ProblemError, match="engine"):
+        soak_adaptive(100, engine=bad)  # type: ignore[arg-type]
+    with pytest.raises(ProblemError, match="engine"):
+        soak_closed_loop(100, engine=bad)  # type: ignore[arg-type]
+
+
+def test_soak_command_refuses_a_bad_engine(capsys: pytest.CaptureFixture[str]) -> None:
+    from admc.apps.cli import main
+
+    assert main(["soak", "--engine", "fortran", "--steps", "10"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--engine" in err and "Traceback" not in err and len(err.splitlines()) == 1

@@ -12,7 +12,9 @@ Two loops:
   quadrotor (eqs 1-2) with noise, set-point jumps, force disturbances, payload and rotor
   efficiency changes.
 
-Each returns a :class:`SoakReport`; :attr:`SoakReport.ok` is the contract.
+Each returns a :class:`SoakReport`; :attr:`SoakReport.ok` is the contract. ``engine="c"`` runs
+the loop's DMC step as generated C (``DMC(engine="c")``, docs/codegen.md; the adaptation, the
+filter and the PID stay in Python): the same samples, the same verdict to rounding.
 """
 
 from __future__ import annotations
@@ -222,6 +224,16 @@ def _guarded_step(
     return u
 
 
+#: The ``engine=`` values of the soaks (:class:`admc.DMC`'s engines).
+ENGINES = ("python", "c")
+
+
+def _engine(engine: object) -> str:
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ProblemError(f"engine: expected 'python' or 'c', got {engine!r}")
+    return engine
+
+
 def _check_covariance(report: SoakReport, rls: Any) -> None:
     """The RLS covariance's smallest eigenvalue, asymmetry and trace, into ``report``."""
     P = rls.P
@@ -235,14 +247,16 @@ def soak_adaptive(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     history_length: int | None = None,
+    engine: str = "python",
 ) -> SoakReport:
     """:class:`admc.AdaptiveDMC` on the paper's ARX plant for ``steps`` samples (its history
-    ring ``history_length`` long, default the controller's)."""
+    ring ``history_length`` long, default the controller's; its DMC step in ``engine``)."""
     from ..adaptive import MEASURED_RULE, AdaptiveDMC
     from .bench.common import CONSTRAINTS
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 10:
         raise ProblemError(f"steps: must be an integer >= 10, got {steps!r}")
+    engine = _engine(engine)
     rng = np.random.default_rng(seed)
     ctl = AdaptiveDMC(
         p=5,
@@ -253,9 +267,11 @@ def soak_adaptive(
         supervisor=MEASURED_RULE,
         dither=0.02,
         history_length=history_length or DEFAULT_HISTORY_LENGTH,
+        engine=engine,
     )
     cons = CONSTRAINTS
-    report = SoakReport("AdaptiveDMC on the ARX", steps, 0.0, dwell=MEASURED_RULE.dwell)
+    name = "AdaptiveDMC on the ARX" + (", C step" if engine == "c" else "")
+    report = SoakReport(name, steps, 0.0, dwell=MEASURED_RULE.dwell)
     report.trace_max = ctl.rls.trace_max
     world = _ArxWorld(rng)
     u_prev = 0.0
@@ -291,9 +307,10 @@ def soak_closed_loop(
     history_length: int | None = None,
     variant: str = "physical",
     setpoints: tuple[float, float] = SETPOINTS,
+    engine: str = "python",
 ) -> SoakReport:
     """The ADMC cascade (``variant``: the default ``physical``, or ``force``) on the nonlinear
-    quadrotor for ``steps`` samples (40 Hz).
+    quadrotor for ``steps`` samples (40 Hz), its DMC step in ``engine``.
 
     The vehicle starts hovering at ``setpoints[0]``, then the set-point jumps uniformly within
     ``setpoints`` (m). The contract's envelope
@@ -309,23 +326,28 @@ def soak_closed_loop(
         raise ProblemError(f"setpoints: expected (low, high) in m, got {setpoints!r}")
     sp_low = real("setpoints[0]", setpoints[0], low=ENVELOPE[0], high=ENVELOPE[1])
     sp_high = real("setpoints[1]", setpoints[1], low=sp_low, high=ENVELOPE[1])
+    engine = _engine(engine)
     dt = 0.025
     rng = np.random.default_rng(seed)
     if variant not in ("physical", "force"):
         raise ProblemError(f"variant: expected 'physical' or 'force', got {variant!r}")
     if variant == "force":  # its supervisor's dwell and bounded history are in the contract
         ctl = admc_loop(
-            dt=dt, variant="force", history_length=history_length or DEFAULT_HISTORY_LENGTH
+            dt=dt,
+            variant="force",
+            history_length=history_length or DEFAULT_HISTORY_LENGTH,
+            engine=engine,
         )
         dwell = ctl.outer.supervisor.config.dwell
     else:  # the CUSUM enters on an alarm and leaves ``hold`` samples after the last one
-        ctl = admc_loop(dt=dt, sigma_y=0.01)
+        ctl = admc_loop(dt=dt, sigma_y=0.01, engine=engine)
         dwell = 1
     plant = Quadrotor()
     plant.reset(sp_low)  # hovering at the first set-point, as every scenario starts (h0)
     nominal_mass = plant.mass
     max_thrust = plant.params.max_thrust
-    report = SoakReport(f"ADMC ({variant}) cascade on the quadrotor", steps, 0.0, dwell=dwell)
+    name = f"ADMC ({variant}) cascade on the quadrotor" + (", C step" if engine == "c" else "")
+    report = SoakReport(name, steps, 0.0, dwell=dwell)
     sp, force = sp_low, 0.0
     thrust_prev = float(plant.last_applied[0])
     lowest, highest = math.inf, -math.inf

@@ -23,9 +23,13 @@ def _soak(args: argparse.Namespace) -> int:
     loops = ("adaptive", "closed") if args.loop == "both" else (args.loop,)
     for loop in loops:
         if loop == "adaptive":
-            report = soak.soak_adaptive(args.steps or 1_000_000, args.seed, progress)
+            report = soak.soak_adaptive(
+                args.steps or 1_000_000, args.seed, progress, engine=args.engine
+            )
         else:
-            report = soak.soak_closed_loop(args.steps or 100_000, args.seed, progress)
+            report = soak.soak_closed_loop(
+                args.steps or 100_000, args.seed, progress, engine=args.engine
+            )
         if tty:
             print("\r\033[K", end="", file=sys.stderr)
         print(report.to_markdown(), flush=True)
@@ -43,7 +47,8 @@ def add_parser(sub: Any) -> None:
         sub,
         "soak",
         "long closed loops that must never raise (docs/reliability.md); exit 1 if one breaks",
-        "admc soak --loop adaptive --steps 1000000\nadmc soak --loop closed --steps 100000",
+        "admc soak --loop adaptive --steps 1000000\nadmc soak --loop closed --steps 100000\n"
+        "admc soak --loop closed --engine c",
         _soak,
     )
     sk.add_argument("--loop", choices=["adaptive", "closed", "both"], default="both")
@@ -53,3 +58,9 @@ def add_parser(sub: Any) -> None:
         help=f"samples, 10 to {MAX_SOAK_STEPS:.0e} (default 1e6 adaptive, 1e5 closed loop)",
     )
     sk.add_argument("--seed", type=_seed, default=0, help="seed of noise and events (default 0)")
+    sk.add_argument(
+        "--engine",
+        choices=["python", "c"],
+        default="python",
+        help="the DMC step: python (default) or c, generated C (DMC(engine='c'), docs/codegen.md)",
+    )
