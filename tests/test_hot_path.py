@@ -272,6 +272,57 @@ def test_bench_peers_hand_loops_agree_with_admc() -> None:
     assert rows[0].max_first_move_error == 0.0  # the driver's own controller
 
 
+def test_bench_peers_c_step_moves_equal_the_python_step() -> None:
+    """``admc-c:daqp`` (``DMC(engine="c")``) is fed as ``admc:daqp`` is; over a short replay
+    (constrained steps included) its first moves equal the Python step's (the driver's, which
+    ``admc:daqp`` reproduces exactly) to 1e-12."""
+    from admc.apps.bench import peers as bench_peers
+    from admc.codegen.build import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    rows = bench_peers.run(5, 5, 200, ("admc:daqp", "admc-c:daqp"))
+    py, cc = rows
+    assert py.max_first_move_error == 0.0
+    assert cc.contender == "admc-c:daqp" and cc.calls == py.calls > 0 and not cc.note
+    assert cc.max_first_move_error <= 1e-12, cc
+    assert np.isfinite(cc.qp_median_us)  # the replay had constrained steps
+
+
+def test_bench_peers_cvxpygen_matches_the_reference() -> None:
+    """CVXPYgen's generated C for cvxpy:osqp's problem (generated once into the admc cache
+    folder) gives the exact first move within its tolerance on every step, and reports its own
+    solve time besides the Python call's."""
+    pytest.importorskip("cvxpygen", reason="cvxpygen not installed (the bench extra)")
+    from admc.apps.bench import peers as bench_peers
+
+    rows = bench_peers.run(5, 5, 120, ("admc:daqp", "cvxpygen:osqp"))
+    row = rows[1]
+    assert not row.note, row.note
+    assert row.calls > 0 and row.agrees, row
+    assert 0 < row.own_median_us <= row.median_us
+    assert "cvxpygen:osqp at p = 5, c = 5: its own solve time" in bench_peers.to_markdown(rows)
+
+
+def test_bench_peers_lists_a_missing_cvxpygen(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without CVXPYgen the contender is a row saying so, as for the other packages."""
+    import builtins
+
+    from admc.apps.bench import peers as bench_peers
+
+    real_import = builtins.__import__
+
+    def no_cvxpygen(name: str, *args: object, **kwargs: object) -> object:
+        if name.split(".")[0] == "cvxpygen":
+            raise ModuleNotFoundError("No module named 'cvxpygen'", name="cvxpygen")
+        return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_cvxpygen)
+    (row,) = bench_peers.run(5, 5, 30, ("cvxpygen:osqp",))
+    assert row.note == "not installed (cvxpygen)" and row.calls == 0
+    assert "not installed (cvxpygen)" in bench_peers.to_markdown([row])
+
+
 def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[str]) -> None:
     from admc.apps.cli import main
 

@@ -1,13 +1,21 @@
 """The contenders of ``admc bench peers`` other than admc's own DMC: each solves the DMC QP of
-eqs 15, 18-20 another way (a hand-written loop on raw DAQP/OSQP, cvxpy, qpsolvers, do-mpc,
-python-control). :mod:`.peers` times them; its docstring describes each.
+eqs 15, 18-20 another way (a hand-written loop on raw DAQP/OSQP, cvxpy, CVXPYgen's generated
+C, qpsolvers, do-mpc, python-control). :mod:`.peers` times them; its docstring describes each.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import importlib
+import os
+import shutil
 import sys
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -137,9 +145,9 @@ class _Cvxpy:
 
         c = cq.c
         cons = CONSTRAINTS
-        self.du = cp.Variable(c)
-        self.e = cp.Parameter(cq.p)
-        self.u_prev = cp.Parameter()
+        self.du = cp.Variable(c, name="du")  # named for CVXPYgen's generated module
+        self.e = cp.Parameter(cq.p, name="e")
+        self.u_prev = cp.Parameter(name="u_prev")
         u = self.u_prev + cq.L @ self.du
         objective = cp.sum_squares(cq.G @ self.du - self.e) + cq.r * cp.sum_squares(self.du)
         constraints = [
@@ -160,6 +168,138 @@ class _Cvxpy:
             )
         value = self.du.value
         return float(value[0]) if value is not None else float("nan")
+
+
+#: CVXPYgen's solvers a ``cvxpygen:<name>`` contender can generate (name -> CVXPYgen's name).
+CVXPYGEN_SOLVERS = {"osqp": "OSQP", "qocogen": "QOCOGEN"}
+#: Their settings, set once after loading: OSQP as ``cvxpy:osqp`` but without polishing, which
+#: CVXPYgen's embedded OSQP does not have; QOCO its defaults (at abstol = reltol = 1e-9 it
+#: stops with a numerical error on the steps where u(k-1) sits on a thrust bound).
+CVXPYGEN_SETTINGS: dict[str, dict[str, float]] = {
+    "osqp": {"eps_abs": 1e-6, "eps_rel": 1e-6},
+    "qocogen": {},
+}
+
+
+class CvxpygenBuildError(RuntimeError):
+    """CVXPYgen's generation or compilation failed (the contender is listed as not built)."""
+
+
+@contextlib.contextmanager
+def _cwd(path: Path) -> Iterator[None]:
+    saved = os.getcwd()
+    os.chdir(path)
+    try:
+        yield
+    finally:
+        os.chdir(saved)
+
+
+def _cvxpygen_key(cq: _Condensed, solver: str) -> str:
+    """A name for the generated module: it hashes the QP's data, the solver and the versions of
+    CVXPYgen, cvxpy and the solver, and Python's (a change of any builds a new module)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    h = hashlib.sha256()
+    cons = CONSTRAINTS
+    h.update(np.ascontiguousarray(cq.G).tobytes())
+    h.update(
+        np.array([cq.p, cq.c, cq.r, cons.u_min, cons.u_max, cons.du_min, cons.du_max]).tobytes()
+    )
+    h.update(repr(sorted(CVXPYGEN_SETTINGS[solver].items())).encode())
+    for package in ("cvxpygen", "cvxpy", solver):
+        with contextlib.suppress(PackageNotFoundError):
+            h.update(f"{package}={version(package)};".encode())
+    h.update(sys.version.encode())
+    return f"cpg_{solver}_{h.hexdigest()[:16]}"
+
+
+def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
+    """CVXPYgen's compiled module for the ``cvxpy:osqp`` contender's parametrised problem,
+    generated once (C code, then a pybind11 extension: cmake and a C compiler) into
+    ``<admc cache dir>/cvxpygen/<name>`` and imported from there.
+
+    The code is generated in a temporary folder beside it and renamed into place when the
+    extension is built, so a concurrent process never imports a half-built module; the
+    generator's and the build's output is silenced. :class:`ImportError` without CVXPYgen,
+    :class:`CvxpygenBuildError` when generating or compiling fails.
+    """
+    from cvxpygen.compiler import PythonModuleCompiler
+    from cvxpygen.generator import Generator
+
+    from ...codegen.build import cache_dir
+
+    name = _cvxpygen_key(cq, solver)
+    root = cache_dir() / "cvxpygen"
+    target = root / name
+    if not any(target.glob("cpg_module*.so")):
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
+        try:
+            problem = _Cvxpy(cq).prob
+            print(
+                f"cvxpygen:{solver}: generating and compiling CVXPYgen's solver once "
+                f"(about a minute) into {target}",
+                file=sys.stderr,
+                flush=True,
+            )
+            try:
+                with _cwd(tmp), quiet():
+                    Generator(solver=CVXPYGEN_SOLVERS[solver]).generate(
+                        problem, code_dir=name, wrapper=False
+                    )
+                    PythonModuleCompiler(problem, name).compile()
+            except Exception as err:  # CVXPYgen's own errors: reported, not a traceback
+                raise CvxpygenBuildError(
+                    f"generating failed ({type(err).__name__}: {err})"
+                ) from err
+            if not any((tmp / name).glob("cpg_module*.so")):
+                raise CvxpygenBuildError(
+                    "compiling failed (no extension built; cmake and a C compiler are needed)"
+                )
+            with contextlib.suppress(OSError):  # a concurrent build may have won: keep it
+                os.rename(tmp / name, target)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    sys.path.insert(0, str(root))
+    try:
+        return importlib.import_module(f"{name}.cpg_module")
+    finally:
+        sys.path.remove(str(root))
+
+
+class _Cvxpygen:
+    """CVXPYgen's generated C for ``cvxpy:osqp``'s problem, through its pybind11 module: the
+    parameters set and ``solve`` called directly (what ``problem.solve(method="CPG")`` does,
+    without cvxpy's solution bookkeeping). ``own_us`` collects CVXPYgen's own solve time
+    (``cpg_info.time``: C++'s clock around ``cpg_solve``, parameter updates included)."""
+
+    def __init__(self, cq: _Condensed, solver: str) -> None:
+        import cvxpygen  # noqa: F401 - ImportError: the contender is listed as not installed
+
+        mod = cvxpygen_module(cq, solver)
+        mod.set_solver_default_settings()
+        for key, value in CVXPYGEN_SETTINGS[solver].items():
+            getattr(mod, f"set_solver_{key}")(value)
+        self.solve = mod.solve
+        self.par = mod.cpg_params()
+        self.upd = mod.cpg_updated()
+        self.upd.e = self.upd.u_prev = True
+        self.osqp = solver == "osqp"
+        self.own_us: list[float] = []
+
+    def first_move(self, e: np.ndarray, u_prev: float) -> float:
+        par = self.par
+        par.e = e.tolist()
+        par.u_prev = u_prev
+        res = self.solve(self.upd, par)
+        info = res.cpg_info
+        self.own_us.append(info.time * 1e6)
+        if not (
+            info.status == "solved" if self.osqp else info.status in (1, 2)
+        ):  # QOCO: solved (inaccurately)
+            return float("nan")
+        return float(res.cpg_prim.du[0])
 
 
 class _Qpsolvers:
@@ -321,6 +461,8 @@ class _ControlOCP:
 def _make(name: str, cq: _Condensed, s: np.ndarray) -> Callable[[np.ndarray, float], float]:
     if name == "cvxpy:osqp":
         return _Cvxpy(cq).first_move
+    if name.startswith("cvxpygen:"):
+        return _Cvxpygen(cq, name.split(":")[1]).first_move
     if name.startswith("qpsolvers:"):
         return _Qpsolvers(cq, name.split(":")[1]).first_move
     if name == "do-mpc:ipopt":

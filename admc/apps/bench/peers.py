@@ -18,12 +18,18 @@ Contenders
 - ``admc:<backend>``: :meth:`admc.DMC.step` (the closed loop's own controllers, fed the same
   measurements; they keep their own free response, which equals the driver's while their moves
   agree).
+- ``admc-c:daqp``: the same controller with ``engine="c"``, its step generated C through the
+  binding (docs/codegen.md); without a C compiler it is listed as such.
 - ``hand:daqp`` / ``hand:osqp``: a minimal hand-written DMC controller (its own free response,
   eq. 20's moves, a feasibility test) on the raw ``daqp.Model`` / ``osqp.OSQP`` (set up once,
   updated in place): the floor a wrapper can approach. Like ``admc:*`` it is given the
   measurement and the set-point; the other contenders are given the QP's data only.
 - ``cvxpy:osqp``: a parametrised cvxpy problem (``Parameter`` for the target and
   :math:`u(k-1)`), warm-started OSQP.
+- ``cvxpygen:osqp`` / ``cvxpygen:qocogen``: CVXPYgen's generated C for that same problem
+  (generated and compiled once into the admc cache folder,
+  :func:`.contenders.cvxpygen_module`), called through its pybind11 module; the row's
+  ``own_*`` figures are CVXPYgen's own solve time (``cpg_info.time``, timed in C++).
 - ``qpsolvers:osqp`` / ``qpsolvers:daqp``: ``qpsolvers.solve_qp`` on the condensed QP.
 - ``do-mpc:ipopt``: do-mpc's MPC (IPOPT) on a state-space form of the same prediction
   (``p = c`` only: do-mpc has no separate control horizon).
@@ -48,7 +54,7 @@ import numpy as np
 from ...dmc.controller import DMC
 from ...models.arx import ARXModel
 from .common import CONSTRAINTS, PLANT_A, PLANT_B, setpoint
-from .contenders import _Condensed, _HandDMC, _make
+from .contenders import CvxpygenBuildError, _Condensed, _HandDMC, _make
 
 #: (contender, tolerance on the first move, stride) — the tolerance is what the method's own
 #: stopping rule allows on this problem (OSQP at eps 1e-6 with polishing, IPOPT at tol 1e-9,
@@ -56,9 +62,12 @@ from .contenders import _Condensed, _HandDMC, _make
 CONTENDERS: dict[str, tuple[float, int]] = {
     "admc:daqp": (1e-9, 1),
     "admc:osqp": (1e-4, 1),
+    "admc-c:daqp": (1e-9, 1),
     "hand:daqp": (1e-9, 1),
     "hand:osqp": (1e-4, 1),
     "cvxpy:osqp": (1e-4, 4),
+    "cvxpygen:osqp": (1e-4, 1),
+    "cvxpygen:qocogen": (1e-4, 1),
     "qpsolvers:daqp": (1e-9, 2),
     "qpsolvers:osqp": (1e-3, 4),
     "do-mpc:ipopt": (1e-5, 20),
@@ -81,6 +90,8 @@ class PeerRow:
     note: str = ""
     qp_median_us: float = float("nan")
     qp_p99_us: float = float("nan")
+    own_median_us: float = float("nan")
+    own_p99_us: float = float("nan")
 
     @property
     def agrees(self) -> bool:
@@ -98,6 +109,7 @@ class _Timer:
     qp_step: list[bool] = field(default_factory=list)
     errors: list[float] = field(default_factory=list)
     note: str = ""
+    own: list[float] | None = None  # the contender's own solve times (µs), if it gives them
 
 
 def run(
@@ -131,10 +143,16 @@ def _timers(
     admc_ctls: dict[str, Any] = {}  # controllers: given (y, sp), keep their own free response
     for name in names:
         tol, stride = CONTENDERS.get(name, (1e-6, 1))
-        if name.startswith(("admc:", "hand:")):
+        if name.startswith(("admc:", "hand:", "admc-c:")):
             backend = name.split(":", 1)[1]
             if name.startswith("hand:"):
                 admc_ctls[name] = _HandDMC(cq, s, backend)
+            elif name.startswith("admc-c:"):
+                ctl = _c_dmc(s, p, c, r)
+                if ctl is None:
+                    timers.append(_Timer(name, lambda e, u: 0.0, tol, stride, note="no C compiler"))
+                    continue
+                admc_ctls[name] = ctl
             else:
                 settings = (
                     {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True}
@@ -156,8 +174,23 @@ def _timers(
                 _Timer(name, lambda e, u: 0.0, tol, stride, note=f"not installed ({err.name})")
             )
             continue
-        timers.append(_Timer(name, fn, tol, stride))
+        except CvxpygenBuildError as err:
+            timers.append(_Timer(name, lambda e, u: 0.0, tol, stride, note=f"not built: {err}"))
+            continue
+        own = getattr(getattr(fn, "__self__", None), "own_us", None)
+        timers.append(_Timer(name, fn, tol, stride, own=own))
     return timers, admc_ctls
+
+
+def _c_dmc(s: np.ndarray, p: int, c: int, r: float) -> DMC | None:
+    """admc's DMC on DAQP with ``engine="c"``, or ``None`` without a C compiler (the engine
+    then warns and stays Python: not what the row is for)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctl = DMC(s, p, c, r, constraints=CONSTRAINTS, solver="daqp", engine="c")
+    return ctl if ctl.engine == "c" else None
 
 
 def _replay(
@@ -209,6 +242,7 @@ def _peer_row(tm: _Timer, p: int, c: int) -> PeerRow:
     qp_t = t[np.asarray(tm.qp_step[skip:], dtype=bool)] if t.size else t
     if tm.note or not t.size:
         return PeerRow(tm.name, p, c, 0, np.nan, np.nan, np.nan, tm.tol, tm.note)
+    own = np.asarray(tm.own[skip:] if tm.own else [])
     return PeerRow(
         tm.name,
         p,
@@ -220,6 +254,8 @@ def _peer_row(tm: _Timer, p: int, c: int) -> PeerRow:
         tm.tol,
         qp_median_us=float(np.median(qp_t)) if qp_t.size else np.nan,
         qp_p99_us=float(np.percentile(qp_t, 99)) if qp_t.size else np.nan,
+        own_median_us=float(np.median(own)) if own.size else np.nan,
+        own_p99_us=float(np.percentile(own, 99)) if own.size else np.nan,
     )
 
 
@@ -243,11 +279,24 @@ def markdown_row(r: PeerRow, base_us: float = float("nan")) -> str:
     )
 
 
+def own_time_line(r: PeerRow) -> str:
+    """A line on a contender's own solve time (empty if it gives none)."""
+    if not np.isfinite(r.own_median_us):
+        return ""
+    return (
+        f"{r.contender} at p = {r.p}, c = {r.c}: its own solve time (cpg_info.time, C++'s clock "
+        f"around cpg_solve) median {r.own_median_us:.1f} µs, p99 {r.own_p99_us:.1f} µs"
+    )
+
+
 def to_markdown(rows: list[PeerRow]) -> str:
-    """The table, with each contender's time relative to ``admc:daqp`` at its (p, c)."""
+    """The table, with each contender's time relative to ``admc:daqp`` at its (p, c), and a
+    line per contender that reports its own solve time."""
     base = {(r.p, r.c): r.median_us for r in rows if r.contender == "admc:daqp"}
+    own = [line for line in map(own_time_line, rows) if line]
     return "\n".join(
         [MARKDOWN_HEAD, *(markdown_row(r, base.get((r.p, r.c), np.nan)) for r in rows)]
+        + (["", *own] if own else [])
     )
 
 

@@ -267,7 +267,8 @@ def add_parser(sub: Any) -> None:
         help="solve: DMC.step per backend; adaptive: AdaptiveDMC.step and its parts; "
         "cases: PID/DMC/ADMC over the plant-change, no-change and sensor-fault cases at 0, 1 "
         "and 2 cm of noise (docs/adaptive.md); "
-        "peers: admc against raw OSQP/DAQP, cvxpy, qpsolvers, do-mpc, python-control; "
+        "peers: admc (Python and C step) against raw OSQP/DAQP, cvxpy, CVXPYgen, qpsolvers, "
+        "do-mpc, python-control; "
         "simulate: admc.simulate steps/s per loop; plant: Quadrotor.step per call; "
         "margins: cascade_margins per call, fast against the interconnect reference; "
         "codegen: the generated C step against the Python step (docs/codegen.md)",
