@@ -264,6 +264,8 @@ def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
     sys.path.insert(0, str(root))
     try:
         return importlib.import_module(f"{name}.cpg_module")
+    except ImportError as err:  # a built module that does not load: not "not installed"
+        raise CvxpygenBuildError(f"{target} does not load ({err})") from err
     finally:
         sys.path.remove(str(root))
 
