@@ -291,17 +291,19 @@ def test_bench_peers_c_step_moves_equal_the_python_step() -> None:
 
 def test_bench_peers_cvxpygen_matches_the_reference() -> None:
     """CVXPYgen's generated C for cvxpy:osqp's problem (generated once into the admc cache
-    folder) gives the exact first move within its tolerance on every step, and reports its own
-    solve time besides the Python call's."""
+    folder), with OSQP and with QOCO, gives the exact first move within its tolerance on every
+    step and reports its own solve time besides the Python call's. Both modules load in one
+    process (each has its own prefix: pybind11 registers their types process-wide)."""
     pytest.importorskip("cvxpygen", reason="cvxpygen not installed (the bench extra)")
     from admc.apps.bench import peers as bench_peers
 
-    rows = bench_peers.run(5, 5, 120, ("admc:daqp", "cvxpygen:osqp"))
-    row = rows[1]
-    assert not row.note, row.note
-    assert row.calls > 0 and row.agrees, row
-    assert 0 < row.own_median_us <= row.median_us
-    assert "cvxpygen:osqp at p = 5, c = 5: its own solve time" in bench_peers.to_markdown(rows)
+    rows = bench_peers.run(5, 5, 120, ("admc:daqp", "cvxpygen:osqp", "cvxpygen:qocogen"))
+    table = bench_peers.to_markdown(rows)
+    for row in rows[1:]:
+        assert not row.note, row.note
+        assert row.calls > 0 and row.agrees, row
+        assert 0 < row.own_median_us <= row.median_us
+        assert f"{row.contender} at p = 5, c = 5: its own solve time" in table
 
 
 def test_bench_peers_lists_a_missing_cvxpygen(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -173,11 +173,11 @@ class _Cvxpy:
 #: CVXPYgen's solvers a ``cvxpygen:<name>`` contender can generate (name -> CVXPYgen's name).
 CVXPYGEN_SOLVERS = {"osqp": "OSQP", "qocogen": "QOCOGEN"}
 #: Their settings, set once after loading: OSQP as ``cvxpy:osqp`` but without polishing, which
-#: CVXPYgen's embedded OSQP does not have; QOCO its defaults (at abstol = reltol = 1e-9 it
-#: stops with a numerical error on the steps where u(k-1) sits on a thrust bound).
+#: CVXPYgen's embedded OSQP does not have; QOCO at 1e-8 (its default 1e-7 left first moves
+#: 6.8e-4 off; at 1e-9 it stops with a numerical error where u(k-1) sits on a thrust bound).
 CVXPYGEN_SETTINGS: dict[str, dict[str, float]] = {
     "osqp": {"eps_abs": 1e-6, "eps_rel": 1e-6},
-    "qocogen": {},
+    "qocogen": {"abstol": 1e-8, "reltol": 1e-8},
 }
 
 
@@ -197,21 +197,21 @@ def _cwd(path: Path) -> Iterator[None]:
 
 def _cvxpygen_key(cq: _Condensed, solver: str) -> str:
     """A name for the generated module: it hashes the QP's data, the solver and the versions of
-    CVXPYgen, cvxpy and the solver, and Python's (a change of any builds a new module)."""
+    CVXPYgen, cvxpy and the solver, and Python's (a change of any builds a new module; the
+    solver's settings are set at run time)."""
     from importlib.metadata import PackageNotFoundError, version
 
-    h = hashlib.sha256()
+    h = hashlib.sha256(b"prefixed")  # the generation's own scheme: structs named per module
     cons = CONSTRAINTS
     h.update(np.ascontiguousarray(cq.G).tobytes())
     h.update(
         np.array([cq.p, cq.c, cq.r, cons.u_min, cons.u_max, cons.du_min, cons.du_max]).tobytes()
     )
-    h.update(repr(sorted(CVXPYGEN_SETTINGS[solver].items())).encode())
     for package in ("cvxpygen", "cvxpy", solver):
         with contextlib.suppress(PackageNotFoundError):
             h.update(f"{package}={version(package)};".encode())
     h.update(sys.version.encode())
-    return f"cpg_{solver}_{h.hexdigest()[:16]}"
+    return f"{solver}_{h.hexdigest()[:16]}"
 
 
 def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
@@ -229,7 +229,8 @@ def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
 
     from ...codegen.build import cache_dir
 
-    name = _cvxpygen_key(cq, solver)
+    prefix = _cvxpygen_key(cq, solver)  # the C/C++ names' prefix: see below
+    name = f"cpg_{prefix}"
     root = cache_dir() / "cvxpygen"
     target = root / name
     if not any(target.glob("cpg_module*.so")):
@@ -245,7 +246,10 @@ def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
             )
             try:
                 with _cwd(tmp), quiet():
-                    Generator(solver=CVXPYGEN_SOLVERS[solver]).generate(
+                    # the prefix makes the module's C++ types its own: pybind11 registers types
+                    # process-wide, and a second unprefixed module fails to load
+                    # ('type "cpg_params" is already registered')
+                    Generator(solver=CVXPYGEN_SOLVERS[solver], prefix=prefix).generate(
                         problem, code_dir=name, wrapper=False
                     )
                     PythonModuleCompiler(problem, name).compile()
@@ -280,12 +284,13 @@ class _Cvxpygen:
         import cvxpygen  # noqa: F401 - ImportError: the contender is listed as not installed
 
         mod = cvxpygen_module(cq, solver)
+        prefix = mod.__name__.split(".")[0].removeprefix("cpg_") + "_"
         mod.set_solver_default_settings()
         for key, value in CVXPYGEN_SETTINGS[solver].items():
             getattr(mod, f"set_solver_{key}")(value)
         self.solve = mod.solve
-        self.par = mod.cpg_params()
-        self.upd = mod.cpg_updated()
+        self.par = getattr(mod, f"{prefix}cpg_params")()
+        self.upd = getattr(mod, f"{prefix}cpg_updated")()
         self.upd.e = self.upd.u_prev = True
         self.osqp = solver == "osqp"
         self.own_us: list[float] = []
