@@ -272,10 +272,12 @@ def markdown_row(r: PeerRow, base_us: float = float("nan")) -> str:
     """One row; ``base_us`` is admc:daqp's median at the same (p, c)."""
     if r.note:
         return f"| {r.contender} | {r.p} | {r.c} | – | – | – | – | – | – | – | – | {r.note} |"
+    ratio = r.median_us / base_us
+    times = f"{ratio:.2f}" if ratio < 1 else f"{ratio:.1f}"  # two digits for a faster one
     return (
         f"| {r.contender} | {r.p} | {r.c} | {r.calls} | {r.median_us:.1f} | {r.p99_us:.1f} "
         f"| {r.qp_median_us:.1f} | {r.qp_p99_us:.1f} "
-        f"| {r.median_us / base_us:.1f} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
+        f"| {times} | {r.max_first_move_error:.1e} | {r.tolerance:.0e} "
         f"| {'yes' if r.agrees else 'NO'} |"
     )
 
