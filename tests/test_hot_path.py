@@ -325,6 +325,19 @@ def test_bench_peers_lists_a_missing_cvxpygen(monkeypatch: pytest.MonkeyPatch) -
     assert "not installed (cvxpygen)" in bench_peers.to_markdown([row])
 
 
+def test_bench_peers_lists_a_failed_cvxpygen_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A generation or compilation that fails is a row saying so (no traceback)."""
+    from admc.apps.bench import contenders
+    from admc.apps.bench import peers as bench_peers
+
+    def failed(name: str, cq: object, s: object) -> object:
+        raise contenders.CvxpygenBuildError("compiling failed (no extension built)")
+
+    monkeypatch.setattr(bench_peers, "_make", failed)
+    (row,) = bench_peers.run(5, 5, 30, ("cvxpygen:osqp",))
+    assert row.note == "not built: compiling failed (no extension built)" and row.calls == 0
+
+
 def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[str]) -> None:
     from admc.apps.cli import main
 

@@ -240,7 +240,7 @@ def cvxpygen_module(cq: _Condensed, solver: str = "osqp") -> ModuleType:
             problem = _Cvxpy(cq).prob
             print(
                 f"cvxpygen:{solver}: generating and compiling CVXPYgen's solver once "
-                f"(about a minute) into {target}",
+                f"(about 30 s) into {target}",
                 file=sys.stderr,
                 flush=True,
             )
