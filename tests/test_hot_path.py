@@ -272,6 +272,72 @@ def test_bench_peers_hand_loops_agree_with_admc() -> None:
     assert rows[0].max_first_move_error == 0.0  # the driver's own controller
 
 
+def test_bench_peers_c_step_moves_equal_the_python_step() -> None:
+    """``admc-c:daqp`` (``DMC(engine="c")``) is fed as ``admc:daqp`` is; over a short replay
+    (constrained steps included) its first moves equal the Python step's (the driver's, which
+    ``admc:daqp`` reproduces exactly) to 1e-12."""
+    from admc.apps.bench import peers as bench_peers
+    from admc.codegen.build import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    rows = bench_peers.run(5, 5, 200, ("admc:daqp", "admc-c:daqp"))
+    py, cc = rows
+    assert py.max_first_move_error == 0.0
+    assert cc.contender == "admc-c:daqp" and cc.calls == py.calls > 0 and not cc.note
+    assert cc.max_first_move_error <= 1e-12, cc
+    assert np.isfinite(cc.qp_median_us)  # the replay had constrained steps
+
+
+def test_bench_peers_cvxpygen_matches_the_reference() -> None:
+    """CVXPYgen's generated C for cvxpy:osqp's problem (generated once into the admc cache
+    folder), with OSQP and with QOCO, gives the exact first move within its tolerance on every
+    step and reports its own solve time besides the Python call's. Both modules load in one
+    process (each has its own prefix: pybind11 registers their types process-wide)."""
+    pytest.importorskip("cvxpygen", reason="cvxpygen not installed (the bench extra)")
+    from admc.apps.bench import peers as bench_peers
+
+    rows = bench_peers.run(5, 5, 120, ("admc:daqp", "cvxpygen:osqp", "cvxpygen:qocogen"))
+    table = bench_peers.to_markdown(rows)
+    for row in rows[1:]:
+        assert not row.note, row.note
+        assert row.calls > 0 and row.agrees, row
+        assert 0 < row.own_median_us <= row.median_us
+        assert f"{row.contender} at p = 5, c = 5: its own solve time" in table
+
+
+def test_bench_peers_lists_a_missing_cvxpygen(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without CVXPYgen the contender is a row saying so, as for the other packages."""
+    import builtins
+
+    from admc.apps.bench import peers as bench_peers
+
+    real_import = builtins.__import__
+
+    def no_cvxpygen(name: str, *args: object, **kwargs: object) -> object:
+        if name.split(".")[0] == "cvxpygen":
+            raise ModuleNotFoundError("No module named 'cvxpygen'", name="cvxpygen")
+        return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_cvxpygen)
+    (row,) = bench_peers.run(5, 5, 30, ("cvxpygen:osqp",))
+    assert row.note == "not installed (cvxpygen)" and row.calls == 0
+    assert "not installed (cvxpygen)" in bench_peers.to_markdown([row])
+
+
+def test_bench_peers_lists_a_failed_cvxpygen_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A generation or compilation that fails is a row saying so (no traceback)."""
+    from admc.apps.bench import contenders
+    from admc.apps.bench import peers as bench_peers
+
+    def failed(name: str, cq: object, s: object) -> object:
+        raise contenders.CvxpygenBuildError("compiling failed (no extension built)")
+
+    monkeypatch.setattr(bench_peers, "_make", failed)
+    (row,) = bench_peers.run(5, 5, 30, ("cvxpygen:osqp",))
+    assert row.note == "not built: compiling failed (no extension built)" and row.calls == 0
+
+
 def test_bench_peers_rejects_an_unknown_contender(capsys: pytest.CaptureFixture[str]) -> None:
     from admc.apps.cli import main
 
