@@ -70,8 +70,13 @@ void admc_pid_record_applied(admc_pid *pid, double u) { /* PID.record_applied */
 
 /* ------------------------------------------------------------------ Kalman (vertical.py) */
 void admc_kalman_configure(admc_kalman *kf, const double *k) {
-    int i;
     memset(kf, 0, sizeof(*kf));
+    admc_kalman_design(kf, k);
+    admc_kalman_reset(kf, 0, 0.0);
+}
+
+void admc_kalman_design(admc_kalman *kf, const double *k) {
+    int i;
     for (i = 0; i < 9; i++) kf->A[i] = k[i];
     for (i = 0; i < 3; i++) {
         kf->B[i] = k[9 + i];
@@ -87,7 +92,6 @@ void admc_kalman_configure(admc_kalman *kf, const double *k) {
     kf->stuck_tolerance = k[24];
     kf->stuck_samples = (int)k[25];
     kf->resync_samples = (int)k[26];
-    admc_kalman_reset(kf, 0, 0.0);
 }
 
 void admc_kalman_reset(admc_kalman *kf, int has_y, double y) { /* VerticalKalman.reset */
@@ -210,6 +214,35 @@ void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, i
     c->n_faults = 0;
     c->last_command = NAN;
     c->request = 0;
+    c->has_adapt = 0;
+}
+
+void admc_cascade_adapt_configure(admc_cascade *c, const double *v) {
+    admc_adapt_configure(&c->adapt, v);
+    c->has_adapt = c->has_estimator;
+}
+
+int admc_cascade_adapt_load(admc_cascade *c, const double *k, double mass) {
+    admc_adapt *a = &c->adapt;
+    admc_kalman *p = &a->kf_pending;
+    double shift;
+    if (!c->has_adapt || a->pending != ADMC_PENDING_REQUESTED) return -1;
+    admc_kalman_design(p, k);
+    /* VerticalKalman.with_mass: the force becomes the new model's residual, nothing jumps */
+    shift = (mass - a->kf_mass) * a->kf_g;
+    p->x[2] = p->x[2] + shift;
+    p->f_avg = p->f_avg + shift;
+    a->pending_mass = mass;
+    a->pending = ADMC_PENDING_READY;
+    return 0;
+}
+
+int admc_cascade_adapt_reject(admc_cascade *c) {
+    admc_adapt *a = &c->adapt;
+    if (!c->has_adapt || a->pending != ADMC_PENDING_REQUESTED) return -1;
+    a->n_refresh_rejected++;
+    a->pending = ADMC_PENDING_NONE;
+    return 0;
 }
 
 double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int n_setpoint) {
@@ -221,10 +254,12 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
         c->last_command = command;
         return admc_pid_step(&c->pid, y, command);
     }
+    if (c->has_adapt) admc_adapt_swap(&c->adapt, &c->kf); /* last sample's refresh */
     h = admc_kalman_update(&c->kf, y);
     rejected = faulty(&c->kf);
     c->pid.integrate = !rejected;
     if (rejected) c->n_faults++;
+    if (c->has_adapt) admc_adapt_update(&c->adapt, &c->kf, &c->pid, &c->request);
     /* the PID on the raw sensor never sees a rejected sample: the filter's prediction then */
     y_pid = (c->filter_pid || rejected) ? h : y;
     if (!c->has_outer) return admc_pid_step(&c->pid, y_pid, setpoint[0]);
@@ -251,6 +286,7 @@ long admc_cascade_parts(int which) {
     case 6: return (long)(offsetof(admc_cascade, pid) + offsetof(admc_pid, last_output));
     case 7: return (long)(offsetof(admc_cascade, pid) + offsetof(admc_pid, integral));
     case 8: return (long)offsetof(admc_cascade, request);
+    case 9: return (long)offsetof(admc_cascade, adapt);
     default: return -1;
     }
 }

@@ -2,7 +2,8 @@
  *
  * Python references: admc/models/pid.py (PID.step, record_applied), admc/estimation/vertical.py
  * (VerticalKalman.update, _predict, record_applied) and admc/sim/cascade.py (Cascade.step,
- * record_applied). Static memory only; the caller owns the objects. Part of admc (MIT).
+ * record_applied); the default ADMC's adaptation is admc_adapt.h's. Static memory only; the
+ * caller owns the objects. Part of admc (MIT).
  */
 #ifndef ADMC_CASCADE_H
 #define ADMC_CASCADE_H
@@ -35,6 +36,8 @@ typedef struct {
     long counts[5];
 } admc_kalman;
 
+#include "admc_adapt.h"
+
 typedef struct {
     admc_dmc dmc;
     admc_pid pid;
@@ -46,6 +49,9 @@ typedef struct {
      * preparing a refreshed model); a whole-run loop (admc_run) pauses there and Python clears
      * it before resuming. 0 unless a part sets it. */
     int request;
+    /* the default ADMC's adaptation (admc_adapt.h), when has_adapt */
+    int has_adapt;
+    admc_adapt adapt;
 } admc_cascade;
 
 size_t admc_cascade_size(void);
@@ -58,6 +64,8 @@ void admc_pid_record_applied(admc_pid *pid, double u);
 /* k = [A (9), B (3), K (3), K_fast (3), threshold, threshold_fast, scale, scale_fast, smooth,
  * hover, stuck_tolerance, stuck_samples, resync_samples] */
 void admc_kalman_configure(admc_kalman *kf, const double *k);
+/* the same numbers into the design only (the state kept): a refreshed filter's */
+void admc_kalman_design(admc_kalman *kf, const double *k);
 void admc_kalman_reset(admc_kalman *kf, int has_y, double y);
 double admc_kalman_update(admc_kalman *kf, double y);
 void admc_kalman_record_applied(admc_kalman *kf, double u);
@@ -65,5 +73,14 @@ void admc_kalman_record_applied(admc_kalman *kf, double u);
 void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, int filter_pid);
 double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int n_setpoint);
 void admc_cascade_record_applied(admc_cascade *c, double thrust);
+/* The adaptation (after admc_cascade_configure, with an estimator): admc_adapt_configure's
+ * numbers. */
+void admc_cascade_adapt_configure(admc_cascade *c, const double *v);
+/* Python's answer to a refresh request: the new filter's design (admc_kalman_configure's
+ * numbers) for the model mass `mass`, swapped in at the start of the next sample (the state
+ * carried over as VerticalKalman.with_mass does); 0, or -1 when no refresh was requested. */
+int admc_cascade_adapt_load(admc_cascade *c, const double *k, double mass);
+/* ... or its refusal (with_mass raised): counted, the last model kept; 0, or -1. */
+int admc_cascade_adapt_reject(admc_cascade *c);
 
 #endif

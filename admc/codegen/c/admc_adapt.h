@@ -1,0 +1,86 @@
+/* admc: the default ADMC's per-sample adaptation in C99.
+ *
+ * Python references: admc/adaptive/physical.py (PhysicalAdaptation.swap, update),
+ * admc/adaptive/change_supervisor.py (ChangeSupervisor.update) and
+ * admc/estimation/effective_mass.py with admc/estimation/rls.py (EffectiveMassEstimator.update,
+ * trusted; RLS._step for one parameter, Bierman's UD update unrolled). The arithmetic is the
+ * Python's, in its order (compiled with -ffp-contract=off), so the results are equal.
+ *
+ * What stays in Python: preparing a refreshed filter (VerticalKalman.with_mass, two Riccati
+ * equations). When the adaptation decides a refresh at sample k it snapshots the filter
+ * (as with_mass copies its state), records the mass and sets the cascade's `request`; Python
+ * then loads the new filter's design (admc_cascade_adapt_load) or refuses it
+ * (admc_cascade_adapt_reject) before sample k + 1, whose start swaps it in (as
+ * PhysicalAdaptation.swap). Static memory only. Part of admc (MIT).
+ *
+ * Included by admc_cascade.h after admc_pid and admc_kalman: include admc_cascade.h instead.
+ */
+#ifndef ADMC_ADAPT_H
+#define ADMC_ADAPT_H
+
+/* modes, as admc.adaptive.modes */
+#define ADMC_MODE_NOMINAL 0
+#define ADMC_MODE_DISTURBANCE 1
+/* the switches kept until Python reads them (a request is raised at half of it) */
+#define ADMC_SWITCHES 64
+/* the refresh's state */
+#define ADMC_PENDING_NONE 0
+#define ADMC_PENDING_REQUESTED 1 /* decided, waiting for Python's filter */
+#define ADMC_PENDING_READY 2     /* loaded: swapped in at the next sample */
+/* the bits an adaptation sets in admc_cascade.request */
+#define ADMC_REQUEST_REFRESH 1
+#define ADMC_REQUEST_SWITCHES 2
+
+typedef struct {
+    /* PhysicalAdaptation: m0, g, tolerance, quiet_tolerance, the feed-forward low-pass factor
+     * dt / (dt + tau(sigma_y)), and the flags */
+    double m0, g, tolerance, quiet_tolerance, ff_beta;
+    int quiet, adapt, feed_forward, estimate_mass;
+    /* ChangeSupervisorConfig */
+    double drift, threshold;
+    long hold, sup_warmup;
+    /* EffectiveMassEstimator and its RLS (one parameter) */
+    double me_nominal, me_dt, me_g, me_beta, me_settled, me_low, me_high, lam, rho, trace_max;
+    long me_warmup;
+    /* the filter's model (VerticalKalman.params: mass, gravity) */
+    double kf_mass, kf_g;
+    /* state: the supervisor */
+    long sup_k, left;
+    double g_pos, g_neg;
+    int mode;
+    /* switches Python has not read yet: the sample index and the mode entered */
+    long switch_k[ADMC_SWITCHES];
+    int switch_mode[ADMC_SWITCHES];
+    int n_switches;
+    long n_switches_total, n_switches_lost;
+    /* state: the mass estimator (low-passed thrust and acceleration, previous rate) */
+    double me_u, me_a, me_v_prev;
+    long me_n;
+    /* state: the RLS (theta, the UD factor d = P, trace) */
+    double theta, d, trace;
+    long rls_updates, rls_rejected, rls_bounded;
+    /* state: the adaptation */
+    double model_mass, force_ff, requested_mass, pending_mass;
+    int pending;
+    long n_refresh, n_refresh_rejected, n_refresh_dropped;
+    admc_kalman kf_pending;
+} admc_adapt;
+
+/* v = [m0, g, tolerance, quiet_tolerance, ff_beta, quiet, adapt, feed_forward, estimate_mass,
+ *      drift, threshold, hold, sup_warmup,
+ *      me_nominal, me_dt, me_g, me_beta, me_settled, me_low, me_high, lam, rho, trace_max,
+ *      me_warmup, kf_mass, kf_g] (ADMC_ADAPT_VALUES numbers); the state starts reset. */
+#define ADMC_ADAPT_VALUES 26
+void admc_adapt_configure(admc_adapt *a, const double *v);
+void admc_adapt_reset(admc_adapt *a);
+/* PhysicalAdaptation.swap: the prepared filter in, at the start of a sample */
+void admc_adapt_swap(admc_adapt *a, admc_kalman *kf);
+/* PhysicalAdaptation.update, after admc_kalman_update; ORs ADMC_REQUEST_* into *request */
+void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *request);
+/* EffectiveMassEstimator.trusted */
+int admc_adapt_trusted(const admc_adapt *a);
+/* The byte offsets of the fields a binding reads, in the order of admc/codegen/binding.py's
+ * _ADAPT_FIELDS; returns how many were written. */
+int admc_adapt_offsets(long *out, int n);
+
+#endif
