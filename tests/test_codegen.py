@@ -350,8 +350,9 @@ def test_simulate_with_engine_c_gives_the_python_trace(name: str) -> None:
 def test_what_has_no_c_path_is_refused_before_the_run() -> None:
     from admc.sim.loops import admc_loop
 
-    with pytest.raises(ExportError, match=r"^adaptation: "):
-        simulate(Quadrotor(), admc_loop(), SCENARIOS["step"], engine="c")
+    # the default ADMC has a C path (tests/test_codegen_admc.py); the other variants have not
+    with pytest.raises(ExportError, match=r"^outer: ForceAdaptiveDMC has no C path"):
+        simulate(Quadrotor(), admc_loop(variant="force"), SCENARIOS["step"], engine="c")
     with pytest.raises(ExportError, match=r"^solver: "):
         simulate(Quadrotor(), dmc_loop(solver="osqp"), SCENARIOS["step"], engine="c")
     with pytest.raises(ProblemError, match=r"^engine: "):

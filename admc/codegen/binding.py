@@ -1,7 +1,8 @@
 """The ctypes binding of the compiled controller: :class:`CDMCStep` and :class:`CCascadeStep`.
 
 Knows only arrays and numbers (the controllers above this layer hand their configuration
-over as a :class:`DMCData`, :class:`PIDData`, :class:`KalmanData`); one object owns one C
+over as a :class:`DMCData`, :class:`PIDData`, :class:`KalmanData`, :class:`AdaptData`); one
+object owns one C
 controller whose memory Python allocates (a ctypes array): the C code allocates nothing.
 """
 
@@ -80,6 +81,38 @@ class KalmanData:
     values: np.ndarray
 
 
+@dataclass(frozen=True, eq=False)
+class AdaptData:
+    """``admc_adapt_configure``'s 26 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
+
+    values: np.ndarray
+
+
+#: Field order of ``admc_adapt_offsets`` (``admc_adapt.c``).
+_ADAPT_FIELDS = (
+    "mode",
+    "model_mass",
+    "theta",
+    "requested_mass",
+    "pending",
+    "n_refresh",
+    "n_refresh_rejected",
+    "n_refresh_dropped",
+    "switch_k",
+    "switch_mode",
+    "n_switches",
+    "n_switches_total",
+    "n_switches_lost",
+    "force_ff",
+    "me_n",
+    "trace",
+    "g_pos",
+    "g_neg",
+)
+#: ``ADMC_SWITCHES``: the switches the C adaptation keeps until Python reads them.
+ADAPT_SWITCHES = 64
+
+
 @lru_cache(maxsize=64)
 def load(path: Path) -> ctypes.CDLL:
     """The library at ``path`` with its prototypes declared."""
@@ -110,6 +143,11 @@ def load(path: Path) -> ctypes.CDLL:
         "admc_cascade_configure": (None, [v, i, i, i]),
         "admc_cascade_step": (d, [v, d, _D, i]),
         "admc_cascade_record_applied": (None, [v, d]),
+        "admc_cascade_adapt_configure": (None, [v, _D]),
+        "admc_cascade_adapt_load": (i, [v, _D, d]),
+        "admc_cascade_adapt_reject": (i, [v]),
+        "admc_adapt_offsets": (i, [ctypes.POINTER(ctypes.c_long), i]),
+        "admc_adapt_trusted": (i, [v]),
     }
     for name, (res, args) in protos.items():
         f = getattr(lib, name)
@@ -295,6 +333,8 @@ class CCascadeStep:
         sensor).
     filter_pid
         The PID acts on the estimate (as :class:`admc.sim.cascade.Cascade`).
+    adapt
+        The default ADMC's adaptation (needs ``kalman``), or ``None``.
     """
 
     def __init__(
@@ -304,6 +344,7 @@ class CCascadeStep:
         pid: PIDData,
         kalman: KalmanData | None,
         filter_pid: bool,
+        adapt: AdaptData | None = None,
     ) -> None:
         lib = load(path)
         self.lib = lib
@@ -323,6 +364,13 @@ class CCascadeStep:
             self._kv = _c(kalman.values)
             lib.admc_kalman_configure(self._kf_addr, _ptr(self._kv))
         lib.admc_cascade_configure(base, int(dmc is not None), int(kalman is not None), filter_pid)
+        self.adapt: dict[str, Any] | None = None
+        if adapt is not None:
+            if kalman is None:
+                raise ProblemError("adapt: the adaptation needs the Kalman filter (kalman)")
+            self._av = _c(adapt.values)
+            lib.admc_cascade_adapt_configure(base, _ptr(self._av))
+            self.adapt = _adapt_fields(lib, _field_addr(lib, base, "adapt"))
         self._step = lib.admc_cascade_step
         self._record = lib.admc_cascade_record_applied
         if self.dmc is not None:
@@ -345,6 +393,42 @@ class CCascadeStep:
     def record_applied(self, thrust: float) -> None:
         """``admc_cascade_record_applied``."""
         self._record(self.addr, thrust)
+
+    def load_pending(self, kalman: KalmanData, mass: float) -> int:
+        """``admc_cascade_adapt_load``: the refreshed filter's design for ``mass`` (0; -1 when
+        no refresh was requested)."""
+        values = _c(kalman.values)
+        return int(self.lib.admc_cascade_adapt_load(self.addr, _ptr(values), float(mass)))
+
+    def reject_pending(self) -> int:
+        """``admc_cascade_adapt_reject``: the requested refresh refused (0; -1 when none)."""
+        return int(self.lib.admc_cascade_adapt_reject(self.addr))
+
+    def trusted(self) -> bool:
+        """``admc_adapt_trusted``: the effective mass estimate is usable."""
+        return bool(self.lib.admc_adapt_trusted(_field_addr(self.lib, self.addr, "adapt")))
+
+
+def _adapt_fields(lib: ctypes.CDLL, base: int) -> dict[str, Any]:
+    """The adaptation's fields as ctypes views at ``base`` (an ``admc_adapt``)."""
+    off = (ctypes.c_long * len(_ADAPT_FIELDS))()
+    got = int(lib.admc_adapt_offsets(off, len(_ADAPT_FIELDS)))
+    if got != len(_ADAPT_FIELDS):
+        raise ProblemError(f"adapt: the library knows {got} fields, need {len(_ADAPT_FIELDS)}")
+    o = dict(zip(_ADAPT_FIELDS, off, strict=True))
+    kinds: dict[str, Any] = {
+        "mode": ctypes.c_int,
+        "pending": ctypes.c_int,
+        "n_switches": ctypes.c_int,
+        "switch_k": ctypes.c_long * ADAPT_SWITCHES,
+        "switch_mode": ctypes.c_int * ADAPT_SWITCHES,
+    }
+    longs = ("n_refresh", "n_refresh_rejected", "n_refresh_dropped", "n_switches_total")
+    kinds |= dict.fromkeys((*longs, "n_switches_lost", "me_n"), ctypes.c_long)
+    return {
+        name: kinds.get(name, ctypes.c_double).from_address(base + o[name])
+        for name in _ADAPT_FIELDS
+    }
 
 
 @lru_cache(maxsize=64)
@@ -405,4 +489,13 @@ def _field_addr(lib: ctypes.CDLL, base: int, name: str) -> int:
 
 
 #: ``admc_cascade_parts``' numbering.
-_PARTS = {"pid": 0, "kf": 1, "n_faults": 2, "last_command": 3, "x": 4, "fault": 5, "request": 8}
+_PARTS = {
+    "pid": 0,
+    "kf": 1,
+    "n_faults": 2,
+    "last_command": 3,
+    "x": 4,
+    "fault": 5,
+    "request": 8,
+    "adapt": 9,
+}

@@ -1,23 +1,42 @@
-"""The whole cascade sample in C: estimator, DMC and PID in one call (``simulate(engine="c")``).
+"""The whole cascade sample in C: estimator, adaptation, DMC and PID in one call
+(``simulate(engine="c")``).
 
 :func:`compile_cascade` reads a :class:`admc.sim.cascade.Cascade` (or a bare
 :class:`admc.models.pid.PID`) into the C cascade of :mod:`admc.codegen` and returns a
 :class:`CCascade`, a controller with the cascade's interface (``step``, ``record_applied``,
 ``last_command``, ``last_status``, ``trace_fields``, ``p``, ``name``) whose every sample is one
-C call. It is a fresh copy of the configuration: the Python controller is not stepped. What has
-no C path (an adaptation, an estimator other than :class:`VerticalKalman`, an outer controller
-other than a DAQP :class:`admc.DMC`) raises :class:`admc.codegen.exceptions.ExportError` naming
-it; without a compiler :func:`compile_cascade` answers ``None`` (after one warning line).
+C call. It is a fresh copy of the configuration: the Python controller is not stepped.
+
+The default ADMC (:func:`admc.admc_loop`, a cascade with a
+:class:`admc.adaptive.physical.PhysicalAdaptation`) becomes a :class:`CADMC`: the adaptation's
+per-sample work runs in C (``admc_adapt.c``); only the refresh's new filter (a Riccati
+solution, :meth:`VerticalKalman.with_mass`) is prepared in Python, by :meth:`CADMC.service`,
+which the C step asks for through the cascade's ``request`` flag (docs/codegen.md).
+
+What has no C path (another adaptation, an estimator other than :class:`VerticalKalman`, an
+outer controller other than a DAQP :class:`admc.DMC`) raises
+:class:`admc.codegen.exceptions.ExportError` naming it; without a compiler
+:func:`compile_cascade` answers ``None`` (after one warning line).
 """
 
 from __future__ import annotations
 
+import copy
 import ctypes
 from typing import Any
 
 import numpy as np
 
-from ..codegen.binding import CCascadeStep, DMCData, KalmanData, PIDData, _field_addr
+from ..adaptive.modes import DISTURBANCE, NOMINAL
+from ..adaptive.physical import PhysicalAdaptation
+from ..codegen.binding import (
+    AdaptData,
+    CCascadeStep,
+    DMCData,
+    KalmanData,
+    PIDData,
+    _field_addr,
+)
 from ..codegen.build import Sizes, arena_bytes, library
 from ..codegen.exceptions import ExportError
 from ..dmc.c_engine import _FALLBACK_NAMES, CDMC, dmc_data, warn_fallback
@@ -35,6 +54,10 @@ _DAQP_STATUS = {
 _DAQP_STATUS |= {-4: "max_iter", -7: "time_limit"}
 _FALLBACK_TEXT = tuple(f"fallback:{name}" for name in _FALLBACK_NAMES)
 _STATUS_TEXT = ("reset", "optimal", "invalid_input", "error")
+#: ``ADMC_MODE_*`` of ``admc_adapt.h``.
+_MODES = (NOMINAL, DISTURBANCE)
+#: ``ADMC_PENDING_REQUESTED``: a refresh decided, waiting for :meth:`CADMC.service`.
+_REQUESTED = 1
 
 
 def pid_data(pid: PID) -> PIDData:
@@ -70,10 +93,41 @@ def kalman_data(kf: VerticalKalman) -> KalmanData:
     return KalmanData(np.array(values, dtype=np.float64))
 
 
+def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
+    """``admc_adapt_configure``'s numbers for the default ADMC's ``adaptation`` on the filter
+    ``estimator`` (its configuration; the state starts reset), or :class:`ExportError` naming
+    what has no C path."""
+    if type(adaptation) is not PhysicalAdaptation:
+        raise ExportError(
+            f"adaptation: {type(adaptation).__name__} has no C path (the default ADMC's "
+            "PhysicalAdaptation has)"
+        )
+    if not isinstance(estimator, VerticalKalman):
+        raise ExportError(
+            f"estimator: the adaptation needs a VerticalKalman, got {type(estimator).__name__}"
+        )
+    a, me, sup = adaptation, adaptation.mass_estimator, adaptation.supervisor.config
+    sigma = estimator.sigma_y
+    # the nominal mode's low-pass factor, as PhysicalAdaptation.update forms it each sample
+    beta = a.dt / (a.dt + a.feed_forward_tau(sigma))
+    flags = (a.quiet(sigma), a.adapt, a.feed_forward, a.estimate_mass)
+    values = [a.params.mass, a.params.gravity, a.tolerance, a.quiet_tolerance, beta]
+    values += [1.0 if f else 0.0 for f in flags]
+    values += [sup.drift, sup.threshold, float(sup.hold), float(sup.warmup)]
+    values += [me.nominal_mass, me.dt, me.g, me._beta, me._settled, *me.bounds]
+    values += [me.rls.lam, me._rho, me.rls.trace_max, float(me.warmup)]
+    values += [estimator.params.mass, estimator.params.gravity]
+    return AdaptData(np.array(values, dtype=np.float64))
+
+
 def cascade_parts(
-    controller: Any,
+    controller: Any, *, adaptation: bool = False
 ) -> tuple[DMCData | None, PIDData, KalmanData | None, bool, str]:
-    """The C data of a cascade's parts, or :class:`ExportError` naming the one with no C path."""
+    """The C data of a cascade's parts, or :class:`ExportError` naming the one with no C path.
+
+    ``adaptation``: the caller compiles the cascade's adaptation itself (:func:`compile_cascade`
+    with :func:`adapt_data`); otherwise (an exported library, which has no Python to prepare
+    a refreshed filter) a cascade with one is refused."""
     if isinstance(controller, PID):
         return None, pid_data(controller), None, True, "PID"
     if not isinstance(controller, Cascade):
@@ -81,10 +135,11 @@ def cascade_parts(
             f"controller: {type(controller).__name__} has no C path (a Cascade of DMC, PID "
             "and VerticalKalman, or a PID)"
         )
-    if controller.adaptation is not None:
+    if controller.adaptation is not None and not adaptation:
         raise ExportError(
-            "adaptation: the ADMC's adaptation has no C path yet (it stays in Python and "
-            "swaps models into DMC(engine='c'); docs/codegen.md)"
+            "adaptation: the ADMC's adaptation needs Python to prepare its refreshed filters "
+            "(simulate(engine='c') runs it in C with that help; an exported library has "
+            "none; docs/codegen.md)"
         )
     outer = controller.outer
     if outer is not None and type(outer) not in (DMC, CDMC):
@@ -176,19 +231,148 @@ class CCascade:
         }
 
 
+class CADMC(CCascade):
+    """The default ADMC (a cascade with a :class:`PhysicalAdaptation`) in C: filter,
+    adaptation, DMC and PID in one call per sample (:func:`compile_cascade`).
+
+    The C step leaves the cascade's ``request`` set when Python has work before the next
+    sample: a refresh to prepare (the new filter for the requested mass, by the same
+    :meth:`VerticalKalman.with_mass` as the Python ADMC; a ``ValueError`` from it is counted
+    in :attr:`n_refresh_rejected` and the last model kept) or switches to collect.
+    :meth:`service` does it; :meth:`step` calls it itself right after a sample that left the
+    request, and a whole-run loop in C calls it where it pauses, so both behave the same.
+
+    Parameters
+    ----------
+    step
+        The C cascade, configured with its adaptation.
+    name, p
+        As :class:`CCascade`.
+    template
+        The filter whose :meth:`VerticalKalman.with_mass` prepares the refreshed designs (a
+        copy of the cascade's; its state is not used: C carries the state over).
+    """
+
+    def __init__(self, step: CCascadeStep, name: str, p: int | None, template: Any) -> None:
+        super().__init__(step, name, p, True)
+        fields = step.adapt
+        if fields is None:
+            raise ExportError("adaptation: the C cascade was configured without one")
+        self._fields = fields
+        self._template = template
+        self._request = ctypes.c_int.from_address(_field_addr(step.lib, step.addr, "request"))
+        self._switches: list[tuple[int, str]] = []
+        fast, request, service = step.step, self._request, self.service
+
+        def stepped(y: float, setpoint: Any) -> float:
+            u = fast(y, setpoint)
+            if request.value:
+                service()
+            return u
+
+        self.step = stepped
+
+    def service(self) -> None:
+        """Python's part between two samples: prepare a requested refresh and collect the
+        switches; clears ``request``. Nothing here raises for a refused refresh."""
+        f = self._fields
+        if f["pending"].value == _REQUESTED:
+            try:
+                new = self._template.with_mass(f["requested_mass"].value)
+            except ValueError:  # no filter for that mass: keep the last good model
+                self._c.reject_pending()
+            else:
+                self._c.load_pending(kalman_data(new), new.params.mass)
+        self._collect()
+        self._request.value = 0
+
+    def _collect(self) -> None:
+        f = self._fields
+        n = f["n_switches"].value
+        if n:
+            ks, modes = f["switch_k"], f["switch_mode"]
+            self._switches.extend((int(ks[i]), _MODES[modes[i]]) for i in range(n))
+            f["n_switches"].value = 0
+
+    @property
+    def mode(self) -> str:
+        """The supervisor's mode."""
+        return _MODES[self._fields["mode"].value]
+
+    @property
+    def model_mass(self) -> float:
+        """The model's effective mass (kg): :attr:`PhysicalAdaptation.model_mass`."""
+        return float(self._fields["model_mass"].value)
+
+    @property
+    def mass_estimate(self) -> float:
+        r"""The RLS estimate :math:`\hat M` (kg)."""
+        return float(self._fields["theta"].value)
+
+    @property
+    def trusted(self) -> bool:
+        """:attr:`EffectiveMassEstimator.trusted`."""
+        return self._c.trusted()
+
+    @property
+    def force_feed_forward(self) -> float:
+        """The low-passed force estimate fed forward (N)."""
+        return float(self._fields["force_ff"].value)
+
+    @property
+    def n_refresh(self) -> int:
+        """Refreshed filters swapped in."""
+        return int(self._fields["n_refresh"].value)
+
+    @property
+    def n_refresh_rejected(self) -> int:
+        """Refreshes :meth:`VerticalKalman.with_mass` refused (the last model kept)."""
+        return int(self._fields["n_refresh_rejected"].value)
+
+    @property
+    def n_refresh_dropped(self) -> int:
+        """Requested refreshes nobody prepared before the next sample (0 whenever
+        :meth:`service` answers every request, as :meth:`step` does)."""
+        return int(self._fields["n_refresh_dropped"].value)
+
+    @property
+    def switch_times(self) -> list[tuple[int, str]]:
+        """As :attr:`admc.sim.cascade.Cascade.switch_times`: supervisor sample index and the
+        mode entered at each switch."""
+        self._collect()
+        return list(self._switches)
+
+    def trace_fields(self) -> dict[str, Any]:
+        """As :meth:`admc.sim.cascade.Cascade.trace_fields` for the ADMC."""
+        x, f = self._x, self._fields
+        return {
+            "altitude_estimate": float(x[0]),
+            "force_estimate": float(x[2]),
+            "sensor_fault": FAULTS[self._fault.value],
+            "mode": _MODES[f["mode"].value],
+            "effective_mass": float(f["model_mass"].value),
+        }
+
+
 def compile_cascade(controller: Any) -> CCascade | None:
-    """``controller`` as a :class:`CCascade`, or ``None`` (one warning) without a compiler.
+    """``controller`` as a :class:`CCascade` (a :class:`CADMC` for the default ADMC), or
+    ``None`` (one warning) without a compiler.
 
     Raises
     ------
     ExportError
         A part with no C path, named (before anything is built).
     """
-    dmc, pid, kalman, filter_pid, name = cascade_parts(controller)
+    adapt = None
+    if isinstance(controller, Cascade) and controller.adaptation is not None:
+        adapt = adapt_data(controller.adaptation, controller.estimator)
+    dmc, pid, kalman, filter_pid, name = cascade_parts(controller, adaptation=adapt is not None)
     path = library(_sizes(dmc))
     if path is None:
         warn_fallback("simulate")
         return None
-    step = CCascadeStep(path, dmc, pid, kalman, filter_pid)
+    step = CCascadeStep(path, dmc, pid, kalman, filter_pid, adapt)
     p = getattr(controller, "p", None)
+    if adapt is not None:
+        return CADMC(step, name, p, copy.copy(controller.estimator))
     return CCascade(step, name, p, kalman is not None, isinstance(controller, PID))

@@ -1,0 +1,296 @@
+"""The default ADMC in C (``admc_adapt.c``: :class:`admc.sim.c_cascade.CADMC`) against the
+Python ADMC (``admc_loop()``: :class:`admc.adaptive.physical.PhysicalAdaptation` in a
+:class:`admc.sim.cascade.Cascade`).
+
+The reference is the Python controller run side by side: both are fed the same measurements,
+set-points and applied thrusts in lockstep while the Python one flies the plant, and every
+sample's applied thrust, altitude command, estimator columns, mode, effective mass, RLS
+estimate and feed-forward are compared, then the switches and the refresh counts.
+
+Two references. ``admc_loop(engine="c")`` runs the adaptation, the filter and the PID in Python
+and only its DMC in C: the very part this file is about (estimator, adaptation, PID) is then
+Python against C, and everything must agree to 1e-12 (it is bitwise equal). Against the
+all-Python ``admc_loop()`` the adaptation's columns are still bitwise equal (they see only the
+measurements and the applied thrust), while the thrust carries the DMC's own rounding (DAQP is
+compiled with its wheel's ``-fassociative-math``: ~1e-15 per sample, accumulated by the DMC and
+the PID's integral and amplified by the PID's gain, measured 3e-11 N on ``payload80``), which
+tests/test_codegen.py bounds for the DMC itself; here it is bounded at 1e-9 N.
+
+Noise levels: the scenario's sensor noise 0, 1 and 2 cm, each with the declared noise
+``sigma_y`` of the filter it is flown with (above 5 mm the adaptation is quiet), and the full
+adaptation (``sigma_y`` = 3 mm: the supervisor, the fast gain and the feed-forward run) on a
+noise-free and a 3 mm sensor. A declared noise of 0 is not a filter (``sigma_y`` > 0), so
+"0 cm" is the noise-free sensor under a declared 3 mm or 2 cm.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from admc.codegen.build import C_DIR, compiler
+from admc.codegen.exceptions import ExportError
+from admc.estimation.vertical import VerticalKalman
+from admc.models.quadrotor import Quadrotor
+from admc.sim.loops import admc_loop, dmc_loop
+from admc.sim.scenarios import SCENARIOS
+from admc.sim.simulate import simulate
+
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+TOL = 1e-12
+PLANT_CHANGES = (
+    "payload",
+    "payload50",
+    "payload80",
+    "thrust_loss",
+    "thrust_loss40",
+    "disturbance",
+    "gust",
+)
+SENSOR_FAULTS = ("bias_step", "drift", "dropout", "nan_burst", "spike", "stuck")
+#: (scenario noise, declared sigma_y) in m
+NOISE = ((0.0, 0.003), (0.003, 0.003), (0.0, 0.02), (0.01, 0.01), (0.02, 0.02))
+_FLOATS = ("altitude_estimate", "force_estimate", "effective_mass")
+_M0 = admc_loop().adaptation.params.mass
+
+
+class ADMCLockstep:
+    """The Python ADMC flies; the C ADMC gets the same inputs; every sample is compared."""
+
+    def __init__(self, py: Any, c: Any) -> None:
+        self.py, self.c, self.p = py, c, py.p
+        self.worst: dict[str, float] = {}
+        self.mismatch: list[tuple[int, str, Any, Any]] = []
+        self.k = 0
+
+    def _diff(self, key: str, a: float, b: float) -> None:
+        d = 0.0 if (math.isnan(a) and math.isnan(b)) else abs(a - b)
+        if not d <= self.worst.get(key, 0.0):
+            self.worst[key] = d
+
+    def step(self, y: float, setpoint: Any) -> float:
+        py, c = self.py, self.c
+        a, b = py.step(y, setpoint), c.step(y, setpoint)
+        self._diff("thrust", a, b)
+        self._diff("command", py.last_command, c.last_command)
+        fa, fb = py.trace_fields(), c.trace_fields()
+        if list(fa) != list(fb):
+            self.mismatch.append((self.k, "fields", list(fa), list(fb)))
+        for key in _FLOATS:
+            self._diff(key, fa[key], fb[key])
+        for key in ("sensor_fault", "mode"):
+            if fa[key] != fb[key]:
+                self.mismatch.append((self.k, key, fa[key], fb[key]))
+        ad = py.adaptation
+        self._diff("mass_estimate", ad.mass_estimator.mass, c.mass_estimate)
+        self._diff("feed_forward", ad._force_ff, c.force_feed_forward)
+        self._diff("rate", py.estimator.rate, float(c._x[1]))
+        if str(py.last_status) != str(c.last_status):
+            self.mismatch.append((self.k, "status", py.last_status, c.last_status))
+        self.k += 1
+        return a
+
+    def record_applied(self, thrust: float) -> None:
+        self.py.record_applied(thrust)
+        self.c.record_applied(thrust)
+
+    def counts(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        ad, c = self.py.adaptation, self.c
+        py = (ad.n_refresh, ad.n_refresh_rejected, self.py.n_faults)
+        return py, (c.n_refresh, c.n_refresh_rejected, c.n_faults)
+
+
+def _fly(name: str, noise: float, sigma_y: float, reference: str = "c-dmc", **kw: Any) -> Any:
+    from admc.sim.c_cascade import CADMC, compile_cascade
+
+    c = compile_cascade(admc_loop(sigma_y=sigma_y, **kw))
+    assert isinstance(c, CADMC)
+    engine = {"engine": "c"} if reference == "c-dmc" else {}
+    lock = ADMCLockstep(admc_loop(sigma_y=sigma_y, **engine, **kw), c)
+    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=noise), seed=5)
+    return lock
+
+
+def _assert_equal(lock: ADMCLockstep, tol: float = TOL, thrust_tol: float = TOL) -> None:
+    for key, worst in lock.worst.items():
+        assert worst <= (thrust_tol if key in ("thrust", "command") else tol), (key, worst)
+    assert lock.mismatch == []
+    py_counts, c_counts = lock.counts()
+    assert py_counts == c_counts
+    assert lock.py.switch_times == lock.c.switch_times
+    assert lock.c.n_refresh_dropped == 0
+
+
+@needs_cc
+@pytest.mark.parametrize(("noise", "sigma_y"), NOISE, ids=[f"{n}-{s}" for n, s in NOISE])
+@pytest.mark.parametrize("name", PLANT_CHANGES + SENSOR_FAULTS)
+def test_c_admc_equals_python_admc_on_every_shipped_case(
+    name: str, noise: float, sigma_y: float
+) -> None:
+    lock = _fly(name, noise, sigma_y)
+    _assert_equal(lock)
+
+
+@needs_cc
+def test_the_cases_reach_refreshes_switches_faults_and_both_schedules() -> None:
+    """What the equality above covers, counted on the Python reference: refreshes under the
+    full and the quiet schedule, supervisor switches, rejected samples."""
+    full = _fly("payload80", 0.003, 0.003)
+    quiet = _fly("thrust_loss40", 0.02, 0.02)
+    faults = _fly("bias_step", 0.003, 0.003)
+    assert full.py.adaptation.n_refresh > 0 and quiet.py.adaptation.n_refresh > 0
+    assert not full.py.adaptation.quiet(0.003) and quiet.py.adaptation.quiet(0.02)
+    assert len(full.py.switch_times) > 0 and len(faults.py.switch_times) > 0
+    assert faults.py.n_faults > 0
+    for lock in (full, quiet, faults):
+        _assert_equal(lock)
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["payload80", "thrust_loss40", "gust", "spike"])
+@pytest.mark.parametrize("sigma_y", [0.003, 0.02])
+def test_c_admc_against_the_all_python_admc(name: str, sigma_y: float) -> None:
+    """Against ``admc_loop()`` (the DMC in Python too): the adaptation's columns bitwise, the
+    thrust within the DMC's rounding (module docstring)."""
+    lock = _fly(name, sigma_y, sigma_y, reference="python")
+    _assert_equal(lock, thrust_tol=1e-9)
+    for key in (*_FLOATS, "mass_estimate", "feed_forward", "rate"):
+        assert lock.worst.get(key, 0.0) == 0.0, key
+
+
+@needs_cc
+def test_a_refresh_with_mass_rejects_is_counted_and_the_last_model_kept(monkeypatch) -> None:
+    """``with_mass`` raising ValueError for masses above 1.3 m0 (for both controllers: C's
+    service calls the same Python method): counted, the last model kept, retried later."""
+    real = VerticalKalman.with_mass
+
+    def refusing(self: VerticalKalman, mass: float) -> VerticalKalman:
+        if mass > 1.3 * _M0:
+            raise ValueError("mass: refused by the test")
+        return real(self, mass)
+
+    monkeypatch.setattr(VerticalKalman, "with_mass", refusing)
+    lock = _fly("payload80", 0.003, 0.003)
+    ad = lock.py.adaptation
+    assert ad.n_refresh_rejected > 0 and ad.n_refresh > 0
+    assert max(lock.py.trace_fields()["effective_mass"], ad.model_mass) <= 1.3 * _M0
+    _assert_equal(lock)
+
+
+@needs_cc
+def test_many_switches_are_collected_through_the_request() -> None:
+    """A hair-trigger supervisor (false alarms on every few samples of a 3 mm sensor) makes
+    far more switches than the C buffer holds: they reach Python through ``request``."""
+    from admc.codegen.binding import ADAPT_SWITCHES
+
+    sup = {"threshold": 0.5, "hold": 1, "warmup": 0, "drift": 0.0}
+    lock = _fly("hover", 0.003, 0.003, supervisor=sup)
+    assert len(lock.py.switch_times) > 4 * ADAPT_SWITCHES
+    _assert_equal(lock)
+    assert int(lock.c._fields["n_switches_lost"].value) == 0
+    text = (C_DIR / "admc_adapt.h").read_text()
+    assert f"#define ADMC_SWITCHES {ADAPT_SWITCHES}\n" in text
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"adapt": False},
+        {"feed_forward": False},
+        {"estimate_mass": False},
+        {"quiet_sigma": None},
+        {"tolerance": 0.1, "quiet_tolerance": 0.2},
+    ],
+    ids=lambda o: ",".join(o),
+)
+def test_the_adaptation_options_are_equal(options: dict[str, Any]) -> None:
+    for sigma_y in (0.003, 0.02):
+        _assert_equal(_fly("payload80", sigma_y, sigma_y, **options))
+
+
+@needs_cc
+def test_the_request_contract_without_and_with_service() -> None:
+    """The C step alone leaves ``request`` set at a refresh decision; served (:meth:`service`)
+    the new filter is swapped in at the next sample; unserved it is dropped (counted) and
+    decided again: no stale model is ever swapped in."""
+    from admc.sim.c_cascade import compile_cascade
+
+    def run(serve: bool) -> tuple[Any, list[int]]:
+        c = compile_cascade(admc_loop(sigma_y=0.003))
+        assert c is not None
+        raw = c._c.step  # the C call without CADMC.step's service
+        requests: list[int] = []
+        tr = simulate(Quadrotor(), admc_loop(sigma_y=0.003), SCENARIOS["payload80"], seed=5)
+        for k in range(len(tr)):
+            raw(float(tr.measured[k]), float(tr.setpoint[k]))
+            if c._request.value:
+                requests.append(k)
+                if serve:
+                    c.service()
+                c._request.value = 0
+            c.record_applied(float(tr.thrust[k]))
+        return c, requests
+
+    served, asked = run(True)
+    unserved, asked_unserved = run(False)
+    assert served.n_refresh > 0 and len(asked) >= served.n_refresh
+    assert unserved.n_refresh == 0 and len(asked_unserved) > 0
+    # each request is dropped at the next sample (a request at the last sample has none)
+    assert unserved.n_refresh_dropped in (len(asked_unserved), len(asked_unserved) - 1)
+    assert unserved.model_mass == _M0
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["payload80", "thrust_loss40", "dropout"])
+@pytest.mark.parametrize("sigma_y", [0.003, 0.02])
+def test_simulate_with_engine_c_flies_the_python_admc_trace(name: str, sigma_y: float) -> None:
+    """Closed loop, each flying its own plant: ``simulate(admc_loop(), engine="c")`` against
+    ``admc_loop(engine="c")`` (the same C DMC, the rest Python) to 1e-12 (bitwise, measured),
+    and against the all-Python ADMC to 1e-8: the DMC's rounding (module docstring), grown
+    through the plant and the PID's gain (measured 2.7e-9 N on ``payload80`` at 2 cm)."""
+    scenario = SCENARIOS[name].with_(noise_std=sigma_y)
+    a = simulate(Quadrotor(), admc_loop(sigma_y=sigma_y, engine="c"), scenario, seed=2)
+    b = simulate(Quadrotor(), admc_loop(sigma_y=sigma_y), scenario, seed=2, engine="c")
+    p = simulate(Quadrotor(), admc_loop(sigma_y=sigma_y), scenario, seed=2)
+    for ref, tol in ((a, TOL), (p, 1e-8)):
+        np.testing.assert_allclose(b.thrust, ref.thrust, rtol=0, atol=tol)
+        np.testing.assert_allclose(b.altitude, ref.altitude, rtol=0, atol=tol)
+        np.testing.assert_allclose(b.command, ref.command, rtol=0, atol=tol)
+        assert b.status == ref.status and b.controller == ref.controller
+        assert list(b.extra) == list(ref.extra)
+        for key in ref.extra:
+            if ref.extra[key].dtype.kind == "f":
+                np.testing.assert_allclose(b.extra[key], ref.extra[key], rtol=0, atol=tol)
+            else:
+                assert (b.extra[key] == ref.extra[key]).all(), key
+
+
+def test_what_has_no_c_path_is_still_refused_naming_it() -> None:
+    from admc.sim.c_cascade import compile_cascade
+
+    class Other:
+        def swap(self, est: Any) -> Any:
+            return est
+
+        def update(self, est: Any, pid: Any) -> None:
+            pass
+
+    loop = dmc_loop(sigma_y=0.02)
+    loop.adaptation = Other()
+    with pytest.raises(ExportError, match=r"^adaptation: Other has no C path"):
+        compile_cascade(loop)
+    for variant, part in (("force", "outer"), ("rls", "outer"), ("paper", "outer")):
+        with pytest.raises(ExportError, match=rf"^{part}: "):
+            compile_cascade(admc_loop(variant=variant))
+    bare = admc_loop()
+    bare.estimator = None
+    with pytest.raises(ExportError, match=r"^estimator: "):
+        compile_cascade(bare)
+    from admc.sim.export import export
+
+    with pytest.raises(ExportError, match=r"^adaptation: "):
+        export(admc_loop(), "/nonexistent/never-written")
