@@ -294,3 +294,20 @@ def test_what_has_no_c_path_is_still_refused_naming_it() -> None:
 
     with pytest.raises(ExportError, match=r"^adaptation: "):
         export(admc_loop(), "/nonexistent/never-written")
+
+
+@needs_cc
+def test_the_admc_bench_measures_what_it_says() -> None:
+    """``admc bench codegen``'s ADMC part on short runs: one timing per sample, the refreshes
+    served (one service per refresh on this case), a row per engine."""
+    from admc.apps.bench import codegen as bench
+
+    row = bench.admc_step_timing("c", 400, "payload80", 0.003)
+    assert row.steps == 400 and 0.0 < row.median_us <= row.p99_us <= row.max_us
+    assert row.refreshes > 0 and row.services >= row.refreshes
+    py = bench.admc_step_timing("python", 400, "payload80", 0.003)
+    assert py.refreshes == row.refreshes and py.services == 0
+    rates = bench.admc_simulate_rates(("payload80",), (0.003,), repeats=1, t_end=2.0)
+    assert [r.engine for r in rates] == ["python", "c (DMC)", "c"]
+    assert all(r.steps == 80 and r.median > 0 for r in rates)
+    assert "| c | payload80 | 0.3 cm | 400 |" in bench.admc_step_row(row)

@@ -262,6 +262,8 @@ class CADMC(CCascade):
         self._template = template
         self._request = ctypes.c_int.from_address(_field_addr(step.lib, step.addr, "request"))
         self._switches: list[tuple[int, str]] = []
+        #: :meth:`service` calls so far
+        self.n_services = 0
         fast, request, service = step.step, self._request, self.service
 
         def stepped(y: float, setpoint: Any) -> float:
@@ -275,6 +277,7 @@ class CADMC(CCascade):
     def service(self) -> None:
         """Python's part between two samples: prepare a requested refresh and collect the
         switches; clears ``request``. Nothing here raises for a refused refresh."""
+        self.n_services += 1
         f = self._fields
         if f["pending"].value == _REQUESTED:
             try:
