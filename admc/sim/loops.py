@@ -278,6 +278,8 @@ def admc_loop(
     fields), ``tolerance``, ``adapt``, ``feed_forward``, ``estimate_mass``, ``filter_pid``,
     ``filter`` (a mapping of :class:`admc.estimation.vertical.VerticalKalman` options). α
     defaults to 0.7 here (the filter, not α, keeps the noise out: docs/adaptive.md).
+    ``engine="c"`` (:func:`dmc_loop`'s) puts its DMC step in C; the whole sample, adaptation
+    included, runs in C under ``simulate(..., engine="c")`` (docs/codegen.md).
 
     ``"force"`` (:class:`admc.adaptive.ForceAdaptiveDMC`): the loop's model, a Kalman
     observer of the vertical force and a supervisor that feeds the estimate forward through

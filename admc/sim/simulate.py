@@ -72,8 +72,9 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     engine
         ``"python"`` (default) steps ``controller`` itself; ``"c"`` runs a fresh copy of its
         configuration as one compiled call per sample (:func:`admc.sim.c_cascade.compile_cascade`:
-        a :class:`Cascade` of a DAQP DMC, the PID and the Kalman filter, or a PID; equal to
-        the Python step to rounding, docs/codegen.md); the object passed is then not stepped.
+        a :class:`Cascade` of a DAQP DMC, the PID and the Kalman filter, the default ADMC with
+        its adaptation, or a PID; equal to the Python step to rounding, docs/codegen.md); the
+        object passed is then not stepped.
         A part with no C path raises :class:`admc.codegen.exceptions.ExportError` before the
         run; without a C compiler one warning line says so and the Python controller runs.
 
