@@ -471,7 +471,8 @@ class ADMCStepTiming:
     """Per-call times (µs) of the whole ADMC sample over ``steps`` closed-loop samples:
     ``CADMC.step`` (filter, adaptation, DMC and PID in one C call, the binding and the
     request check included; the samples that served a refresh included too) or the Python
-    ``Cascade.step``."""
+    ``Cascade.step``. ``services``: the samples that called :meth:`CADMC.service`;
+    ``service_max_us``: the slowest of them (a refresh's ``with_mass``, two Riccati solutions)."""
 
     engine: str
     scenario: str
@@ -483,6 +484,7 @@ class ADMCStepTiming:
     max_us: float
     refreshes: int
     services: int
+    service_max_us: float
 
 
 class _TimedStep:
@@ -494,10 +496,13 @@ class _TimedStep:
         self._k = 0
         self.p = controller.p
         self.name = controller.name
+        self.served: list[int] = []  # the samples that called CADMC.service
 
     def step(self, y: float, setpoint: Any) -> float:
         clock = time.perf_counter_ns
-        inner = self._ctl.step
+        ctl = self._ctl
+        inner = ctl.step
+        before = getattr(ctl, "n_services", 0)
         t0 = clock()
         u = inner(y, setpoint)
         t1 = clock()
@@ -505,6 +510,8 @@ class _TimedStep:
         if k < self.times.size:
             self.times[k] = t1 - t0
             self._k = k + 1
+            if getattr(ctl, "n_services", 0) != before:
+                self.served.append(k)
         return float(u)
 
     def __getattr__(self, name: str) -> Any:
@@ -550,6 +557,7 @@ def admc_step_timing(
         float(us.max()),
         int(refreshes),
         ctl.n_services if c else 0,
+        float(us[timed.served].max()) if timed.served else 0.0,
     )
 
 
@@ -608,7 +616,7 @@ def admc_simulate_rates(
 
 ADMC_STEP_HEAD = (
     "| engine | scenario | σ_y | steps | median µs | p99 µs | p99.99 µs | max µs | refreshes | "
-    "services |\n|---|---|---|---|---|---|---|---|---|---|"
+    "services | a served sample, max µs |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -617,7 +625,7 @@ def admc_step_row(r: ADMCStepTiming) -> str:
     return (
         f"| {r.engine} | {r.scenario} | {r.sigma_y * 100:g} cm | {r.steps:,} | "
         f"{r.median_us:.2f} | {r.p99_us:.2f} | {r.p9999_us:.2f} | {r.max_us:.1f} | "
-        f"{r.refreshes} | {r.services} |"
+        f"{r.refreshes} | {r.services} | {r.service_max_us:.0f} |"
     )
 
 
