@@ -300,7 +300,7 @@ def test_what_has_no_c_path_is_still_refused_naming_it() -> None:
 def test_the_admc_bench_measures_what_it_says() -> None:
     """``admc bench codegen``'s ADMC part on short runs: one timing per sample, the refreshes
     served (one service per refresh on this case), a row per engine."""
-    from admc.apps.bench import codegen as bench
+    from admc.apps.bench import codegen_admc as bench
 
     row = bench.admc_step_timing("c", 400, "payload80", 0.003)
     assert row.steps == 400 and 0.0 < row.median_us <= row.p99_us <= row.max_us

@@ -1,0 +1,200 @@
+"""``admc bench codegen``'s ADMC part: the default ADMC's whole sample in C (docs/codegen.md).
+
+- :func:`admc_step_timing`: the ADMC sample (filter, adaptation, DMC, PID) in closed loop on
+  the plant, every call timed with ``perf_counter_ns`` around it: for ``engine="c"`` one C call
+  through the binding (:class:`admc.sim.c_cascade.CADMC`, its request check and, on the few
+  samples that refresh the filter, :meth:`~admc.sim.c_cascade.CADMC.service` included), for
+  ``"python"`` the Python :class:`admc.sim.cascade.Cascade`;
+- :func:`admc_simulate_rates`: :func:`admc.simulate` steps/s of the ADMC, the Python ADMC,
+  ``admc_loop(engine="c")`` (its DMC in C) and ``simulate(engine="c")`` (all of it in C)
+  interleaved.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .codegen import RATE_HEAD, SimulateRate, rate_row
+
+
+@dataclass(frozen=True)
+class ADMCStepTiming:
+    """Per-call times (µs) of the whole ADMC sample over ``steps`` closed-loop samples:
+    ``CADMC.step`` (filter, adaptation, DMC and PID in one C call, the binding and the
+    request check included; the samples that served a refresh included too) or the Python
+    ``Cascade.step``. ``services``: the samples that called :meth:`CADMC.service`;
+    ``service_max_us``: the slowest of them (a refresh's ``with_mass``, two Riccati solutions)."""
+
+    engine: str
+    scenario: str
+    sigma_y: float
+    steps: int
+    median_us: float
+    p99_us: float
+    p9999_us: float
+    max_us: float
+    refreshes: int
+    services: int
+    service_max_us: float
+
+
+class _TimedStep:
+    """A controller whose ``step`` calls are timed into ``times`` (ns); the rest passes."""
+
+    def __init__(self, controller: Any, steps: int) -> None:
+        self._ctl = controller
+        self.times = np.zeros(steps, dtype=np.int64)
+        self._k = 0
+        self.p = controller.p
+        self.name = controller.name
+        self.served: list[int] = []  # the samples that called CADMC.service
+
+    def step(self, y: float, setpoint: Any) -> float:
+        clock = time.perf_counter_ns
+        ctl = self._ctl
+        inner = ctl.step
+        before = getattr(ctl, "n_services", 0)
+        t0 = clock()
+        u = inner(y, setpoint)
+        t1 = clock()
+        k = self._k
+        if k < self.times.size:
+            self.times[k] = t1 - t0
+            self._k = k + 1
+            if getattr(ctl, "n_services", 0) != before:
+                self.served.append(k)
+        return float(u)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._ctl, name)
+
+
+def admc_step_timing(
+    engine: str,
+    steps: int = 1_000_000,
+    scenario: str = "noise",
+    sigma_y: float = 0.02,
+    dt: float = 0.025,
+) -> ADMCStepTiming:
+    """The ADMC sample of ``admc_loop(sigma_y=sigma_y)`` timed over ``steps`` samples of
+    ``scenario`` (stretched, its sensor noise ``sigma_y``): ``engine="c"`` the compiled
+    :class:`admc.sim.c_cascade.CADMC`, ``"python"`` the Python cascade."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.c_cascade import CADMC, compile_cascade
+    from ...sim.loops import admc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    loop = admc_loop(dt=dt, sigma_y=sigma_y)
+    ctl: Any = loop
+    if engine == "c":
+        ctl = compile_cascade(loop)
+        if not isinstance(ctl, CADMC):
+            raise RuntimeError("admc bench codegen: no C compiler for the C ADMC")
+    timed = _TimedStep(ctl, steps)
+    sc = SCENARIOS[scenario].with_(t_end=steps * dt, noise_std=sigma_y)
+    simulate(Quadrotor(), timed, sc, dt=dt, seed=1)
+    us = timed.times[: timed._k] * 1e-3
+    c = engine == "c"
+    refreshes = ctl.n_refresh if c else loop.adaptation.n_refresh
+    return ADMCStepTiming(
+        engine,
+        scenario,
+        sigma_y,
+        int(us.size),
+        float(np.median(us)),
+        float(np.percentile(us, 99)),
+        float(np.percentile(us, 99.99)),
+        float(us.max()),
+        int(refreshes),
+        ctl.n_services if c else 0,
+        float(us[timed.served].max()) if timed.served else 0.0,
+    )
+
+
+def admc_simulate_rates(
+    scenarios: tuple[str, ...] = ("hover", "payload80"),
+    sigma_ys: tuple[float, ...] = (0.02, 0.003),
+    repeats: int = 5,
+    t_end: float = 60.0,
+    on_row: Callable[[SimulateRate], None] | None = None,
+) -> list[SimulateRate]:
+    """Steps/s of ``simulate(admc_loop(sigma_y=...), engine=...)`` at dt = 25 ms: the Python
+    ADMC, ``admc_loop(engine="c")`` (its DMC in C) and ``simulate(engine="c")`` (the whole
+    ADMC in C), interleaved within each repeat (a fresh controller and plant per run, the C
+    copy's build included; the collector off)."""
+    from ...models.quadrotor import Quadrotor
+    from ...sim.loops import admc_loop
+    from ...sim.scenarios import SCENARIOS
+    from ...sim.simulate import simulate
+
+    variants = (("python", "python", "python"), ("c (DMC)", "c", "python"), ("c", "python", "c"))
+    rows = []
+    for sigma in sigma_ys:
+        for case in scenarios:
+            scenario = SCENARIOS[case].with_(t_end=t_end, noise_std=sigma)
+            rates: dict[str, list[float]] = {label: [] for label, _, _ in variants}
+            n = 0
+            for rep in range(repeats):
+                for label, dmc_engine, engine in variants:
+                    controller, plant = admc_loop(sigma_y=sigma, engine=dmc_engine), Quadrotor()
+                    gc.collect()
+                    gc.disable()
+                    try:
+                        t0 = time.perf_counter()
+                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=engine)  # type: ignore[arg-type]
+                        wall = time.perf_counter() - t0
+                    finally:
+                        gc.enable()
+                    n = len(tr)
+                    rates[label].append(n / wall)
+            for label, r in rates.items():
+                row = SimulateRate(
+                    f"ADMC σ_y={sigma * 100:g} cm",
+                    case,
+                    label,
+                    n,
+                    repeats,
+                    float(np.median(r)),
+                    float(np.min(r)),
+                    float(np.max(r)),
+                )
+                rows.append(row)
+                if on_row is not None:
+                    on_row(row)
+    return rows
+
+
+ADMC_STEP_HEAD = (
+    "| engine | scenario | σ_y | steps | median µs | p99 µs | p99.99 µs | max µs | refreshes | "
+    "services | a served sample, max µs |\n|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def admc_step_row(r: ADMCStepTiming) -> str:
+    """One Markdown row of :data:`ADMC_STEP_HEAD`."""
+    return (
+        f"| {r.engine} | {r.scenario} | {r.sigma_y * 100:g} cm | {r.steps:,} | "
+        f"{r.median_us:.2f} | {r.p99_us:.2f} | {r.p9999_us:.2f} | {r.max_us:.1f} | "
+        f"{r.refreshes} | {r.services} | {r.service_max_us:.0f} |"
+    )
+
+
+def print_admc_bench(steps: int = 1_000_000, repeats: int = 5) -> None:
+    """``admc bench codegen``'s ADMC part: the ADMC sample's times and simulate's steps/s."""
+    print("\nthe ADMC sample (filter, adaptation, DMC, PID), closed loop, timed per call\n")
+    print(ADMC_STEP_HEAD, flush=True)
+    for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
+        for scenario, sigma in (("noise", 0.02), ("payload80", 0.003)):
+            print(admc_step_row(admc_step_timing(engine, n, scenario, sigma)), flush=True)
+    print(f"\nsimulate steps/s of the ADMC, dt = 25 ms, 600 s, {repeats} repeats, interleaved\n")
+    print(RATE_HEAD, flush=True)
+    admc_simulate_rates(
+        repeats=repeats, t_end=600.0, on_row=lambda r: print(rate_row(r), flush=True)
+    )
