@@ -311,3 +311,14 @@ def test_the_admc_bench_measures_what_it_says() -> None:
     assert [r.engine for r in rates] == ["python", "c (DMC)", "c"]
     assert all(r.steps == 80 and r.median > 0 for r in rates)
     assert "| c | payload80 | 0.3 cm | 400 |" in bench.admc_step_row(row)
+
+
+@needs_cc
+def test_the_ctypes_path_without_cffi_serves_the_same(monkeypatch) -> None:
+    """cffi is only faster: with it hidden the served step reads ``request`` through ctypes."""
+    from admc.codegen import binding
+
+    monkeypatch.setattr(binding, "_cffi", lambda path: None)
+    lock = _fly("payload80", 0.003, 0.003)
+    assert lock.c.n_refresh > 0 and lock.c.n_services >= lock.c.n_refresh
+    _assert_equal(lock)

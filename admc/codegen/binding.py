@@ -394,6 +394,22 @@ class CCascadeStep:
         """``admc_cascade_record_applied``."""
         self._record(self.addr, thrust)
 
+    def served_step(self, service: Any) -> Any:
+        """``step(y, setpoint)`` that calls ``service()`` right after a sample that left the
+        cascade's ``request`` set (one Python frame: the check is inlined in the bound step)."""
+        request = _field_addr(self.lib, self.addr, "request")
+        if self.dmc is not None:
+            return _fast_step(self.dmc, self._step, self.addr, (request, service))
+        flag, plain = ctypes.c_int.from_address(request), self.step
+
+        def step(y: float, setpoint: object) -> float:
+            u = plain(y, setpoint)
+            if flag.value:
+                service()
+            return u
+
+        return step
+
     def load_pending(self, kalman: KalmanData, mass: float) -> int:
         """``admc_cascade_adapt_load``: the refreshed filter's design for ``mass`` (0; -1 when
         no refresh was requested)."""
@@ -448,12 +464,17 @@ def _cffi(path: str) -> Any:
     return ffi, ffi.dlopen(path)
 
 
-def _fast_step(dmc: CDMCStep, fn: Any, addr: Any) -> Any:
+def _fast_step(dmc: CDMCStep, fn: Any, addr: Any, served: tuple[int, Any] | None = None) -> Any:
     """``step(y, setpoint)`` calling ``fn(addr, y, setpoint buffer, n)`` with every lookup
     bound: a float64 array of the horizon's shape and a float take the short paths. With cffi
-    the same C function and buffers are called through it instead of ctypes."""
+    the same C function and buffers are called through it instead of ctypes. ``served``:
+    ``(address of an int, service)``: ``service()`` is called after a call that left the int
+    nonzero (:meth:`CCascadeStep.served_step`)."""
     sp1, spp, view, p = dmc._sp1, dmc._spp, dmc._spp_view, dmc.p
     found = _cffi(str(dmc.lib._name))
+    request: Any = None
+    if served is not None:
+        request = (ctypes.c_int * 1).from_address(served[0])
     if found is not None:
         ffi, clib = found
         name = getattr(fn, "__name__", "")
@@ -461,9 +482,31 @@ def _fast_step(dmc: CDMCStep, fn: Any, addr: Any) -> Any:
         addr = ffi.cast("void *", addr)
         sp1 = ffi.cast("double *", ctypes.addressof(dmc._sp1))
         spp = ffi.cast("double *", ctypes.addressof(dmc._spp))
+        if served is not None:
+            request = ffi.cast("int *", served[0])
     shape = (p,)
     ndarray = np.ndarray
     slow = dmc.setpoint
+    if served is not None:
+        service = served[1]
+
+        def served_step(y: float, setpoint: Any) -> float:
+            tp = type(setpoint)
+            if tp is ndarray and setpoint.shape == shape:
+                view[:] = setpoint
+                u = fn(addr, y, spp, p)
+            elif tp is float:
+                sp1[0] = setpoint
+                u = fn(addr, y, sp1, 1)
+            elif slow(setpoint) is None:
+                u = fn(addr, y, sp1, 1)
+            else:
+                u = fn(addr, y, spp, p)
+            if request[0]:
+                service()
+            return u
+
+        return served_step
 
     def step(y: float, setpoint: Any) -> float:
         tp = type(setpoint)

@@ -264,15 +264,7 @@ class CADMC(CCascade):
         self._switches: list[tuple[int, str]] = []
         #: :meth:`service` calls so far
         self.n_services = 0
-        fast, request, service = step.step, self._request, self.service
-
-        def stepped(y: float, setpoint: Any) -> float:
-            u = fast(y, setpoint)
-            if request.value:
-                service()
-            return u
-
-        self.step = stepped
+        self.step = step.served_step(self.service)
 
     def service(self) -> None:
         """Python's part between two samples: prepare a requested refresh and collect the
