@@ -282,6 +282,7 @@ class CADMC(CCascade):
         self._request.value = 0
 
     def _collect(self) -> None:
+        """The switches waiting in C's buffer into :attr:`switch_times` (the buffer emptied)."""
         f = self._fields
         n = f["n_switches"].value
         if n:
