@@ -8,8 +8,9 @@ The measurements, each Python against C:
 - :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``
   and ``engine="c"`` interleaved;
 - :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples;
-- :mod:`admc.apps.bench.codegen_admc`: the default ADMC's whole sample in C
-  (:class:`admc.sim.c_cascade.CADMC`) and ``simulate``'s steps/s for it.
+- :mod:`admc.apps.bench.codegen_admc` (printed after these by ``admc bench codegen``): the
+  default ADMC's whole sample in C (:class:`admc.sim.c_cascade.CADMC`) and ``simulate``'s
+  steps/s for it.
 """
 
 from __future__ import annotations
@@ -276,9 +277,6 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(DEADLINE_HEAD, flush=True)
     for row in deadline_misses():
         print(deadline_row(row), flush=True)
-    from .codegen_admc import print_admc_bench
-
-    print_admc_bench(steps, repeats)
     return 0
 
 

@@ -103,8 +103,12 @@ def _bench_cases(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.what == "codegen":
         from ..bench.codegen import print_bench
+        from ..bench.codegen_admc import print_admc_bench
 
-        return print_bench(steps=args.steps or 1_000_000, repeats=args.repeats or 5)
+        steps, repeats = args.steps or 1_000_000, args.repeats or 5
+        code = print_bench(steps=steps, repeats=repeats)
+        print_admc_bench(steps, repeats)  # the default ADMC in C, its own tables
+        return code
     if args.what == "cases":
         return _bench_cases(args)
     if args.what == "margins":
