@@ -36,6 +36,7 @@ from admc.codegen.exceptions import ExportError
 from admc.estimation.vertical import VerticalKalman
 from admc.models.quadrotor import Quadrotor
 from admc.sim.loops import admc_loop, dmc_loop
+from admc.sim.presets import ROBUST_ADMC
 from admc.sim.scenarios import SCENARIOS
 from admc.sim.simulate import simulate
 
@@ -204,12 +205,15 @@ def test_many_switches_are_collected_through_the_request() -> None:
         {"estimate_mass": False},
         {"quiet_sigma": None},
         {"tolerance": 0.1, "quiet_tolerance": 0.2},
+        ROBUST_ADMC,  # the PID on the raw sensor, the LTR filter, always quiet
     ],
-    ids=lambda o: ",".join(o),
+    ids=lambda o: "robust" if o is ROBUST_ADMC else ",".join(o),
 )
 def test_the_adaptation_options_are_equal(options: dict[str, Any]) -> None:
     for sigma_y in (0.003, 0.02):
         _assert_equal(_fly("payload80", sigma_y, sigma_y, **options))
+        if options is ROBUST_ADMC:  # its raw-sensor PID meets the faults
+            _assert_equal(_fly("spike", sigma_y, sigma_y, **options))
 
 
 @needs_cc
