@@ -47,7 +47,9 @@ typedef struct {
     double last_command;
     /* nonzero after a step: Python has work to do before the next sample (e.g. an adaptation
      * preparing a refreshed model); a whole-run loop (admc_run) pauses there and Python clears
-     * it before resuming. 0 unless a part sets it. */
+     * it before resuming. 0 unless a part sets it: the adaptation ORs in ADMC_REQUEST_REFRESH
+     * (a refresh to prepare: admc_cascade_adapt_load or _reject before the next sample) and
+     * ADMC_REQUEST_SWITCHES (its switch buffer half full). */
     int request;
     /* the default ADMC's adaptation (admc_adapt.h), when has_adapt */
     int has_adapt;
