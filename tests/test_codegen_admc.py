@@ -104,14 +104,16 @@ class ADMCLockstep:
         return py, (c.n_refresh, c.n_refresh_rejected, c.n_faults)
 
 
-def _fly(name: str, noise: float, sigma_y: float, reference: str = "c-dmc", **kw: Any) -> Any:
+def _fly(
+    name: str, noise: float, sigma_y: float, reference: str = "c-dmc", seed: int = 5, **kw: Any
+) -> Any:
     from admc.sim.c_cascade import CADMC, compile_cascade
 
     c = compile_cascade(admc_loop(sigma_y=sigma_y, **kw))
     assert isinstance(c, CADMC)
     engine = {"engine": "c"} if reference == "c-dmc" else {}
     lock = ADMCLockstep(admc_loop(sigma_y=sigma_y, **engine, **kw), c)
-    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=noise), seed=5)
+    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=noise), seed=seed)
     return lock
 
 
@@ -133,6 +135,15 @@ def test_c_admc_equals_python_admc_on_every_shipped_case(
 ) -> None:
     lock = _fly(name, noise, sigma_y)
     _assert_equal(lock)
+
+
+@needs_cc
+@pytest.mark.parametrize("seed", [11, 23])
+@pytest.mark.parametrize("sigma_y", [0.003, 0.01, 0.02])
+def test_other_noise_draws_are_equal_too(sigma_y: float, seed: int) -> None:
+    """The noisy pairs again on other noise draws (the plant changes)."""
+    for name in PLANT_CHANGES:
+        _assert_equal(_fly(name, sigma_y, sigma_y, seed=seed))
 
 
 @needs_cc
