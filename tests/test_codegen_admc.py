@@ -337,3 +337,26 @@ def test_the_ctypes_path_without_cffi_serves_the_same(monkeypatch) -> None:
     lock = _fly("payload80", 0.003, 0.003)
     assert lock.c.n_refresh > 0 and lock.c.n_services >= lock.c.n_refresh
     _assert_equal(lock)
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["payload80", "spike"])
+def test_the_adaptation_on_the_pid_alone_is_equal(name: str) -> None:
+    """A cascade without an outer controller (PID + filter) with the adaptation: the C step
+    without a DMC serves its requests too."""
+    from admc.adaptive.physical import PhysicalAdaptation
+    from admc.sim.c_cascade import CADMC, compile_cascade
+    from admc.sim.loops import pid_loop
+
+    def make() -> Any:
+        loop = pid_loop(sigma_y=0.003)
+        loop.adaptation = PhysicalAdaptation(None, 0.025)
+        return loop
+
+    c = compile_cascade(make())
+    assert isinstance(c, CADMC) and c.dmc is None
+    lock = ADMCLockstep(make(), c)
+    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=0.003), seed=5)
+    _assert_equal(lock)
+    if name == "payload80":
+        assert lock.py.adaptation.n_refresh > 0
