@@ -1,13 +1,16 @@
 """``admc bench codegen``: the generated C step against the Python step (docs/codegen.md).
 
-Three measurements, each Python against C:
+The measurements, each Python against C:
 
 - :func:`step_timing`: ``DMC.step`` of the default cascade (``dmc_loop()``: p = 20, c = 5,
   the loop model, thrust rows, DAQP) in closed loop on the plant, every call timed with
   ``perf_counter_ns`` around the call (so the C figure includes the ctypes binding);
 - :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``
   and ``engine="c"`` interleaved;
-- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples.
+- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples;
+- :mod:`admc.apps.bench.codegen_admc` (printed after these by ``admc bench codegen``): the
+  default ADMC's whole sample in C (:class:`admc.sim.c_cascade.CADMC`) and ``simulate``'s
+  steps/s for it.
 """
 
 from __future__ import annotations
