@@ -100,12 +100,20 @@ class ADMCLockstep:
 
     def counts(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         ad, c = self.py.adaptation, self.c
-        py = (ad.n_refresh, ad.n_refresh_rejected, self.py.n_faults)
-        return py, (c.n_refresh, c.n_refresh_rejected, c.n_faults)
+        py = (ad.n_refresh, ad.n_refresh_rejected, self.py.n_faults, ad.n_redesign)
+        py_design = (ad.design_sigma,) if ad.n_redesign else ()
+        c_design = (c.design_sigma,) if c.n_redesign else ()
+        return (*py, *py_design), (
+            c.n_refresh,
+            c.n_refresh_rejected,
+            c.n_faults,
+            c.n_redesign,
+            *c_design,
+        )
 
 
 def _fly(
-    name: str, noise: float, sigma_y: float, reference: str = "c-dmc", seed: int = 5, **kw: Any
+    name: str, noise_std: float, sigma_y: float, reference: str = "c-dmc", seed: int = 5, **kw: Any
 ) -> Any:
     from admc.sim.c_cascade import CADMC, compile_cascade
 
@@ -113,7 +121,7 @@ def _fly(
     assert isinstance(c, CADMC)
     engine = {"engine": "c"} if reference == "c-dmc" else {}
     lock = ADMCLockstep(admc_loop(sigma_y=sigma_y, **engine, **kw), c)
-    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=noise), seed=seed)
+    simulate(Quadrotor(), lock, SCENARIOS[name].with_(noise_std=noise_std), seed=seed)
     return lock
 
 
@@ -360,3 +368,21 @@ def test_the_adaptation_on_the_pid_alone_is_equal(name: str) -> None:
     _assert_equal(lock)
     if name == "payload80":
         assert lock.py.adaptation.n_refresh > 0
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    ("name", "noise_std", "sigma_y"),
+    [("payload80", 0.0, 0.02), ("hover", 0.02, 0.005), ("stuck", 0.01, 0.01)],
+)
+def test_the_measured_noise_redesigns_as_python_does(
+    name: str, noise_std: float, sigma_y: float
+) -> None:
+    """noise="measured" (the default): a noise-free sensor declared at 2 cm, a 2 cm one
+    declared at 5 mm and the stuck altimeter that reads as a quiet one (seed 9, the run of
+    docs/adaptive.md item 7) re-design the filter; the C ADMC re-designs on the same samples
+    to the same levels (the Python reference's count is > 0, so the path is exercised)."""
+    lock = _fly(name, noise_std, sigma_y, seed=9)
+    assert lock.py.adaptation.n_redesign > 0
+    _assert_equal(lock)
+    assert lock.c.design_sigma == lock.py.adaptation.design_sigma

@@ -193,6 +193,8 @@ class PhysicalAdaptation:
         pending, self._pending = self._pending, None
         if pending is None:
             return estimator
+        # the thrust applied since the filter was prepared reached only the old one
+        pending.record_applied(estimator._u_prev)
         if pending.params.mass != self.model_mass:  # a noise re-design keeps the mass
             self.model_mass = pending.params.mass
             self.n_refresh += 1
@@ -202,7 +204,7 @@ class PhysicalAdaptation:
         """After ``estimator.update(y)``, before the controllers' step (module docstring).
         While the estimator rejects the sensor, the estimates hold (no learning from a
         prediction) and the last feed-forward and gains stay."""
-        if self.noise == "measured":
+        if self.noise == "measured" and self.adapt:
             self._measure(estimator)
         if estimator.faulty:
             return

@@ -83,7 +83,7 @@ class KalmanData:
 
 @dataclass(frozen=True, eq=False)
 class AdaptData:
-    """``admc_adapt_configure``'s 26 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
+    """``admc_adapt_configure``'s 40 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
 
     values: np.ndarray
 
@@ -108,6 +108,12 @@ _ADAPT_FIELDS = (
     "trace",
     "g_pos",
     "g_neg",
+    "pending_kind",
+    "requested_sigma",
+    "requested_rate",
+    "design_sigma",
+    "n_redesign",
+    "nz_mean",
 )
 #: ``ADMC_SWITCHES``: the switches the C adaptation keeps until Python reads them.
 ADAPT_SWITCHES = 64
@@ -435,12 +441,13 @@ def _adapt_fields(lib: ctypes.CDLL, base: int) -> dict[str, Any]:
     kinds: dict[str, Any] = {
         "mode": ctypes.c_int,
         "pending": ctypes.c_int,
+        "pending_kind": ctypes.c_int,
         "n_switches": ctypes.c_int,
         "switch_k": ctypes.c_long * ADAPT_SWITCHES,
         "switch_mode": ctypes.c_int * ADAPT_SWITCHES,
     }
     longs = ("n_refresh", "n_refresh_rejected", "n_refresh_dropped", "n_switches_total")
-    kinds |= dict.fromkeys((*longs, "n_switches_lost", "me_n"), ctypes.c_long)
+    kinds |= dict.fromkeys((*longs, "n_switches_lost", "me_n", "n_redesign"), ctypes.c_long)
     return {
         name: kinds.get(name, ctypes.c_double).from_address(base + o[name])
         for name in _ADAPT_FIELDS

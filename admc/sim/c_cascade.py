@@ -28,7 +28,12 @@ from typing import Any
 import numpy as np
 
 from ..adaptive.modes import DISTURBANCE, NOMINAL
-from ..adaptive.physical import PhysicalAdaptation
+from ..adaptive.physical import (
+    DOWN_RATIO,
+    FEED_FORWARD_TAU,
+    UP_RATIO,
+    PhysicalAdaptation,
+)
 from ..codegen.binding import (
     AdaptData,
     CCascadeStep,
@@ -41,6 +46,7 @@ from ..codegen.build import Sizes, arena_bytes, library
 from ..codegen.exceptions import ExportError
 from ..dmc.c_engine import _FALLBACK_NAMES, CDMC, dmc_data, warn_fallback
 from ..dmc.controller import DMC
+from ..estimation.noise_level import MEAN_ABS_PER_SIGMA, SensorNoiseEstimator
 from ..estimation.vertical import FAULTS, VerticalKalman
 from ..models.pid import PID
 from .cascade import Cascade
@@ -58,6 +64,8 @@ _STATUS_TEXT = ("reset", "optimal", "invalid_input", "error")
 _MODES = (NOMINAL, DISTURBANCE)
 #: ``ADMC_PENDING_REQUESTED``: a refresh decided, waiting for :meth:`CADMC.service`.
 _REQUESTED = 1
+#: ``ADMC_KIND_NOISE``: the pending refresh re-designs the filter for a measured noise.
+_KIND_NOISE = 1
 
 
 def pid_data(pid: PID) -> PIDData:
@@ -117,6 +125,12 @@ def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
     values += [me.nominal_mass, me.dt, me.g, me._beta, me._settled, *me.bounds]
     values += [me.rls.lam, me._rho, me.rls.trace_max, float(me.warmup)]
     values += [estimator.params.mass, estimator.params.gravity]
+    # noise="measured": SensorNoiseEstimator's settings (made as _measure makes it) and the
+    # ladder's (admc/adaptive/physical.py)
+    noise = SensorNoiseEstimator(sigma)
+    values += [1.0 if a.noise == "measured" else 0.0, sigma, noise.clip, noise._cap_floor]
+    values += [MEAN_ABS_PER_SIGMA, DOWN_RATIO, UP_RATIO, a.min_sigma, a.quiet_sigma]
+    values += [*a.force_rates, FEED_FORWARD_TAU, a.dt, float(noise.window)]
     return AdaptData(np.array(values, dtype=np.float64))
 
 
@@ -273,11 +287,18 @@ class CADMC(CCascade):
         f = self._fields
         if f["pending"].value == _REQUESTED:
             try:
-                new = self._template.with_mass(f["requested_mass"].value)
-            except ValueError:  # no filter for that mass: keep the last good model
+                if f["pending_kind"].value == _KIND_NOISE:  # PhysicalAdaptation._measure
+                    new = self._template.redesigned(
+                        sigma_y=f["requested_sigma"].value,
+                        force_rate=f["requested_rate"].value,
+                    )
+                else:
+                    new = self._template.with_mass(f["requested_mass"].value)
+            except ValueError:  # no filter for that design: keep the last good model
                 self._c.reject_pending()
             else:
                 self._c.load_pending(kalman_data(new), new.params.mass)
+                self._template = new  # the design later refreshes start from
         self._collect()
         self._request.value = 0
 
@@ -294,6 +315,16 @@ class CADMC(CCascade):
     def mode(self) -> str:
         """The supervisor's mode."""
         return _MODES[self._fields["mode"].value]
+
+    @property
+    def design_sigma(self) -> float:
+        """The noise the filter is designed for (m): :attr:`PhysicalAdaptation.design_sigma`."""
+        return float(self._fields["design_sigma"].value)
+
+    @property
+    def n_redesign(self) -> int:
+        """The filter's re-designs for a measured noise: :attr:`PhysicalAdaptation.n_redesign`."""
+        return int(self._fields["n_redesign"].value)
 
     @property
     def model_mass(self) -> float:

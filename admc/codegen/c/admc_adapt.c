@@ -36,6 +36,20 @@ void admc_adapt_configure(admc_adapt *a, const double *v) {
     a->me_warmup = (long)v[23];
     a->kf_mass = v[24];
     a->kf_g = v[25];
+    a->measured = v[26] != 0.0;
+    a->nz_sigma0 = v[27];
+    a->nz_clip = v[28];
+    a->nz_cap_floor = v[29];
+    a->nz_per_sigma = v[30];
+    a->nz_down = v[31];
+    a->nz_up = v[32];
+    a->nz_min_sigma = v[33];
+    a->quiet_sigma = v[34];
+    a->quiet_rate = v[35];
+    a->full_rate = v[36];
+    a->ff_tau = v[37];
+    a->dt = v[38];
+    a->nz_window = (long)v[39];
     admc_adapt_reset(a);
 }
 
@@ -61,6 +75,14 @@ void admc_adapt_reset(admc_adapt *a) { /* PhysicalAdaptation.reset */
     a->force_ff = 0.0;
     a->requested_mass = a->pending_mass = NAN;
     a->n_refresh = a->n_refresh_rejected = a->n_refresh_dropped = 0;
+    /* SensorNoiseEstimator.reset, and the design at the declared noise */
+    a->nz_mean = a->nz_sigma0 * a->nz_per_sigma;
+    a->nz_y1 = a->nz_y2 = NAN;
+    a->nz_n = 0;
+    a->design_sigma = a->nz_sigma0;
+    a->requested_sigma = a->requested_rate = NAN;
+    a->n_redesign = 0;
+    a->pending_kind = ADMC_KIND_MASS;
 }
 
 /* ------------------------------------------------------------ ChangeSupervisor.update */
@@ -163,13 +185,59 @@ int admc_adapt_trusted(const admc_adapt *a) {
            ratio <= a->me_high;
 }
 
+/* ------------------------------------------------------------ SensorNoiseEstimator */
+static double noise_update(admc_adapt *a, double y) {
+    double y1 = a->nz_y1, y2 = a->nz_y2, d, m, cap;
+    long w;
+    a->nz_y2 = y1;
+    a->nz_y1 = y;
+    if (y1 == y1 && y2 == y2) { /* two valid readings before this one (NaN fails) */
+        d = fabs(y - 2.0 * y1 + y2);
+        m = a->nz_mean;
+        cap = py_max(a->nz_clip * m, a->nz_cap_floor);
+        if (d > cap) d = cap;
+        a->nz_n++;
+        w = a->nz_n < a->nz_window ? a->nz_n : a->nz_window;
+        a->nz_mean = m + (d - m) / (double)w;
+    }
+    return a->nz_mean / a->nz_per_sigma;
+}
+
+/* PhysicalAdaptation._measure: the noise estimate and the design ladder */
+static void measure(admc_adapt *a, const admc_kalman *kf, int *request) {
+    double sigma, level;
+    if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) { /* skip() */
+        a->nz_y1 = a->nz_y2 = NAN;
+        return;
+    }
+    sigma = noise_update(a, kf->last_y);
+    if (2 * a->nz_n < a->nz_window || a->pending != ADMC_PENDING_NONE) return;
+    level = a->design_sigma;
+    while (sigma > a->nz_up * level && level < ADMC_MAX_MAGNITUDE) level *= 2.0;
+    while (sigma < a->nz_down * level && level / 2.0 >= a->nz_min_sigma) level /= 2.0;
+    if (level == a->design_sigma) return;
+    a->kf_pending = *kf; /* the state redesigned carries over, now */
+    a->requested_sigma = level;
+    a->requested_rate = level > a->quiet_sigma ? a->quiet_rate : a->full_rate;
+    a->requested_mass = a->kf_mass;
+    a->pending_kind = ADMC_KIND_NOISE;
+    a->pending = ADMC_PENDING_REQUESTED;
+    *request |= ADMC_REQUEST_REFRESH;
+}
+
 /* ------------------------------------------------------------ PhysicalAdaptation */
 void admc_adapt_swap(admc_adapt *a, admc_kalman *kf) {
     if (a->pending == ADMC_PENDING_READY) {
+        a->kf_pending.u_prev = kf->u_prev; /* the thrust applied since the snapshot */
         *kf = a->kf_pending;
-        a->kf_mass = a->pending_mass;
-        a->model_mass = a->pending_mass;
-        a->n_refresh++;
+        if (a->pending_kind == ADMC_KIND_NOISE) { /* the schedule follows the level in use */
+            a->quiet = a->design_sigma > a->quiet_sigma;
+            a->ff_beta = a->dt / (a->dt + a->ff_tau * a->design_sigma / 0.02);
+        } else {
+            a->kf_mass = a->pending_mass;
+            a->model_mass = a->pending_mass;
+            a->n_refresh++;
+        }
     } else if (a->pending == ADMC_PENDING_REQUESTED) {
         a->n_refresh_dropped++; /* Python never answered the request: decided again later */
     }
@@ -179,6 +247,7 @@ void admc_adapt_swap(admc_adapt *a, admc_kalman *kf) {
 void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *request) {
     int mode;
     double mass, tolerance, m, scale, force, u0;
+    if (a->measured && a->adapt) measure(a, kf, request);
     if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) return; /* faulty: hold */
     mode = a->quiet ? ADMC_MODE_NOMINAL : supervise(a, kf->innovation, request);
     mass = estimate_mass(a, kf->u_prev, kf->x[1]);
@@ -190,6 +259,7 @@ void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *reque
         fabs(mass / a->model_mass - 1.0) > tolerance) {
         a->kf_pending = *kf; /* the state with_mass carries over, now */
         a->requested_mass = mass;
+        a->pending_kind = ADMC_KIND_MASS;
         a->pending = ADMC_PENDING_REQUESTED;
         *request |= ADMC_REQUEST_REFRESH;
     }
@@ -228,6 +298,12 @@ int admc_adapt_offsets(long *out, int n) {
         (long)offsetof(admc_adapt, trace),
         (long)offsetof(admc_adapt, g_pos),
         (long)offsetof(admc_adapt, g_neg),
+        (long)offsetof(admc_adapt, pending_kind),
+        (long)offsetof(admc_adapt, requested_sigma),
+        (long)offsetof(admc_adapt, requested_rate),
+        (long)offsetof(admc_adapt, design_sigma),
+        (long)offsetof(admc_adapt, n_redesign),
+        (long)offsetof(admc_adapt, nz_mean),
     };
     int count = (int)(sizeof(off) / sizeof(off[0])), i;
     if (n < count) count = n;

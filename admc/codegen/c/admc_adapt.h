@@ -27,6 +27,9 @@
 #define ADMC_PENDING_NONE 0
 #define ADMC_PENDING_REQUESTED 1 /* decided, waiting for Python's filter */
 #define ADMC_PENDING_READY 2     /* loaded: swapped in at the next sample */
+/* what a pending refresh re-designs */
+#define ADMC_KIND_MASS 0
+#define ADMC_KIND_NOISE 1
 /* the bits an adaptation sets in admc_cascade.request */
 #define ADMC_REQUEST_REFRESH 1
 #define ADMC_REQUEST_SWITCHES 2
@@ -64,13 +67,25 @@ typedef struct {
     int pending;
     long n_refresh, n_refresh_rejected, n_refresh_dropped;
     admc_kalman kf_pending;
+    /* noise="measured" (PhysicalAdaptation._measure, SensorNoiseEstimator): the settings */
+    int measured;
+    double nz_sigma0, nz_clip, nz_cap_floor, nz_per_sigma, nz_down, nz_up, nz_min_sigma;
+    double quiet_sigma, quiet_rate, full_rate, ff_tau, dt;
+    long nz_window;
+    /* its state: the mean |d|, the two readings before, the differences seen; the design */
+    double nz_mean, nz_y1, nz_y2, design_sigma, requested_sigma, requested_rate;
+    long nz_n, n_redesign;
+    int pending_kind; /* ADMC_KIND_MASS or ADMC_KIND_NOISE */
 } admc_adapt;
 
 /* v = [m0, g, tolerance, quiet_tolerance, ff_beta, quiet, adapt, feed_forward, estimate_mass,
  *      drift, threshold, hold, sup_warmup,
  *      me_nominal, me_dt, me_g, me_beta, me_settled, me_low, me_high, lam, rho, trace_max,
- *      me_warmup, kf_mass, kf_g] (ADMC_ADAPT_VALUES numbers); the state starts reset. */
-#define ADMC_ADAPT_VALUES 26
+ *      me_warmup, kf_mass, kf_g,
+ *      measured, sigma0 (the declared sigma_y), clip, cap_floor, per_sigma, down, up,
+ *      min_sigma, quiet_sigma, quiet_rate, full_rate, ff_tau, dt, window]
+ * (ADMC_ADAPT_VALUES numbers); the state starts reset. */
+#define ADMC_ADAPT_VALUES 40
 void admc_adapt_configure(admc_adapt *a, const double *v);
 void admc_adapt_reset(admc_adapt *a);
 /* PhysicalAdaptation.swap: the prepared filter in, at the start of a sample */

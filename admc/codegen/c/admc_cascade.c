@@ -234,6 +234,10 @@ int admc_cascade_adapt_load(admc_cascade *c, const double *k, double mass) {
     p->f_avg = p->f_avg + shift;
     a->pending_mass = mass;
     a->pending = ADMC_PENDING_READY;
+    if (a->pending_kind == ADMC_KIND_NOISE) { /* PhysicalAdaptation._measure's success */
+        a->design_sigma = a->requested_sigma;
+        a->n_redesign++;
+    }
     return 0;
 }
 
