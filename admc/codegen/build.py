@@ -1,10 +1,11 @@
 """The C sources of admc's generated controller, compiled once and cached: :func:`library`.
 
 The library holds the DMC step (``c/admc_dmc.c``), the PID and the Kalman filter
-(``c/admc_cascade.c``) and DAQP's C sources (``c/daqp``, MIT, vendored unchanged), compiled
-against a generated ``admc_sizes.h`` (the horizons and array lengths). It is cached as the
-plant's CasADi code is (:mod:`admc.models.quadrotor.codegen`): in ``$ADMC_CACHE_DIR``, else
-``$XDG_CACHE_HOME/admc``, else ``~/.cache/admc``, under a name that hashes the sources, the
+(``c/admc_cascade.c``), the whole closed loop (``c/admc_run.c``) and DAQP's C sources
+(``c/daqp``, MIT, vendored unchanged), compiled against a generated ``admc_sizes.h`` (the
+horizons and array lengths). It is cached as the plant's CasADi code is
+(:mod:`admc.models.quadrotor.codegen`): in ``$ADMC_CACHE_DIR``, else ``$XDG_CACHE_HOME/admc``,
+else ``~/.cache/admc``, under a name that hashes the sources, the
 sizes, the compiler and its flags, built in a temporary folder and renamed into place, so a
 concurrent process never loads a half-written file. Nothing here raises for a missing
 compiler or a failed build: :func:`library` answers ``None`` with the reason in
@@ -56,7 +57,7 @@ DAQP_SOURCES = (
     "utils.c",
 )
 #: admc's own sources.
-ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c")
+ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c", "admc_run.c")
 
 _failure: list[str] = []
 

@@ -86,12 +86,15 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     """
     dt, n, preview = _checked(plant, controller, scenario, dt, t_end, seed, preview, deadline, name)
     choice("engine", engine, ("python", "c"))
+    whole = None
     if engine == "c":
         from .c_cascade import compile_cascade
+        from .c_run import prepare
 
         compiled = compile_cascade(controller)  # ExportError before the run
         if compiled is not None:
             controller = compiled
+            whole = prepare(plant, controller)  # None: the per-sample loop below
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
     gust_rng = np.random.default_rng(seeds.spawn(1)[0])
@@ -113,77 +116,96 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     fault_offset, fault_replace, fault_hold = scenario.sensor_faults(t)
     faulty = scenario.sensor_fault != "none"
     offset_k, replace_k, hold_k = (a.tolist() for a in (fault_offset, fault_replace, fault_hold))
-    reading = np.empty(n)
-    y_last = math.nan
-    altitude = np.empty(n)
-    command = np.empty(n)
-    thrust_cmd = np.empty(n)
-    thrust_applied = np.empty(n)
-    compute_time = np.empty(n)
-    status: list[str] = []
-    extra: dict[str, list[Any]] = {}
-    record = getattr(controller, "record_applied", None)
-    fields = getattr(controller, "trace_fields", None)
-    control_step = controller.step
-    plant_step = plant.step
-    clock = time.perf_counter
-    hold = deadline == "hold"
-    thrust_prev = plant.last_thrust
-    mass, eta = plant.mass, plant.thrust_efficiency
-    block_start = block_end = 0
-    block = np.empty((0, 0))
-    # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
-    # its pauses (up to milliseconds once the trace holds many objects) are not the
-    # controller's compute time; reference counting frees everything meanwhile
-    gc_was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for k in range(n):
-            if masses[k] != mass:
-                mass = masses[k]
-                plant.set_mass(mass)
-            if efficiencies[k] != eta:
-                eta = efficiencies[k]
-                plant.set_thrust_efficiency(eta)
-            h = plant.altitude()
-            y = h + noise_k[k]
-            if faulty:  # the altimeter's fault (Scenario.sensor_faults)
-                if hold_k[k]:
-                    y = y_last
-                else:
-                    if replace_k[k] == replace_k[k]:  # not NaN: the reading is replaced
-                        y = replace_k[k]
+    status: Any
+    extra: dict[str, Any]
+    if whole is not None:  # the whole run in C (admc.sim.c_run), the same arithmetic
+        flown = whole.fly(
+            dt=dt,
+            hold=deadline == "hold",
+            noise=noise,
+            force=force,
+            masses=masses,
+            efficiencies=efficiencies,
+            faults=(fault_offset, fault_replace, fault_hold),
+            faulty=faulty,
+            setpoint=setpoint,
+            preview=(lambda a, b: _preview(scenario, t[a:b], dt, horizon)) if horizon else None,
+        )
+        altitude, reading, command = flown.altitude, flown.measured, flown.command
+        thrust_cmd, thrust_applied = flown.thrust_cmd, flown.thrust
+        compute_time, status, extra = flown.compute_time, flown.status, flown.extra
+    else:  # the per-sample loop: Python controllers, a plant without generated C
+        reading = np.empty(n)
+        y_last = math.nan
+        altitude = np.empty(n)
+        command = np.empty(n)
+        thrust_cmd = np.empty(n)
+        thrust_applied = np.empty(n)
+        compute_time = np.empty(n)
+        status = []
+        extra = {}
+        record = getattr(controller, "record_applied", None)
+        fields = getattr(controller, "trace_fields", None)
+        control_step = controller.step
+        plant_step = plant.step
+        clock = time.perf_counter
+        hold = deadline == "hold"
+        thrust_prev = plant.last_thrust
+        mass, eta = plant.mass, plant.thrust_efficiency
+        block_start = block_end = 0
+        block = np.empty((0, 0))
+        # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
+        # its pauses (up to milliseconds once the trace holds many objects) are not the
+        # controller's compute time; reference counting frees everything meanwhile
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            for k in range(n):
+                if masses[k] != mass:
+                    mass = masses[k]
+                    plant.set_mass(mass)
+                if efficiencies[k] != eta:
+                    eta = efficiencies[k]
+                    plant.set_thrust_efficiency(eta)
+                h = plant.altitude()
+                y = h + noise_k[k]
+                if faulty:  # the altimeter's fault (Scenario.sensor_faults)
+                    if hold_k[k]:
+                        y = y_last
                     else:
-                        y += offset_k[k]
-                    y_last = y
-            reading[k] = y
-            sp: Any = setpoint[k]
-            if horizon:
-                if k >= block_end:
-                    block_start, block_end = k, min(n, k + _PREVIEW_BLOCK)
-                    block = _preview(scenario, t[block_start:block_end], dt, horizon)
-                sp = block[k - block_start]
-            t0 = clock()
-            thrust = float(control_step(y, sp))
-            elapsed = clock() - t0
-            # "hold": a late sample leaves the previous command on the motors
-            plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
-            applied = plant.last_thrust
-            if record is not None:
-                record(applied)
-            thrust_prev = thrust
-            altitude[k] = h
-            command[k] = getattr(controller, "last_command", thrust)
-            thrust_cmd[k] = thrust
-            thrust_applied[k] = applied
-            compute_time[k] = elapsed
-            status.append(str(getattr(controller, "last_status", "ok")))
-            if fields is not None:
-                for key, value in fields().items():
-                    extra.setdefault(key, []).append(value)
-    finally:
-        if gc_was_enabled:
-            gc.enable()
+                        if replace_k[k] == replace_k[k]:  # not NaN: the reading is replaced
+                            y = replace_k[k]
+                        else:
+                            y += offset_k[k]
+                        y_last = y
+                reading[k] = y
+                sp: Any = setpoint[k]
+                if horizon:
+                    if k >= block_end:
+                        block_start, block_end = k, min(n, k + _PREVIEW_BLOCK)
+                        block = _preview(scenario, t[block_start:block_end], dt, horizon)
+                    sp = block[k - block_start]
+                t0 = clock()
+                thrust = float(control_step(y, sp))
+                elapsed = clock() - t0
+                # "hold": a late sample leaves the previous command on the motors
+                plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
+                applied = plant.last_thrust
+                if record is not None:
+                    record(applied)
+                thrust_prev = thrust
+                altitude[k] = h
+                command[k] = getattr(controller, "last_command", thrust)
+                thrust_cmd[k] = thrust
+                thrust_applied[k] = applied
+                compute_time[k] = elapsed
+                status.append(str(getattr(controller, "last_status", "ok")))
+                if fields is not None:
+                    for key, value in fields().items():
+                        extra.setdefault(key, []).append(value)
+        finally:
+            if gc_was_enabled:
+                gc.enable()
 
     cols = {
         "altitude": altitude,

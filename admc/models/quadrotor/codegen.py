@@ -92,7 +92,15 @@ def _compiled(name: str, src: str, cc: str, folder: Path) -> Any:
                 timeout=120,
             )
             os.replace(out, lib)
-    return ca.external(name, str(lib))
+    fn: Any = ca.external(name, str(lib))
+    fn.admc_library = lib  # the file, for a caller calling the C directly (admc.sim.c_run)
+    return fn
+
+
+def library_of(fn: Any) -> Path | None:
+    """The shared library a function of :func:`compiled` was loaded from (else ``None``)."""
+    lib = getattr(fn, "admc_library", None)
+    return lib if isinstance(lib, Path) else None
 
 
 def _suffix() -> str:

@@ -229,6 +229,7 @@ class Quadrotor:
         self._torques = False  # some torque in _w is non-zero
         self._cvodes: Any = None
         self._triggers: tuple[Any, ...] = ()
+        self._library: Any = None
         if integrator == "rk4":
             kernel, self.backend = _plant_kernel(
                 self.params, int(substeps), bool(codegen) and codegen_enabled()
@@ -244,6 +245,7 @@ class Quadrotor:
                 buffers.append((buf, trigger))
             self._buffers = buffers  # keeps the buffers alive with the arrays they point to
             self._triggers = (buffers[0][1], buffers[1][1])
+            self._library = _codegen.library_of(kernel) if self.backend == "c" else None
         else:
             self._cvodes = cvodes_step_function(self.params)
             self.backend = "cvodes"
@@ -278,6 +280,12 @@ class Quadrotor:
         self.last_disturbance = 0.0
         self.time = 0.0
         return self.state
+
+    @property
+    def step_library(self) -> Any:
+        """The file of the generated C library :meth:`step` calls (its function
+        ``admc_quadrotor_plant``), or ``None`` (CasADi's evaluation, CVODES)."""
+        return self._library
 
     @property
     def state(self) -> FloatArray:
