@@ -10,9 +10,10 @@ Python loop's arithmetic operation for operation, so the trace equals the per-sa
 (bitwise in the tests; ``compute_time`` is C's ``clock_gettime`` around the cascade step).
 
 The pause contract: ``admc_run`` returns right after a sample whose cascade step left
-``admc_cascade.request`` nonzero; :meth:`WholeRun.fly` then calls the controller's
-``service()`` if it has one, clears the flag and resumes at the next sample (without a
-``service`` the flag is cleared and the run goes on). It also flies at most
+``admc_cascade.request`` nonzero; :meth:`WholeRun.fly` then brings the plant object up to
+date (as the per-sample loop leaves it after that sample), calls the controller's
+``service()`` if it has one (the flag still set), clears the flag and resumes at the next
+sample (without a ``service`` the flag is cleared and the run goes on). It also flies at most
 :data:`MAX_SAMPLES_PER_CALL` samples per call (the preview block of one call).
 
 Otherwise (a plant without generated C, CVODES, a library without ``admc_run``)
@@ -271,6 +272,7 @@ class WholeRun:
                 if self._request.value:
                     service = getattr(c, "service", None)
                     if service is not None:
+                        self._write_back(io, k, inputs["force"])  # the plant as of now
                         service()
                     self._request.value = 0
         self._write_back(io, k, inputs["force"])
