@@ -63,7 +63,8 @@ def test_the_c_example_flies_the_python_trace(tmp_path: Path) -> None:
 )
 def test_the_compiled_controller_needs_no_heap_and_nothing_beyond_libm() -> None:
     """The undefined symbols of the built library (DAQP included): the C library's memory
-    functions and libm only, no malloc/calloc/free, no stdio."""
+    functions and libm only, no malloc/calloc/free, no stdio; and ``clock_gettime``, the clock
+    of ``admc_run`` (simulate's whole run in C, admc_run.c: in this library, not exported)."""
     from admc.codegen.build import library
     from admc.dmc.c_engine import dmc_data
 
@@ -74,7 +75,7 @@ def test_the_compiled_controller_needs_no_heap_and_nothing_beyond_libm() -> None
     names = {line.split()[-1].split("@")[0] for line in out.stdout.splitlines() if line.strip()}
     names = {n for n in names if not n.startswith("_")}  # the loader's weak hooks
     allowed = {"memcpy", "memmove", "memset", "pow", "sqrt", "fmax", "fmin", "fabs", "exp", "log"}
-    assert names and names <= allowed, names - allowed
+    assert names and names <= allowed | {"clock_gettime"}, names - allowed
 
 
 def test_what_cannot_be_exported_is_refused_before_anything_is_written(tmp_path: Path) -> None:

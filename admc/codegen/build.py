@@ -56,8 +56,11 @@ DAQP_SOURCES = (
     "presolve.c",
     "utils.c",
 )
-#: admc's own sources.
-ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c", "admc_run.c")
+#: admc's own sources: the controller (what ``admc export`` copies: C99 and libm only).
+ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c")
+#: The whole closed loop of ``simulate`` (``admc_run``): in the library, not exported (it reads
+#: POSIX ``clock_gettime`` around each cascade step).
+RUN_SOURCES = ("admc_run.c",)
 
 _failure: list[str] = []
 
@@ -140,7 +143,7 @@ def enabled() -> bool:
 
 def source_files() -> list[Path]:
     """Every C source and header the library is built from."""
-    files = [C_DIR / name for name in ADMC_SOURCES]
+    files = [C_DIR / name for name in (*ADMC_SOURCES, *RUN_SOURCES)]
     files += sorted(C_DIR.glob("*.h"))
     files += [C_DIR / "daqp" / "src" / name for name in DAQP_SOURCES]
     files += sorted((C_DIR / "daqp" / "include").glob("*.h"))
@@ -185,7 +188,7 @@ def daqp_commands(cc: str, folder: Path) -> list[list[str]]:
 def compile_commands(cc: str, folder: Path, daqp: Path, out: Path) -> list[list[str]]:
     """The commands building the library ``out``: admc's sources against ``admc_sizes.h`` in
     ``folder``, linked with DAQP's objects in ``daqp``."""
-    ours = [str(C_DIR / name) for name in ADMC_SOURCES]
+    ours = [str(C_DIR / name) for name in (*ADMC_SOURCES, *RUN_SOURCES)]
     objects = [str(folder / (Path(src).stem + ".o")) for src in ours]
     cmds = [
         [cc, *CFLAGS, *_includes(folder), "-c", src, "-o", obj]

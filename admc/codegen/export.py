@@ -211,7 +211,7 @@ def write_library(
         path.write_text(text)
         written.append(path)
 
-    for name in (*ADMC_SOURCES, "admc_arena.h", "admc_dmc.h", "admc_cascade.h", "admc_run.h"):
+    for name in (*ADMC_SOURCES, "admc_arena.h", "admc_dmc.h", "admc_cascade.h"):
         shutil.copyfile(C_DIR / name, folder / name)
         written.append(folder / name)
     for sub in ("src", "include"):
