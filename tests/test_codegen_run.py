@@ -420,3 +420,21 @@ def test_a_non_finite_thrust_raises_as_the_per_sample_loop(
         _whole(pb, nan_pid(), scenario, seed=1)
     assert str(ea.value) == str(eb.value)
     _same_plant(pa, pb)
+
+
+def test_the_codegen_bench_has_its_whole_run_rows() -> None:
+    """``admc bench codegen``'s new rows on short runs: every engine label is run (the
+    per-sample one through the per-sample loop), the study counts its runs."""
+    from admc.apps.bench import codegen as bench
+
+    rows = bench.simulate_rates(("DMC",), ("hover",), repeats=1, t_end=1.0)
+    assert [r.engine for r in rows] == ["python", "c per-sample", "c whole-run"]
+    assert all(r.steps == 40 and r.median > 0 for r in rows)
+    dl = bench.deadline_misses(("DMC",), dt=1e-3, steps=50, engines=("c per-sample", "c whole-run"))
+    assert [r.engine for r in dl] == ["c per-sample", "c whole-run"]
+    assert all(r.steps == 50 and 0 <= r.misses <= 50 for r in dl)
+    with c_run.per_sample_only():
+        assert c_run.prepare(Quadrotor(), c_cascade.compile_cascade(dmc_loop())) is None
+    assert c_run.prepare(Quadrotor(), c_cascade.compile_cascade(dmc_loop())) is not None
+    study = bench.study_wall("c", replicates=1, workers=1)
+    assert study.runs == 10 and study.ok == 10

@@ -23,7 +23,8 @@ Otherwise (a plant without generated C, CVODES, a library without ``admc_run``)
 from __future__ import annotations
 
 import ctypes
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -49,6 +50,19 @@ _F = ctypes.c_double
 _LAYOUT = {"u1": 0, "previous_thrust": 4, "mass": 5, "disturbance": 6}
 _LAYOUT |= {"thrust_efficiency": 7, "dt": 8}
 _NONFINITE, _PLANT_FAILED = 1, 2
+_PER_SAMPLE: list[bool] = []
+
+
+@contextmanager
+def per_sample_only() -> Iterator[None]:
+    """Within the block :func:`prepare` answers ``None``: ``simulate(engine="c")`` calls the C
+    cascade once per sample from its Python loop, as before the whole run existed (the
+    reference of the benchmark, ``admc bench codegen``)."""
+    _PER_SAMPLE.append(True)
+    try:
+        yield
+    finally:
+        _PER_SAMPLE.pop()
 
 
 class _IO(ctypes.Structure):
@@ -126,7 +140,7 @@ def _plant_function(path: Path) -> tuple[int, tuple[int, int, int, int]] | None:
 def prepare(plant: Quadrotor, controller: Any) -> WholeRun | None:
     """A :class:`WholeRun` of ``controller`` (a :class:`CCascade`) on ``plant``, or ``None``
     when the run cannot be flown in C (the module docstring says when)."""
-    if not isinstance(controller, CCascade) or plant.step_library is None:
+    if _PER_SAMPLE or not isinstance(controller, CCascade) or plant.step_library is None:
         return None
     if any(STEP_INPUT_NAMES[i] != name for name, i in _LAYOUT.items()) or IZ != 2:
         return None

@@ -5,9 +5,14 @@ Three measurements, each Python against C:
 - :func:`step_timing`: ``DMC.step`` of the default cascade (``dmc_loop()``: p = 20, c = 5,
   the loop model, thrust rows, DAQP) in closed loop on the plant, every call timed with
   ``perf_counter_ns`` around the call (so the C figure includes the ctypes binding);
-- :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``
-  and ``engine="c"`` interleaved;
-- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples.
+- :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``,
+  ``engine="c"`` with the per-sample Python loop calling the C cascade (``"c per-sample"``,
+  :func:`admc.sim.c_run.per_sample_only`) and ``engine="c"`` with the whole run in C
+  (``"c whole-run"``, :mod:`admc.sim.c_run`), interleaved;
+- :func:`deadline_misses`: samples whose compute time exceeds dt = 1e-4 s over 60,000 samples
+  (for the whole run the cascade step timed by C's ``clock_gettime``, for the others by
+  ``perf_counter`` around the Python call);
+- :func:`study_wall`: the wall time of a 1,000-run study on 2 workers.
 """
 
 from __future__ import annotations
@@ -102,6 +107,10 @@ class SimulateRate:
     high: float
 
 
+#: The rows of :func:`simulate_rates` and :func:`deadline_misses`: label -> simulate's engine.
+ENGINES = {"python": "python", "c per-sample": "c", "c whole-run": "c"}
+
+
 def _loop(which: str, engine: str) -> tuple[Any, str]:
     """The controller and ``simulate``'s engine: the ADMC's adaptation has no C path, so its
     C row is ``admc_loop(engine="c")`` (the DMC in C, the rest Python) under the Python loop."""
@@ -109,7 +118,18 @@ def _loop(which: str, engine: str) -> tuple[Any, str]:
 
     if which == "ADMC":
         return (admc_loop(), "python") if engine == "python" else (admc_loop(engine="c"), "python")
-    return (dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)), engine
+    return (dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)), ENGINES[engine]
+
+
+def _simulate(label: str, *args: Any, **kw: Any) -> Any:
+    """``simulate`` as the row ``label`` runs it (``"c per-sample"``: no whole run)."""
+    from contextlib import nullcontext
+
+    from ...sim.c_run import per_sample_only
+    from ...sim.simulate import simulate
+
+    with per_sample_only() if label == "c per-sample" else nullcontext():
+        return simulate(*args, **kw)
 
 
 def simulate_rates(
@@ -123,22 +143,24 @@ def simulate_rates(
     (a fresh controller and plant per run, not timed; the collector off)."""
     from ...models.quadrotor import Quadrotor
     from ...sim.scenarios import SCENARIOS
-    from ...sim.simulate import simulate
 
     rows = []
     for which in loops:
         for case in scenarios:
             scenario = SCENARIOS[case].with_(t_end=t_end)
-            rates: dict[str, list[float]] = {"python": [], "c": []}
+            labels = ("python", "c") if which == "ADMC" else tuple(ENGINES)
+            rates: dict[str, list[float]] = {label: [] for label in labels}
             n = 0
             for rep in range(repeats):
-                for engine in ("python", "c"):
+                for engine in labels:
                     (controller, loop_engine), plant = _loop(which, engine), Quadrotor()
                     gc.collect()
                     gc.disable()
                     try:
                         t0 = time.perf_counter()
-                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=loop_engine)  # type: ignore[arg-type]
+                        tr = _simulate(
+                            engine, plant, controller, scenario, seed=rep + 1, engine=loop_engine
+                        )
                         wall = time.perf_counter() - t0
                     finally:
                         gc.enable()
@@ -181,20 +203,22 @@ def deadline_misses(
     dt: float = 1e-4,
     steps: int = 60_000,
     scenario: str = "step",
+    engines: tuple[str, ...] = tuple(ENGINES),
 ) -> list[DeadlineRow]:
     """``simulate`` at ``dt`` for ``steps`` samples; the samples whose controller time
     (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``."""
     from ...models.quadrotor import Quadrotor
     from ...sim.loops import dmc_loop
     from ...sim.scenarios import SCENARIOS
-    from ...sim.simulate import simulate
 
     rows = []
     sc = SCENARIOS[scenario].with_(t_end=steps * dt)
     for which in loops:
-        for engine in ("python", "c"):
+        for engine in engines:
             controller = dmc_loop(dt=dt) if which == "DMC" else dmc_loop(dt=dt, sigma_y=0.02)
-            tr = simulate(Quadrotor(), controller, sc, dt=dt, seed=1, engine=engine)
+            tr = _simulate(
+                engine, Quadrotor(), controller, sc, dt=dt, seed=1, engine=ENGINES[engine]
+            )
             us = tr.compute_time * 1e6
             rows.append(
                 DeadlineRow(
@@ -274,6 +298,9 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(DEADLINE_HEAD, flush=True)
     for row in deadline_misses():
         print(deadline_row(row), flush=True)
+    print("\na 1,000-run study (20 s 'disturbance', 10 values of r x 100 replicates), 2 workers\n")
+    print(STUDY_HEAD, flush=True)
+    print(study_row(study_wall("c")), flush=True)
     return 0
 
 
@@ -457,4 +484,71 @@ def lockstep_row(r: LockstepRow) -> str:
     return (
         f"| {r.loop} | {r.scenario} | {r.steps:,} | {r.worst:.1e} | {r.status_mismatches} | "
         f"{r.solves:,} | {r.fallbacks:,} | {r.invalid:,} |"
+    )
+
+
+@dataclass(frozen=True)
+class StudyWall:
+    """Wall time of one study of ``runs`` runs on ``workers`` local processes."""
+
+    engine: str
+    runs: int
+    workers: int
+    wall_s: float
+    run_median_ms: float
+    run_p99_ms: float
+    ok: int
+
+
+#: The study of docs/codegen.md ("In studies"): the 20 s ``disturbance`` case, DAQP, the default
+#: cascade, 10 values of r × 100 replicates.
+STUDY_R = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+
+
+def study_wall(
+    engine: str, replicates: int = 100, workers: int = 2, chunk: int = 50, folder: Any = None
+) -> StudyWall:
+    """``run_study`` of the study :data:`STUDY_R` × ``replicates`` with ``engine`` (a fresh
+    result file: every run is done), timed around the call (the workers' start included)."""
+    import tempfile
+    from pathlib import Path
+
+    from ..study.runner import run_study
+    from ..study.spec import Study
+
+    study = Study(
+        name=f"bench_{engine}",
+        controller="dmc",
+        scenarios=("disturbance",),
+        grid={"r": STUDY_R},
+        fixed={"solver": "daqp", "engine": engine},
+        replicates=replicates,
+    )
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        t0 = time.perf_counter()
+        rows = run_study(study, Path(tmp) / "rows.csv", workers=workers, chunk=chunk)
+        wall = time.perf_counter() - t0
+    ms = rows["wall_time_s"].to_numpy() * 1e3
+    return StudyWall(
+        engine,
+        len(rows),
+        workers,
+        wall,
+        float(np.median(ms)),
+        float(np.percentile(ms, 99)),
+        int((rows["status"] == "ok").sum()),
+    )
+
+
+STUDY_HEAD = (
+    "| engine | runs | workers | wall | runs/s | a run (median, p99) | ok |\n"
+    "|---|---|---|---|---|---|---|"
+)
+
+
+def study_row(r: StudyWall) -> str:
+    """One Markdown row of :data:`STUDY_HEAD`."""
+    return (
+        f"| `{r.engine!r}` | {r.runs:,} | {r.workers} | {r.wall_s:.1f} s | "
+        f"{r.runs / r.wall_s:.0f} | {r.run_median_ms:.1f} ms, {r.run_p99_ms:.1f} ms | {r.ok} |"
     )

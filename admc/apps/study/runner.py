@@ -70,6 +70,21 @@ class _Guard:
 
 
 _MARGINS_CACHE: dict[tuple[Any, ...], dict[str, float]] = {}
+#: The controllers ``engine = "c"`` runs compile, per settings in this process (at most
+#: :data:`_UNSTEPPED_MAX`): ``simulate(engine="c")`` flies a fresh C copy of the configuration
+#: and never steps the Python object, so the replicates and scenarios of a grid point share it
+#: (building ``dmc_loop`` is most of a short C run: ~40 ms against ~5 ms for 800 samples).
+_UNSTEPPED: dict[tuple[Any, ...], Any] = {}
+_UNSTEPPED_MAX = 16
+
+
+def _unstepped(controller: str, settings: dict[str, Any], dt: float, key: tuple[Any, ...]) -> Any:
+    """:func:`build_controller` for a run that only compiles it, cached per ``key``."""
+    if key not in _UNSTEPPED:
+        if len(_UNSTEPPED) >= _UNSTEPPED_MAX:
+            _UNSTEPPED.pop(next(iter(_UNSTEPPED)))
+        _UNSTEPPED[key] = build_controller(controller, settings, dt)
+    return _UNSTEPPED[key]
 
 
 def _margins_of(ctl: Any, cache_key: tuple[Any, ...]) -> dict[str, float]:
@@ -136,7 +151,10 @@ def run_point(run: Run) -> dict[str, Any]:
         # (admc) it stays the DMC's own option, its step in C
         wanted = settings.pop("engine", "python") if run.controller == "dmc" else "python"
         engine: Literal["python", "c"] = "c" if wanted == "c" else "python"  # checked before
-        ctl = build_controller(run.controller, settings, run.dt)
+        if engine == "c":  # compiled, never stepped: one per settings
+            ctl = _unstepped(run.controller, settings, run.dt, (run.dt, run.settings))
+        else:
+            ctl = build_controller(run.controller, settings, run.dt)
         scenario = SCENARIOS[run.scenario]
         flown = ctl if engine == "c" else _Guard(ctl, run.envelope, start + limit)
         tr = simulate(
