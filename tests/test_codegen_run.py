@@ -438,3 +438,26 @@ def test_the_codegen_bench_has_its_whole_run_rows() -> None:
     assert c_run.prepare(Quadrotor(), c_cascade.compile_cascade(dmc_loop())) is not None
     study = bench.study_wall("c", replicates=1, workers=1)
     assert study.runs == 10 and study.ok == 10
+
+
+@pytest.mark.parametrize("dt", [0.025, 1e-3, 0.0137])
+def test_the_vectorised_profiles_are_bitwise_the_scalar_methods(dt: float) -> None:
+    """``Scenario.setpoints`` and ``profiles`` (what simulate now precomputes) against the
+    scalar methods the loop used to call per sample, on every shipped scenario and on moved
+    times (a preview's t + i dt), element by element."""
+    for name, scenario in SCENARIOS.items():
+        for sc in (scenario, scenario.with_(reference="ramp", amplitude=0.3, t_ref=0.5)):
+            n = min(round(sc.t_end / dt), 4000)
+            t = np.arange(n) * dt
+            times = t.tolist()
+            assert np.array_equal(sc.setpoints(t), [sc.setpoint(v) for v in times]), name
+            force, mass, eta = sc.profiles(t, 0.55)
+            assert np.array_equal(force, [sc.disturbance_force(v) for v in times]), name
+            assert np.array_equal(mass, [sc.mass(v, 0.55) for v in times]), name
+            assert np.array_equal(eta, [sc.efficiency(v) for v in times]), name
+            moved = t[::50, None] + (np.arange(1, 21) * dt)[None, :]
+            want = [[sc.setpoint(v) for v in row] for row in moved.tolist()]
+            assert np.array_equal(sc.setpoints(moved), want), name
+    sine = SCENARIOS["sinusoid"]
+    t = np.arange(1000) * 0.025
+    assert np.array_equal(sine.setpoints(t), [sine.setpoint(v) for v in t.tolist()])

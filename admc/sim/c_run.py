@@ -210,11 +210,11 @@ class WholeRun:
         hold: bool,
         noise: np.ndarray,
         force: np.ndarray,
-        masses: list[float],
-        efficiencies: list[float],
+        masses: np.ndarray,
+        efficiencies: np.ndarray,
         faults: tuple[np.ndarray, np.ndarray, np.ndarray],
         faulty: bool,
-        setpoint: list[float],
+        setpoint: np.ndarray,
         preview: Callable[[int, int], np.ndarray] | None,
     ) -> Flown:
         """Fly samples ``0 … n-1`` (``n = noise.size``) as :func:`admc.simulate`'s loop does.
@@ -242,11 +242,11 @@ class WholeRun:
         inputs = {
             "noise": np.ascontiguousarray(noise, dtype=f64),
             "force": np.ascontiguousarray(force, dtype=f64),
-            "mass": np.array(masses, dtype=f64),
-            "eta": np.array(efficiencies, dtype=f64),
+            "mass": np.ascontiguousarray(masses, dtype=f64),
+            "eta": np.ascontiguousarray(efficiencies, dtype=f64),
             "offset": np.ascontiguousarray(faults[0], dtype=f64),
             "replace": np.ascontiguousarray(faults[1], dtype=f64),
-            "setpoint": np.array(setpoint, dtype=f64),
+            "setpoint": np.ascontiguousarray(setpoint, dtype=f64),
         }
         hold_k = np.ascontiguousarray(faults[2], dtype=np.uint8)
         names = ("altitude", "measured", "command", "thrust_cmd", "thrust", "compute_time")

@@ -217,6 +217,42 @@ class Scenario:
             return self.thrust_efficiency
         return 1.0
 
+    def setpoints(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`setpoint` at every element of ``t`` (any shape), bitwise the scalar values.
+
+        ``hold``, ``step`` and ``ramp`` are the scalar method's operations elementwise (the
+        same IEEE roundings); a ``sinusoid`` asks :meth:`setpoint` once per distinct time
+        (``math.sin``, not numpy's, which may differ in the last bit).
+        """
+        t = np.asarray(t, dtype=np.float64)
+        if self.reference == "sinusoid":
+            distinct, where = np.unique(t, return_inverse=True)
+            values = np.array([self.setpoint(v) for v in distinct.tolist()], dtype=np.float64)
+            return values[where.reshape(t.shape)]
+        out = np.full(t.shape, self.h0)
+        moved = ~(t < self.t_ref)
+        if self.reference == "step":
+            out[moved] = self.h0 + self.amplitude
+        elif self.reference == "ramp":
+            tau = t[moved] - self.t_ref
+            out[moved] = self.h0 + self.amplitude * np.minimum(tau, self.ramp_duration)
+        return out
+
+    def profiles(self, t: np.ndarray, nominal: float) -> tuple[np.ndarray, ...]:
+        """:meth:`disturbance_force`, :meth:`mass` and :meth:`efficiency` at the times ``t``
+        (1-D), bitwise the scalar methods' values: ``(force, mass, efficiency)``."""
+        t = np.asarray(t, dtype=np.float64)
+        force = np.zeros(t.shape)
+        if self.disturbance:
+            force[(self.t_dist <= t) & (t < self.t_dist + self.dist_duration)] = self.disturbance
+        mass = np.full(t.shape, float(nominal))
+        if self.mass_change is not None:
+            mass[t >= self.t_mass] = self.mass_change
+        eta = np.ones(t.shape)
+        if self.thrust_efficiency is not None:
+            eta[t >= self.t_thrust] = self.thrust_efficiency
+        return force, mass, eta
+
     def gust_force(self, n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
         r"""The random gust force (N, positive up) at the samples :math:`t_k = k\,dt`, k < n.
 

@@ -103,19 +103,16 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     horizon = getattr(controller, "p", None) if preview else None
 
     t = np.arange(n) * dt
-    times = t.tolist()
     noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
     gust = scenario.gust_force(n, dt, gust_rng)
-    # the scenario's profiles, sample by sample, before the loop (the same values the loop
-    # used to ask for at each t[k]); the loop then only reads lists and writes arrays
-    setpoint = [scenario.setpoint(tk) for tk in times]
-    force = np.array([scenario.disturbance_force(tk) for tk in times]) + gust
-    masses = [scenario.mass(tk, nominal_mass) for tk in times]
-    efficiencies = [scenario.efficiency(tk) for tk in times]
-    noise_k, force_k = noise.tolist(), force.tolist()
+    # the scenario's profiles, sample by sample, before the loop (bitwise the values the loop
+    # used to ask for at each t[k]: Scenario.setpoints, profiles); the loop then only reads
+    # lists and writes arrays
+    setpoint_a = scenario.setpoints(t)
+    force, mass_a, eta_a = scenario.profiles(t, nominal_mass)
+    force = force + gust
     fault_offset, fault_replace, fault_hold = scenario.sensor_faults(t)
     faulty = scenario.sensor_fault != "none"
-    offset_k, replace_k, hold_k = (a.tolist() for a in (fault_offset, fault_replace, fault_hold))
     status: Any
     extra: dict[str, Any]
     if whole is not None:  # the whole run in C (admc.sim.c_run), the same arithmetic
@@ -124,17 +121,22 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
             hold=deadline == "hold",
             noise=noise,
             force=force,
-            masses=masses,
-            efficiencies=efficiencies,
+            masses=mass_a,
+            efficiencies=eta_a,
             faults=(fault_offset, fault_replace, fault_hold),
             faulty=faulty,
-            setpoint=setpoint,
+            setpoint=setpoint_a,
             preview=(lambda a, b: _preview(scenario, t[a:b], dt, horizon)) if horizon else None,
         )
         altitude, reading, command = flown.altitude, flown.measured, flown.command
         thrust_cmd, thrust_applied = flown.thrust_cmd, flown.thrust
         compute_time, status, extra = flown.compute_time, flown.status, flown.extra
     else:  # the per-sample loop: Python controllers, a plant without generated C
+        setpoint, masses, efficiencies = setpoint_a.tolist(), mass_a.tolist(), eta_a.tolist()
+        noise_k, force_k = noise.tolist(), force.tolist()
+        offset_k, replace_k, hold_k = (
+            a.tolist() for a in (fault_offset, fault_replace, fault_hold)
+        )
         reading = np.empty(n)
         y_last = math.nan
         altitude = np.empty(n)
@@ -210,14 +212,14 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     cols = {
         "altitude": altitude,
         "measured": reading,  # the y the controller saw: altitude + noise, and any fault
-        "setpoint": np.array(setpoint, dtype=np.float64),
+        "setpoint": setpoint_a,
         "command": command,
         "thrust_cmd": thrust_cmd,
         "thrust": thrust_applied,
         "disturbance": force,
         "noise": noise,
-        "mass": np.array(masses, dtype=np.float64),
-        "thrust_efficiency": np.array(efficiencies, dtype=np.float64),
+        "mass": mass_a,
+        "thrust_efficiency": eta_a,
         "compute_time": compute_time,
     }
     miss = compute_time > dt
@@ -243,13 +245,11 @@ def _preview(scenario: Scenario, t: np.ndarray, dt: float, horizon: int) -> np.n
     """``scenario.setpoint(t[k] + i * dt)`` for ``i = 1 … horizon``, one row per sample.
 
     The times are the same floats the loop used to form one by one (``t[k] + i * dt``: the
-    same two roundings elementwise), and the set-point is asked once per distinct time (most
-    are shared by neighbouring rows), so the rows are bitwise the arrays built per sample.
+    same two roundings elementwise), and :meth:`Scenario.setpoints` gives bitwise the scalar
+    set-points (a sinusoid: once per distinct time, most are shared by neighbouring rows), so
+    the rows are bitwise the arrays built per sample.
     """
-    times = t[:, None] + (np.arange(1, horizon + 1) * dt)[None, :]
-    distinct, where = np.unique(times, return_inverse=True)
-    values = np.array([scenario.setpoint(v) for v in distinct.tolist()], dtype=np.float64)
-    return values[where.reshape(times.shape)]
+    return scenario.setpoints(t[:, None] + (np.arange(1, horizon + 1) * dt)[None, :])
 
 
 def _checked(
