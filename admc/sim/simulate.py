@@ -74,6 +74,9 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
         configuration as one compiled call per sample (:func:`admc.sim.c_cascade.compile_cascade`:
         a :class:`Cascade` of a DAQP DMC, the PID and the Kalman filter, or a PID; equal to
         the Python step to rounding, docs/codegen.md); the object passed is then not stepped.
+        When the plant also has its generated C step (:attr:`Quadrotor.step_library`), the
+        whole run is flown in C (:mod:`admc.sim.c_run`: the same trace, bitwise, as calling
+        the C cascade once per sample from this loop, which is what runs otherwise).
         A part with no C path raises :class:`admc.codegen.exceptions.ExportError` before the
         run; without a C compiler one warning line says so and the Python controller runs.
 
