@@ -152,7 +152,8 @@ def run_point(run: Run) -> dict[str, Any]:
         wanted = settings.pop("engine", "python") if run.controller == "dmc" else "python"
         engine: Literal["python", "c"] = "c" if wanted == "c" else "python"  # checked before
         if engine == "c":  # compiled, never stepped: one per settings
-            ctl = _unstepped(run.controller, settings, run.dt, (run.dt, run.settings))
+            key = (run.controller, run.dt, run.settings)
+            ctl = _unstepped(run.controller, settings, run.dt, key)
         else:
             ctl = build_controller(run.controller, settings, run.dt)
         scenario = SCENARIOS[run.scenario]
