@@ -461,3 +461,31 @@ def test_the_vectorised_profiles_are_bitwise_the_scalar_methods(dt: float) -> No
     sine = SCENARIOS["sinusoid"]
     t = np.arange(1000) * 0.025
     assert np.array_equal(sine.setpoints(t), [sine.setpoint(v) for v in t.tolist()])
+
+
+def test_a_scenario_subclass_overriding_the_scalar_methods_is_asked_per_time(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The vectorised profiles are the base class's: a subclass's own ``setpoint``, ``mass``
+    and ``disturbance_force`` are asked at every time, as the loop used to, in both loops."""
+    from admc.sim.scenarios import Scenario
+
+    class Odd(Scenario):
+        def setpoint(self, t: float) -> float:
+            return 1.0 + 0.1 * math.floor(t)
+
+        def disturbance_force(self, t: float) -> float:
+            return -0.2 if 1.0 <= t < 1.5 else 0.0
+
+        def mass(self, t: float, nominal: float) -> float:
+            return nominal * (1.1 if t >= 2.0 else 1.0)
+
+    odd = Odd("odd", t_end=3.0)
+    b = _whole(Quadrotor(), dmc_loop(), odd, seed=1)
+    t = np.arange(120) * 0.025
+    assert np.array_equal(b.setpoint, [odd.setpoint(v) for v in t.tolist()])
+    assert np.array_equal(b.mass, [odd.mass(v, 0.55) for v in t.tolist()])
+    assert (b.disturbance[(t >= 1.0) & (t < 1.5)] == -0.2).all()
+    a, asked = _per_sample(monkeypatch, Quadrotor(), dmc_loop(), odd, seed=1)
+    assert asked
+    _same(a, b)

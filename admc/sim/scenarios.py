@@ -222,10 +222,11 @@ class Scenario:
 
         ``hold``, ``step`` and ``ramp`` are the scalar method's operations elementwise (the
         same IEEE roundings); a ``sinusoid`` asks :meth:`setpoint` once per distinct time
-        (``math.sin``, not numpy's, which may differ in the last bit).
+        (``math.sin``, not numpy's, which may differ in the last bit), and so does a subclass
+        that overrides :meth:`setpoint`.
         """
         t = np.asarray(t, dtype=np.float64)
-        if self.reference == "sinusoid":
+        if self.reference == "sinusoid" or type(self).setpoint is not Scenario.setpoint:
             distinct, where = np.unique(t, return_inverse=True)
             values = np.array([self.setpoint(v) for v in distinct.tolist()], dtype=np.float64)
             return values[where.reshape(t.shape)]
@@ -240,8 +241,21 @@ class Scenario:
 
     def profiles(self, t: np.ndarray, nominal: float) -> tuple[np.ndarray, ...]:
         """:meth:`disturbance_force`, :meth:`mass` and :meth:`efficiency` at the times ``t``
-        (1-D), bitwise the scalar methods' values: ``(force, mass, efficiency)``."""
+        (1-D), bitwise the scalar methods' values: ``(force, mass, efficiency)`` (a subclass
+        overriding any of them is asked per time, as the simulation loop used to)."""
         t = np.asarray(t, dtype=np.float64)
+        cls = type(self)
+        if (
+            cls.disturbance_force is not Scenario.disturbance_force
+            or cls.mass is not Scenario.mass
+            or cls.efficiency is not Scenario.efficiency
+        ):
+            times = t.tolist()
+            return (
+                np.array([self.disturbance_force(v) for v in times], dtype=np.float64),
+                np.array([self.mass(v, nominal) for v in times], dtype=np.float64),
+                np.array([self.efficiency(v) for v in times], dtype=np.float64),
+            )
         force = np.zeros(t.shape)
         if self.disturbance:
             force[(self.t_dist <= t) & (t < self.t_dist + self.dist_duration)] = self.disturbance
