@@ -358,9 +358,9 @@ def test_deadline_hold_replays_from_the_traces_own_miss_flags() -> None:
     Python from the trace's thrust commands and miss flags (a late sample leaves the previous
     command), gives the trace's altitude and applied thrust bitwise — whichever samples the
     clock found late."""
-    dt = 2e-7
-    scenario = SCENARIOS["step"].with_(t_ref=0.0, t_end=400 * dt)
-    for make in (lambda: dmc_loop(dt=0.025), lambda: pid_loop()):
+    runs = [(dt, make) for dt in (2e-7, 3e-6) for make in (dmc_loop, pid_loop)]
+    for dt, make in runs:  # at 2e-7 s every sample is late here, at 3e-6 s a few
+        scenario = SCENARIOS["step"].with_(t_ref=0.0, t_end=400 * dt)
         b = _whole(Quadrotor(), make(), scenario, dt=dt, seed=1, deadline="hold")
         replay = Quadrotor()
         replay.reset(scenario.h0)
