@@ -1,8 +1,8 @@
 """The C sources of admc's generated controller, compiled once and cached: :func:`library`.
 
 The library holds the DMC step (``c/admc_dmc.c``), the PID and the Kalman filter
-(``c/admc_cascade.c``), the default ADMC's adaptation (``c/admc_adapt.c``) and DAQP's C
-sources (``c/daqp``, MIT, vendored unchanged), compiled
+(``c/admc_cascade.c``), the default ADMC's adaptation (``c/admc_adapt.c``), the whole closed
+loop (``c/admc_run.c``) and DAQP's C sources (``c/daqp``, MIT, vendored unchanged), compiled
 against a generated ``admc_sizes.h`` (the horizons and array lengths). It is cached as the
 plant's CasADi code is (:mod:`admc.models.quadrotor.codegen`): in ``$ADMC_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/admc``, else ``~/.cache/admc``, under a name that hashes the sources, the
@@ -56,8 +56,11 @@ DAQP_SOURCES = (
     "presolve.c",
     "utils.c",
 )
-#: admc's own sources.
+#: admc's own sources: the controller (what ``admc export`` copies: C99 and libm only).
 ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c", "admc_adapt.c")
+#: The whole closed loop of ``simulate`` (``admc_run``): in the library, not exported (it reads
+#: POSIX ``clock_gettime`` around each cascade step).
+RUN_SOURCES = ("admc_run.c",)
 
 _failure: list[str] = []
 
@@ -140,7 +143,7 @@ def enabled() -> bool:
 
 def source_files() -> list[Path]:
     """Every C source and header the library is built from."""
-    files = [C_DIR / name for name in ADMC_SOURCES]
+    files = [C_DIR / name for name in (*ADMC_SOURCES, *RUN_SOURCES)]
     files += sorted(C_DIR.glob("*.h"))
     files += [C_DIR / "daqp" / "src" / name for name in DAQP_SOURCES]
     files += sorted((C_DIR / "daqp" / "include").glob("*.h"))
@@ -185,7 +188,7 @@ def daqp_commands(cc: str, folder: Path) -> list[list[str]]:
 def compile_commands(cc: str, folder: Path, daqp: Path, out: Path) -> list[list[str]]:
     """The commands building the library ``out``: admc's sources against ``admc_sizes.h`` in
     ``folder``, linked with DAQP's objects in ``daqp``."""
-    ours = [str(C_DIR / name) for name in ADMC_SOURCES]
+    ours = [str(C_DIR / name) for name in (*ADMC_SOURCES, *RUN_SOURCES)]
     objects = [str(folder / (Path(src).stem + ".o")) for src in ours]
     cmds = [
         [cc, *CFLAGS, *_includes(folder), "-c", src, "-o", obj]

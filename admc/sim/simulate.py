@@ -74,7 +74,10 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
         configuration as one compiled call per sample (:func:`admc.sim.c_cascade.compile_cascade`:
         a :class:`Cascade` of a DAQP DMC, the PID and the Kalman filter, the default ADMC with
         its adaptation, or a PID; equal to the Python step to rounding, docs/codegen.md); the
-        object passed is then not stepped.
+        object passed is then not stepped. When the plant also has its generated C step
+        (:attr:`Quadrotor.step_library`), the whole run is flown in C (:mod:`admc.sim.c_run`:
+        the same trace, bitwise, as calling the C cascade once per sample from this loop,
+        which is what runs otherwise).
         A part with no C path raises :class:`admc.codegen.exceptions.ExportError` before the
         run; without a C compiler one warning line says so and the Python controller runs.
 
@@ -87,12 +90,15 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     """
     dt, n, preview = _checked(plant, controller, scenario, dt, t_end, seed, preview, deadline, name)
     choice("engine", engine, ("python", "c"))
+    whole = None
     if engine == "c":
         from .c_cascade import compile_cascade
+        from .c_run import prepare
 
         compiled = compile_cascade(controller)  # ExportError before the run
         if compiled is not None:
             controller = compiled
+            whole = prepare(plant, controller)  # None: the per-sample loop below
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
     gust_rng = np.random.default_rng(seeds.spawn(1)[0])
@@ -101,102 +107,123 @@ def simulate(  # ~150 lines: the sample loop stays in one frame (locals, no call
     horizon = getattr(controller, "p", None) if preview else None
 
     t = np.arange(n) * dt
-    times = t.tolist()
     noise = rng.normal(0.0, scenario.noise_std, n) if scenario.noise_std > 0 else np.zeros(n)
     gust = scenario.gust_force(n, dt, gust_rng)
-    # the scenario's profiles, sample by sample, before the loop (the same values the loop
-    # used to ask for at each t[k]); the loop then only reads lists and writes arrays
-    setpoint = [scenario.setpoint(tk) for tk in times]
-    force = np.array([scenario.disturbance_force(tk) for tk in times]) + gust
-    masses = [scenario.mass(tk, nominal_mass) for tk in times]
-    efficiencies = [scenario.efficiency(tk) for tk in times]
-    noise_k, force_k = noise.tolist(), force.tolist()
+    # the scenario's profiles, sample by sample, before the loop (bitwise the values the loop
+    # used to ask for at each t[k]: Scenario.setpoints, profiles); the loop then only reads
+    # lists and writes arrays
+    setpoint_a = scenario.setpoints(t)
+    force, mass_a, eta_a = scenario.profiles(t, nominal_mass)
+    force = force + gust
     fault_offset, fault_replace, fault_hold = scenario.sensor_faults(t)
     faulty = scenario.sensor_fault != "none"
-    offset_k, replace_k, hold_k = (a.tolist() for a in (fault_offset, fault_replace, fault_hold))
-    reading = np.empty(n)
-    y_last = math.nan
-    altitude = np.empty(n)
-    command = np.empty(n)
-    thrust_cmd = np.empty(n)
-    thrust_applied = np.empty(n)
-    compute_time = np.empty(n)
-    status: list[str] = []
-    extra: dict[str, list[Any]] = {}
-    record = getattr(controller, "record_applied", None)
-    fields = getattr(controller, "trace_fields", None)
-    control_step = controller.step
-    plant_step = plant.step
-    clock = time.perf_counter
-    hold = deadline == "hold"
-    thrust_prev = plant.last_thrust
-    mass, eta = plant.mass, plant.thrust_efficiency
-    block_start = block_end = 0
-    block = np.empty((0, 0))
-    # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
-    # its pauses (up to milliseconds once the trace holds many objects) are not the
-    # controller's compute time; reference counting frees everything meanwhile
-    gc_was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for k in range(n):
-            if masses[k] != mass:
-                mass = masses[k]
-                plant.set_mass(mass)
-            if efficiencies[k] != eta:
-                eta = efficiencies[k]
-                plant.set_thrust_efficiency(eta)
-            h = plant.altitude()
-            y = h + noise_k[k]
-            if faulty:  # the altimeter's fault (Scenario.sensor_faults)
-                if hold_k[k]:
-                    y = y_last
-                else:
-                    if replace_k[k] == replace_k[k]:  # not NaN: the reading is replaced
-                        y = replace_k[k]
+    status: Any
+    extra: dict[str, Any]
+    if whole is not None:  # the whole run in C (admc.sim.c_run), the same arithmetic
+        flown = whole.fly(
+            dt=dt,
+            hold=deadline == "hold",
+            noise=noise,
+            force=force,
+            masses=mass_a,
+            efficiencies=eta_a,
+            faults=(fault_offset, fault_replace, fault_hold),
+            faulty=faulty,
+            setpoint=setpoint_a,
+            preview=(lambda a, b: _preview(scenario, t[a:b], dt, horizon)) if horizon else None,
+        )
+        altitude, reading, command = flown.altitude, flown.measured, flown.command
+        thrust_cmd, thrust_applied = flown.thrust_cmd, flown.thrust
+        compute_time, status, extra = flown.compute_time, flown.status, flown.extra
+    else:  # the per-sample loop: Python controllers, a plant without generated C
+        setpoint, masses, efficiencies = setpoint_a.tolist(), mass_a.tolist(), eta_a.tolist()
+        noise_k, force_k = noise.tolist(), force.tolist()
+        offset_k, replace_k, hold_k = (
+            a.tolist() for a in (fault_offset, fault_replace, fault_hold)
+        )
+        reading = np.empty(n)
+        y_last = math.nan
+        altitude = np.empty(n)
+        command = np.empty(n)
+        thrust_cmd = np.empty(n)
+        thrust_applied = np.empty(n)
+        compute_time = np.empty(n)
+        status = []
+        extra = {}
+        record = getattr(controller, "record_applied", None)
+        fields = getattr(controller, "trace_fields", None)
+        control_step = controller.step
+        plant_step = plant.step
+        clock = time.perf_counter
+        hold = deadline == "hold"
+        thrust_prev = plant.last_thrust
+        mass, eta = plant.mass, plant.thrust_efficiency
+        block_start = block_end = 0
+        block = np.empty((0, 0))
+        # the cyclic garbage collector is paused for the loop, as a real-time loop would run:
+        # its pauses (up to milliseconds once the trace holds many objects) are not the
+        # controller's compute time; reference counting frees everything meanwhile
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            for k in range(n):
+                if masses[k] != mass:
+                    mass = masses[k]
+                    plant.set_mass(mass)
+                if efficiencies[k] != eta:
+                    eta = efficiencies[k]
+                    plant.set_thrust_efficiency(eta)
+                h = plant.altitude()
+                y = h + noise_k[k]
+                if faulty:  # the altimeter's fault (Scenario.sensor_faults)
+                    if hold_k[k]:
+                        y = y_last
                     else:
-                        y += offset_k[k]
-                    y_last = y
-            reading[k] = y
-            sp: Any = setpoint[k]
-            if horizon:
-                if k >= block_end:
-                    block_start, block_end = k, min(n, k + _PREVIEW_BLOCK)
-                    block = _preview(scenario, t[block_start:block_end], dt, horizon)
-                sp = block[k - block_start]
-            t0 = clock()
-            thrust = float(control_step(y, sp))
-            elapsed = clock() - t0
-            # "hold": a late sample leaves the previous command on the motors
-            plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
-            applied = plant.last_thrust
-            if record is not None:
-                record(applied)
-            thrust_prev = thrust
-            altitude[k] = h
-            command[k] = getattr(controller, "last_command", thrust)
-            thrust_cmd[k] = thrust
-            thrust_applied[k] = applied
-            compute_time[k] = elapsed
-            status.append(str(getattr(controller, "last_status", "ok")))
-            if fields is not None:
-                for key, value in fields().items():
-                    extra.setdefault(key, []).append(value)
-    finally:
-        if gc_was_enabled:
-            gc.enable()
+                        if replace_k[k] == replace_k[k]:  # not NaN: the reading is replaced
+                            y = replace_k[k]
+                        else:
+                            y += offset_k[k]
+                        y_last = y
+                reading[k] = y
+                sp: Any = setpoint[k]
+                if horizon:
+                    if k >= block_end:
+                        block_start, block_end = k, min(n, k + _PREVIEW_BLOCK)
+                        block = _preview(scenario, t[block_start:block_end], dt, horizon)
+                    sp = block[k - block_start]
+                t0 = clock()
+                thrust = float(control_step(y, sp))
+                elapsed = clock() - t0
+                # "hold": a late sample leaves the previous command on the motors
+                plant_step(thrust_prev if (hold and elapsed > dt) else thrust, dt, force_k[k])
+                applied = plant.last_thrust
+                if record is not None:
+                    record(applied)
+                thrust_prev = thrust
+                altitude[k] = h
+                command[k] = getattr(controller, "last_command", thrust)
+                thrust_cmd[k] = thrust
+                thrust_applied[k] = applied
+                compute_time[k] = elapsed
+                status.append(str(getattr(controller, "last_status", "ok")))
+                if fields is not None:
+                    for key, value in fields().items():
+                        extra.setdefault(key, []).append(value)
+        finally:
+            if gc_was_enabled:
+                gc.enable()
 
     cols = {
         "altitude": altitude,
         "measured": reading,  # the y the controller saw: altitude + noise, and any fault
-        "setpoint": np.array(setpoint, dtype=np.float64),
+        "setpoint": setpoint_a,
         "command": command,
         "thrust_cmd": thrust_cmd,
         "thrust": thrust_applied,
         "disturbance": force,
         "noise": noise,
-        "mass": np.array(masses, dtype=np.float64),
-        "thrust_efficiency": np.array(efficiencies, dtype=np.float64),
+        "mass": mass_a,
+        "thrust_efficiency": eta_a,
         "compute_time": compute_time,
     }
     miss = compute_time > dt
@@ -222,13 +249,11 @@ def _preview(scenario: Scenario, t: np.ndarray, dt: float, horizon: int) -> np.n
     """``scenario.setpoint(t[k] + i * dt)`` for ``i = 1 … horizon``, one row per sample.
 
     The times are the same floats the loop used to form one by one (``t[k] + i * dt``: the
-    same two roundings elementwise), and the set-point is asked once per distinct time (most
-    are shared by neighbouring rows), so the rows are bitwise the arrays built per sample.
+    same two roundings elementwise), and :meth:`Scenario.setpoints` gives bitwise the scalar
+    set-points (a sinusoid: once per distinct time, most are shared by neighbouring rows), so
+    the rows are bitwise the arrays built per sample.
     """
-    times = t[:, None] + (np.arange(1, horizon + 1) * dt)[None, :]
-    distinct, where = np.unique(times, return_inverse=True)
-    values = np.array([scenario.setpoint(v) for v in distinct.tolist()], dtype=np.float64)
-    return values[where.reshape(times.shape)]
+    return scenario.setpoints(t[:, None] + (np.arange(1, horizon + 1) * dt)[None, :])
 
 
 def _checked(
