@@ -386,3 +386,39 @@ def test_the_measured_noise_redesigns_as_python_does(
     assert lock.py.adaptation.n_redesign > 0
     _assert_equal(lock)
     assert lock.c.design_sigma == lock.py.adaptation.design_sigma
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    ("name", "noise_std", "sigma_y"),
+    [
+        ("payload80", 0.0, 0.005),
+        ("payload80", 0.02, 0.02),
+        ("gust", 0.003, 0.003),
+        ("stuck", 0.01, 0.01),
+    ],
+)
+def test_the_whole_run_in_c_flies_the_per_sample_admc_trace(
+    name: str, noise_std: float, sigma_y: float
+) -> None:
+    """``simulate(admc_loop(), engine="c")`` flies the whole run in ``admc_run``, pausing for
+    ``CADMC.service`` at each refresh and re-design; the per-sample C loop
+    (``c_run.per_sample_only``) is the reference: every column, status and extra column
+    (the mode and the effective mass included, their dtypes too) bitwise."""
+    from admc.sim import c_run
+
+    scenario = SCENARIOS[name].with_(noise_std=noise_std)
+    whole_ctl = admc_loop(sigma_y=sigma_y)
+    whole = simulate(Quadrotor(), whole_ctl, scenario, seed=9, engine="c")
+    with c_run.per_sample_only():
+        each = simulate(Quadrotor(), admc_loop(sigma_y=sigma_y), scenario, seed=9, engine="c")
+    python = admc_loop(sigma_y=sigma_y)
+    simulate(Quadrotor(), python, scenario, seed=9)
+    assert python.adaptation.n_refresh + python.adaptation.n_redesign > 0  # the pauses happen
+    for key in ("thrust", "thrust_cmd", "altitude", "measured", "command"):
+        np.testing.assert_array_equal(getattr(whole, key), getattr(each, key), err_msg=key)
+    assert whole.status == each.status
+    assert list(whole.extra) == list(each.extra)
+    for key, ref in each.extra.items():
+        assert whole.extra[key].dtype == ref.dtype, key
+        np.testing.assert_array_equal(whole.extra[key], ref, err_msg=key)

@@ -38,7 +38,7 @@ from ..exceptions import ProblemError
 from ..models.quadrotor import Quadrotor
 from ..models.quadrotor.params import IZ
 from ..models.quadrotor.plant import STEP_INPUT_NAMES
-from .c_cascade import _DAQP_STATUS, _FALLBACK_TEXT, _STATUS_TEXT, CCascade
+from .c_cascade import _DAQP_STATUS, _FALLBACK_TEXT, _MODES, _STATUS_TEXT, CADMC, CCascade
 
 #: Samples one ``admc_run`` call flies at most (and the rows of one set-point preview block).
 MAX_SAMPLES_PER_CALL = 16384
@@ -98,6 +98,8 @@ class _IO(ctypes.Structure):
         ("force_estimate", _P),
         ("status", _P),
         ("fault", _P),
+        ("mode", _P),
+        ("effective_mass", _P),
         ("error", _I),
     ]
 
@@ -256,6 +258,9 @@ class WholeRun:
         est = {name: np.empty(m) for name in ("altitude_estimate", "force_estimate")}
         status = np.empty(n, dtype=np.intc)
         fault = np.empty(m, dtype=np.intc)
+        has_adapt = isinstance(c, CADMC)
+        mode = np.empty(n if has_adapt else 0, dtype=np.intc)
+        effective_mass = np.empty(n if has_adapt else 0)
         io = _IO()
         io.plant = self._plant_fn
         io.arg, io.res = ctypes.addressof(self._arg), ctypes.addressof(self._res)
@@ -274,6 +279,7 @@ class WholeRun:
         for name, arr in (*out.items(), *est.items()):
             setattr(io, name, arr.ctypes.data)
         io.status, io.fault = status.ctypes.data, fault.ctypes.data
+        io.mode, io.effective_mass = mode.ctypes.data, effective_mass.ctypes.data
         keep: Any = None
         k = 0
         while k < n and not io.error:
@@ -304,6 +310,11 @@ class WholeRun:
                 "force_estimate": est["force_estimate"],
                 "sensor_fault": np.array(FAULTS)[fault].astype(f"<U{width}"),
             }
+        if has_adapt:  # CADMC.trace_fields' columns
+            used = np.unique(mode).tolist()
+            width = max((len(_MODES[i]) for i in used), default=1)
+            extra["mode"] = np.array(_MODES)[mode].astype(f"<U{width}")
+            extra["effective_mass"] = effective_mass
         return Flown(**out, status=status_texts(status), extra=extra)
 
     def _write_back(self, io: _IO, k: int, force: np.ndarray) -> None:

@@ -94,6 +94,10 @@ long admc_run(admc_cascade *c, admc_run_io *io, long k0, long k1) {
             io->force_estimate[k] = c->kf.x[2];
             io->fault[k] = c->kf.fault;
         }
+        if (c->has_adapt) {
+            io->mode[k] = c->adapt.mode;
+            io->effective_mass[k] = c->adapt.model_mass;
+        }
         if (c->request) return k + 1 - k0;
     }
     return k1 - k0;

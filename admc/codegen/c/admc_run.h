@@ -57,6 +57,10 @@ typedef struct {
     double *altitude, *measured, *command, *thrust_cmd, *thrust, *compute_time;
     double *altitude_estimate, *force_estimate;
     int *status, *fault;
+    /* the default ADMC's columns (written when the cascade has its adaptation): the
+     * supervisor's mode and the model's effective mass */
+    int *mode;
+    double *effective_mass;
     int error;
 } admc_run_io;
 
