@@ -457,3 +457,49 @@ def test_a_dmc_study_with_engine_c_gives_the_python_rows(tmp_path, monkeypatch) 
     assert set(py.key).isdisjoint(c.key)
     for col in ("iae", "ise", "peak_deviation", "thrust_tv", "max_abs_altitude"):
         np.testing.assert_allclose(c[col].to_numpy(), py[col].to_numpy(), rtol=1e-9, atol=1e-12)
+
+
+@needs_cc
+def test_an_admc_study_with_engine_c_flies_the_whole_admc_in_c(tmp_path, monkeypatch) -> None:
+    """An ``admc`` study (the default physical variant) with ``engine = "c"`` compiles each
+    run's whole ADMC (a ``CADMC``: filter, adaptation, DMC, PID in C); its metrics and the
+    adaptive columns (mode switches, disturbance share) equal the Python runs' to rounding.
+    A ``paper`` variant keeps ``engine`` as its DMC's option (nothing compiled)."""
+    import admc.sim.c_cascade as cc
+    from admc.apps.study.runner import run_study
+    from admc.apps.study.spec import Study
+
+    compiled: list[str] = []
+    real = cc.compile_cascade
+
+    def counting(controller):
+        out = real(controller)
+        compiled.append(type(out).__name__)
+        return out
+
+    monkeypatch.setattr(cc, "compile_cascade", counting)
+
+    def study(engine: str, grid: dict | None = None, **fixed: object) -> Study:
+        return Study(
+            name=f"a_{engine}_{len(fixed)}",
+            controller="admc",
+            scenarios=("payload80", "disturbance"),
+            grid=grid or {"sigma_y": (0.003, 0.02)},
+            fixed={"solver": "daqp", "engine": engine, **fixed},
+            t_end=8.0,
+        )
+
+    py = run_study(study("python"), tmp_path / "py.csv", workers=1)
+    assert compiled == []
+    c = run_study(study("c"), tmp_path / "c.csv", workers=1)
+    assert compiled and set(compiled) == {"CADMC"}
+    keys = ["sigma_y", "scenario"]
+    py, c = py.sort_values(keys), c.sort_values(keys)
+    assert (py.status == "ok").all() and (c.status == "ok").all()
+    cols = ("iae", "peak_deviation", "thrust_tv", "mode_switches", "disturbance_share")
+    for col in cols:
+        np.testing.assert_allclose(c[col].to_numpy(), py[col].to_numpy(), rtol=1e-8, atol=1e-10)
+    compiled.clear()
+    paper_study = study("c", grid={"r": (0.01, 0.1)}, variant="paper")
+    paper = run_study(paper_study, tmp_path / "p.csv", workers=1)
+    assert compiled == [] and (paper.status == "ok").all()

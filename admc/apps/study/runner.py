@@ -146,10 +146,14 @@ def run_point(run: Run) -> dict[str, Any]:
         settings = dict(run.settings)
         if run.controller == "admc" and settings.get("variant", "physical") in ("rls", "paper"):
             settings.setdefault("dither_seed", run.dither_seed)
-        # engine = "c" on a DMC cascade: the whole sample in generated C (simulate's engine;
-        # the envelope and time limit then checked on the trace, not per sample); elsewhere
-        # (admc) it stays the DMC's own option, its step in C
-        wanted = settings.pop("engine", "python") if run.controller == "dmc" else "python"
+        # engine = "c" on a DMC cascade or the default (physical) ADMC: the whole run in
+        # generated C (simulate's engine; the envelope and time limit then checked on the
+        # trace, not per sample); for the other ADMC variants it stays the DMC's own option,
+        # its step in C
+        whole = run.controller == "dmc" or (
+            run.controller == "admc" and settings.get("variant", "physical") == "physical"
+        )
+        wanted = settings.pop("engine", "python") if whole else "python"
         engine: Literal["python", "c"] = "c" if wanted == "c" else "python"  # checked before
         if engine == "c":  # compiled, never stepped: one per settings
             key = (run.controller, run.dt, run.settings)
