@@ -115,12 +115,14 @@ ENGINES = {"python": "python", "c per-sample": "c", "c whole-run": "c"}
 
 
 def _loop(which: str, engine: str) -> tuple[Any, str]:
-    """The controller and ``simulate``'s engine: the ADMC's adaptation has no C path, so its
-    C row is ``admc_loop(engine="c")`` (the DMC in C, the rest Python) under the Python loop."""
+    """The controller and ``simulate``'s engine; the ADMC is flown as the DMC cascades are
+    (``"c per-sample"``: the compiled CADMC called once per sample, ``"c whole-run"``: all of
+    it in ``admc_run``; :mod:`.codegen_admc` also has ``admc_loop(engine="c")``, its DMC in C
+    under the Python loop)."""
     from ...sim.loops import admc_loop, dmc_loop
 
     if which == "ADMC":
-        return (admc_loop(), "python") if engine == "python" else (admc_loop(engine="c"), "python")
+        return admc_loop(), ENGINES[engine]
     return (dmc_loop() if which == "DMC" else dmc_loop(sigma_y=0.02)), ENGINES[engine]
 
 
@@ -202,23 +204,29 @@ class DeadlineRow:
 
 
 def deadline_misses(
-    loops: tuple[str, ...] = ("DMC", "DMC+filter"),
+    loops: tuple[str, ...] = ("DMC", "DMC+filter", "ADMC"),
     dt: float = 1e-4,
     steps: int = 60_000,
     scenario: str = "step",
     engines: tuple[str, ...] = tuple(ENGINES),
 ) -> list[DeadlineRow]:
     """``simulate`` at ``dt`` for ``steps`` samples; the samples whose controller time
-    (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``."""
+    (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``. ``loops``: ``"DMC"``
+    (``dmc_loop``), ``"DMC+filter"`` (σ_y = 2 cm), ``"ADMC"`` (``admc_loop``, σ_y = 2 cm)."""
     from ...models.quadrotor import Quadrotor
-    from ...sim.loops import dmc_loop
+    from ...sim.loops import admc_loop, dmc_loop
     from ...sim.scenarios import SCENARIOS
 
     rows = []
     sc = SCENARIOS[scenario].with_(t_end=steps * dt)
+    build = {
+        "DMC": lambda: dmc_loop(dt=dt),
+        "DMC+filter": lambda: dmc_loop(dt=dt, sigma_y=0.02),
+        "ADMC": lambda: admc_loop(dt=dt, sigma_y=0.02),
+    }
     for which in loops:
         for engine in engines:
-            controller = dmc_loop(dt=dt) if which == "DMC" else dmc_loop(dt=dt, sigma_y=0.02)
+            controller = build[which]()
             tr = _simulate(
                 engine, Quadrotor(), controller, sc, dt=dt, seed=1, engine=ENGINES[engine]
             )
