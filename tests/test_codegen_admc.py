@@ -373,15 +373,15 @@ def test_the_adaptation_on_the_pid_alone_is_equal(name: str) -> None:
 @needs_cc
 @pytest.mark.parametrize(
     ("name", "noise_std", "sigma_y"),
-    [("payload80", 0.0, 0.02), ("hover", 0.02, 0.005), ("stuck", 0.01, 0.01)],
+    [("payload80", 0.0, 0.02), ("hover", 0.02, 0.005), ("nan_burst", 0.02, 0.005)],
 )
 def test_the_measured_noise_redesigns_as_python_does(
     name: str, noise_std: float, sigma_y: float
 ) -> None:
     """noise="measured" (the default): a noise-free sensor declared at 2 cm, a 2 cm one
-    declared at 5 mm and the stuck altimeter that reads as a quiet one (seed 9, the run of
-    docs/adaptive.md item 7) re-design the filter; the C ADMC re-designs on the same samples
-    to the same levels (the Python reference's count is > 0, so the path is exercised)."""
+    declared at 5 mm, and the same through a NaN burst (the rejected samples' skips) re-design
+    the filter; the C ADMC re-designs on the same samples to the same levels (the Python
+    reference's count is > 0, so the path is exercised)."""
     lock = _fly(name, noise_std, sigma_y, seed=9)
     assert lock.py.adaptation.n_redesign > 0
     _assert_equal(lock)
@@ -395,7 +395,7 @@ def test_the_measured_noise_redesigns_as_python_does(
         ("payload80", 0.0, 0.005),
         ("payload80", 0.02, 0.02),
         ("gust", 0.003, 0.003),
-        ("stuck", 0.01, 0.01),
+        ("nan_burst", 0.02, 0.005),
     ],
 )
 def test_the_whole_run_in_c_flies_the_per_sample_admc_trace(

@@ -84,6 +84,29 @@ def test_a_skip_breaks_the_run_of_readings() -> None:
     assert est.n == 2  # 0,0,0 and 5,5,5: one difference each
 
 
+def test_after_a_rejected_sample_repeats_are_no_evidence_until_the_reading_changes() -> None:
+    """1 cm of noise, then a frozen reading: 300 bitwise repeats take the estimate down when
+    no sample was rejected (a sensor at rest reads so), and leave it exactly where it was
+    after a rejected one (the filter flagged the frozen sensor); the first different reading
+    counts again."""
+    noise = (0.01 * np.random.default_rng(2).standard_normal(200)).tolist()
+    believed, flagged = SensorNoiseEstimator(0.01), SensorNoiseEstimator(0.01)
+    for v in noise:
+        believed.update(v)
+        flagged.update(v)
+    before = flagged.sigma
+    flagged.skip()
+    for _ in range(300):
+        believed.update(noise[-1])
+        flagged.update(noise[-1])
+    assert believed.sigma < 0.1 * before
+    assert flagged.sigma == before
+    n = flagged.n
+    for v in (0.02, -0.01, 0.015):
+        flagged.update(v)
+    assert flagged.n == n + 1  # the run restarted at the first new reading: one difference
+
+
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [({"sigma0": 0.0}, "sigma0"), ({"sigma0": 0.01, "window": 1}, "window")],

@@ -19,7 +19,10 @@ scaled by :math:`1/(\sqrt{6}\sqrt{2/\pi})`. Until ``window`` differences have be
 weight is :math:`1/n` (the plain mean of those so far: the starting value is forgotten at the
 first difference, and the estimate is usable after a fraction of the window). Only runs of
 consecutive valid readings count
-(:meth:`SensorNoiseEstimator.skip` breaks the run: a rejected sample is no reading).
+(:meth:`SensorNoiseEstimator.skip` breaks the run: a rejected sample is no reading), and after
+a rejected sample a reading repeated bitwise is no evidence until the reading changes: a
+frozen altimeter the filter has locked onto reads as a perfectly quiet sensor, and its repeats
+come right after the samples the filter rejected as stuck.
 
 Nothing here raises once constructed.
 """
@@ -66,6 +69,8 @@ class SensorNoiseEstimator:
         self._mean_abs = self.sigma0 * MEAN_ABS_PER_SIGMA
         self._y1 = math.nan
         self._y2 = math.nan
+        self._last = math.nan
+        self._suspect = False
         self.n = 0
 
     @property
@@ -75,6 +80,11 @@ class SensorNoiseEstimator:
 
     def update(self, y: float) -> float:
         r"""Take a valid reading :math:`y_k`; return :math:`\hat\sigma`."""
+        if self._suspect:  # after a rejected sample: a repeat is a frozen sensor's, perhaps
+            if y == self._last:
+                return self.sigma
+            self._suspect = False
+        self._last = y
         y1, y2 = self._y1, self._y2
         self._y2, self._y1 = y1, y
         if y1 == y1 and y2 == y2:  # two valid readings before this one (NaN fails)
@@ -90,5 +100,7 @@ class SensorNoiseEstimator:
         return self.sigma
 
     def skip(self) -> None:
-        """A sample with no valid reading: the run of consecutive readings restarts."""
+        """A sample with no valid reading: the run of consecutive readings restarts, and a
+        reading that repeats the last one is no evidence until one differs."""
         self._y1 = self._y2 = math.nan
+        self._suspect = True

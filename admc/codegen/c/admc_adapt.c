@@ -78,6 +78,8 @@ void admc_adapt_reset(admc_adapt *a) { /* PhysicalAdaptation.reset */
     /* SensorNoiseEstimator.reset, and the design at the declared noise */
     a->nz_mean = a->nz_sigma0 * a->nz_per_sigma;
     a->nz_y1 = a->nz_y2 = NAN;
+    a->nz_last = NAN;
+    a->nz_suspect = 0;
     a->nz_n = 0;
     a->design_sigma = a->nz_sigma0;
     a->requested_sigma = a->requested_rate = NAN;
@@ -187,8 +189,15 @@ int admc_adapt_trusted(const admc_adapt *a) {
 
 /* ------------------------------------------------------------ SensorNoiseEstimator */
 static double noise_update(admc_adapt *a, double y) {
-    double y1 = a->nz_y1, y2 = a->nz_y2, d, m, cap;
+    double y1, y2, d, m, cap;
     long w;
+    if (a->nz_suspect) { /* after a rejected sample: a repeat is a frozen sensor's, perhaps */
+        if (y == a->nz_last) return a->nz_mean / a->nz_per_sigma;
+        a->nz_suspect = 0;
+    }
+    a->nz_last = y;
+    y1 = a->nz_y1;
+    y2 = a->nz_y2;
     a->nz_y2 = y1;
     a->nz_y1 = y;
     if (y1 == y1 && y2 == y2) { /* two valid readings before this one (NaN fails) */
@@ -208,6 +217,7 @@ static void measure(admc_adapt *a, const admc_kalman *kf, int *request) {
     double sigma, level;
     if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) { /* skip() */
         a->nz_y1 = a->nz_y2 = NAN;
+        a->nz_suspect = 1;
         return;
     }
     sigma = noise_update(a, kf->last_y);

@@ -73,8 +73,9 @@ typedef struct {
     double quiet_sigma, quiet_rate, full_rate, ff_tau, dt;
     long nz_window;
     /* its state: the mean |d|, the two readings before, the differences seen; the design */
-    double nz_mean, nz_y1, nz_y2, design_sigma, requested_sigma, requested_rate;
+    double nz_mean, nz_y1, nz_y2, nz_last, design_sigma, requested_sigma, requested_rate;
     long nz_n, n_redesign;
+    int nz_suspect; /* after a rejected sample: a bitwise repeat is no evidence */
     int pending_kind; /* ADMC_KIND_MASS or ADMC_KIND_NOISE */
 } admc_adapt;
 
