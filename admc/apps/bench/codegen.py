@@ -43,18 +43,23 @@ class StepTiming:
     qp_share: float
 
 
-class _Timed:
-    """The cascade's outer DMC with each ``step`` call timed into ``times`` (ns)."""
+class TimedStep:
+    """A controller (a DMC, a cascade, a compiled ADMC) whose ``step`` calls are timed into
+    ``times`` (ns), the clock read just around the call; the rest passes through.
+    ``served``: the samples whose call ran :meth:`admc.sim.c_cascade.CADMC.service`."""
 
-    def __init__(self, dmc: Any, steps: int) -> None:
-        self._dmc = dmc
+    def __init__(self, controller: Any, steps: int) -> None:
+        self._ctl = controller
         self.times = np.zeros(steps, dtype=np.int64)
         self._k = 0
-        self.p = dmc.p
+        self.p = controller.p
+        self.served: list[int] = []
 
     def step(self, y: float, setpoint: Any) -> float:
         clock = time.perf_counter_ns
-        inner = self._dmc.step
+        ctl = self._ctl
+        inner = ctl.step
+        before = getattr(ctl, "n_services", 0)
         t0 = clock()
         u = inner(y, setpoint)
         t1 = clock()
@@ -62,10 +67,12 @@ class _Timed:
         if k < self.times.size:
             self.times[k] = t1 - t0
             self._k = k + 1
+            if getattr(ctl, "n_services", 0) != before:
+                self.served.append(k)
         return float(u)
 
     def __getattr__(self, name: str) -> Any:
-        return getattr(self._dmc, name)
+        return getattr(self._ctl, name)
 
 
 def step_timing(
@@ -80,7 +87,7 @@ def step_timing(
 
     casc = dmc_loop(dt=dt, engine=engine)
     dmc = casc.outer
-    timed = _Timed(dmc, steps)
+    timed = TimedStep(dmc, steps)
     casc.outer = timed
     simulate(Quadrotor(), casc, SCENARIOS[scenario].with_(t_end=steps * dt), dt=dt, seed=1)
     us = timed.times[: timed._k] * 1e-3

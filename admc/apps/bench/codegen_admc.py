@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .codegen import RATE_HEAD, SimulateRate, rate_row
+from .codegen import RATE_HEAD, SimulateRate, TimedStep, rate_row
 
 
 @dataclass(frozen=True)
@@ -42,37 +42,6 @@ class ADMCStepTiming:
     refreshes: int
     services: int
     service_max_us: float
-
-
-class _TimedStep:
-    """A controller whose ``step`` calls are timed into ``times`` (ns); the rest passes."""
-
-    def __init__(self, controller: Any, steps: int) -> None:
-        self._ctl = controller
-        self.times = np.zeros(steps, dtype=np.int64)
-        self._k = 0
-        self.p = controller.p
-        self.name = controller.name
-        self.served: list[int] = []  # the samples that called CADMC.service
-
-    def step(self, y: float, setpoint: Any) -> float:
-        clock = time.perf_counter_ns
-        ctl = self._ctl
-        inner = ctl.step
-        before = getattr(ctl, "n_services", 0)
-        t0 = clock()
-        u = inner(y, setpoint)
-        t1 = clock()
-        k = self._k
-        if k < self.times.size:
-            self.times[k] = t1 - t0
-            self._k = k + 1
-            if getattr(ctl, "n_services", 0) != before:
-                self.served.append(k)
-        return float(u)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._ctl, name)
 
 
 def admc_step_timing(
@@ -97,7 +66,7 @@ def admc_step_timing(
         ctl = compile_cascade(loop)
         if not isinstance(ctl, CADMC):
             raise RuntimeError("admc bench codegen: no C compiler for the C ADMC")
-    timed = _TimedStep(ctl, steps)
+    timed = TimedStep(ctl, steps)
     sc = SCENARIOS[scenario].with_(t_end=steps * dt, noise_std=sigma_y)
     simulate(Quadrotor(), timed, sc, dt=dt, seed=1)
     us = timed.times[: timed._k] * 1e-3
