@@ -224,16 +224,21 @@ def test_identical_readings_are_stuck(stuck_samples: int) -> None:
 # --------------------------------------------------------------------------- spikes, resync
 
 
-_BASES: dict[int, VerticalKalman] = {}
+_BASES: dict[int, tuple[VerticalKalman, float]] = {}
 
 
-def _spike_base(seed: int) -> VerticalKalman:
-    """A filter after 120 noisy samples, the thrust hover - 0.02 N applied last (cached)."""
+def _spike_base(seed: int) -> tuple[VerticalKalman, float]:
+    """A filter after 120 noisy samples, the thrust hover - 0.02 N applied last (cached), and
+    its last innovation, recomputed here from the written-out prediction."""
     if seed not in _BASES:
         base = VerticalKalman(P, DT, sigma_y=0.02)
-        noisy_run(base, 120, seed=seed)
+        noisy_run(base, 119, seed=seed)
+        x_prev, u_prev = base.x, P.hover_thrust + 0.01 * math.sin(0.3 * 118)
+        y = 1.0 + 0.02 * np.random.default_rng(seed + 1000).standard_normal()
+        base.update(y)
+        assert base.fault == "ok"
         base.record_applied(P.hover_thrust - 0.02)
-        _BASES[seed] = base
+        _BASES[seed] = (base, y - prediction(x_prev, u_prev)[0])
     return _BASES[seed]
 
 
@@ -244,15 +249,17 @@ def _spike_base(seed: int) -> VerticalKalman:
     seed=st.integers(0, 3),
 )
 @example(exponent=-1.0, sign=1.0, seed=0)  # inside the gate
-@example(exponent=math.log10(0.16), sign=-1.0, seed=1)  # between the gate and twice it: clipped
+@example(exponent=math.log10(0.16), sign=-1.0, seed=1)  # between the gate and twice it: a jump
 @example(exponent=6.0, sign=1.0, seed=2)  # SCENARIOS["spike"]'s size: a jump
 @example(exponent=150.0, sign=-1.0, seed=3)  # not a reading at all
 def test_a_single_spike_moves_the_estimate_by_at_most_k_threshold(exponent, sign, seed) -> None:
     """A spike of 0.1 m .. 1e300 m of either sign: the altitude estimate ends within
-    K_h·threshold of the model prediction (not at all for a jump beyond twice the gate, or a
-    reading of 1e100 or more); the rate and force move by at most K·threshold when the
-    innovation is clipped. The next clean reading is accepted again."""
-    est = copy.deepcopy(_spike_base(seed))
+    K_h·threshold of the model prediction (not at all for a jump — beyond twice the gate, or
+    the innovation moved by more than the gate since the last sample — or a reading of 1e100
+    or more); the rate and force move by at most K·threshold when the innovation is clipped.
+    The next clean reading is accepted again."""
+    base, nu_prev = _spike_base(seed)
+    est = copy.deepcopy(base)
     p = prediction(est.x, P.hover_thrust - 0.02)
     size = sign * 10.0**exponent
     y = 1.0 + size
@@ -260,7 +267,7 @@ def test_a_single_spike_moves_the_estimate_by_at_most_k_threshold(exponent, sign
     thr, K = est.threshold, est.K
     nu = y - p[0]
     assert abs(est.altitude - p[0]) <= abs(K[0]) * thr * (1 + 1e-12) + 1e-15
-    if not abs(y) < 1e100 or abs(nu) > 2 * thr:
+    if not abs(y) < 1e100 or abs(nu) > 2 * thr or (abs(nu) > thr and abs(nu - nu_prev) > thr):
         assert est.altitude == pytest.approx(p[0], rel=1e-15, abs=1e-15)
         assert est.fault in ("invalid", "outlier")
     elif abs(nu) > thr:
@@ -293,6 +300,8 @@ def test_resync_after_consecutive_outliers(resync_samples: int) -> None:
     assert out == y
     assert est.altitude == y
     p = prediction(x_prev, u_prev)
+    # the jump the cascade re-references to: the reading against the written-out prediction
+    assert est.resync_shift == pytest.approx(y - p[0], rel=1e-12)
     if resync_samples > 1:  # the run's rate/force restarted from the averages, then predicted
         np.testing.assert_allclose(est.x[1:], p[1:], rtol=1e-12, atol=1e-14)
     assert est.counts["resync"] == 1
@@ -300,6 +309,33 @@ def test_resync_after_consecutive_outliers(resync_samples: int) -> None:
     # the sensor is believed again: the next reading near 2 m is accepted
     est.update(2.0 + 0.001)
     assert est.fault == "ok"
+
+
+def test_a_gradual_crossing_is_followed_and_a_sudden_one_is_not() -> None:
+    """Noise free at hover, the readings leave the prediction at thr/4 per sample (a plant
+    change seen through the sensor): the first sample outside the gate is clipped, the state
+    moving by K·thr exactly. The same crossing in one sample, from inside the gate to between
+    one and two gates (a drift's end, a bias smaller than twice the gate), is flown on the
+    model: the estimate is the written-out prediction. Neither has a resync shift."""
+    for sudden in (False, True):
+        est = VerticalKalman(P, DT, sigma_y=0.02)
+        est.update(1.0)
+        thr, K = est.threshold, est.K
+        offset = 0.0
+        for k in range(200):
+            x_prev = est.x
+            p = prediction(x_prev, P.hover_thrust)
+            offset = (1.5 * thr if k >= 5 else 0.0) if sudden else offset + thr / 4.0
+            y = p[0] + offset
+            est.update(y)
+            est.record_applied(P.hover_thrust)
+            if abs(y - p[0]) > thr:
+                break
+            assert est.fault == "ok"
+        assert est.fault == "outlier"
+        assert est.resync_shift == 0.0
+        expected = p if sudden else p + K * thr
+        np.testing.assert_allclose(est.x, expected, rtol=1e-12, atol=1e-15)
 
 
 # --------------------------------------------------------------------------- with_mass

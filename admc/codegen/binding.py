@@ -137,6 +137,7 @@ def load(path: Path) -> ctypes.CDLL:
         "admc_dmc_record_output": (None, [v, d]),
         "admc_dmc_record_applied": (None, [v, d]),
         "admc_dmc_add_known_input": (None, [v, d]),
+        "admc_dmc_shift_origin": (None, [v, d]),
         "admc_dmc_set_alpha": (None, [v, d]),
         "admc_pid_configure": (None, [v, _D]),
         "admc_pid_reset": (None, [v]),
@@ -299,6 +300,9 @@ class CDMCStep:
 
     def add_known_input(self, delta: float) -> None:
         self.lib.admc_dmc_add_known_input(self.addr, delta)
+
+    def shift_origin(self, delta: float) -> None:
+        self.lib.admc_dmc_shift_origin(self.addr, delta)
 
     def set_alpha(self, alpha: float) -> None:
         self.lib.admc_dmc_set_alpha(self.addr, alpha)

@@ -228,6 +228,13 @@ class CDMC(DMC):
         else:
             cs.record_applied(float(u))
 
+    def shift_origin(self, delta: float) -> None:
+        cs = self._cs
+        if cs is None:
+            super().shift_origin(delta)
+        else:
+            cs.shift_origin(float(delta))
+
     def set_alpha(self, alpha: float) -> None:
         super().set_alpha(alpha)
         if self._cs is not None:

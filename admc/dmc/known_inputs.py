@@ -43,6 +43,7 @@ class KnownInputs:
     _hist: np.ndarray
     _hpos: int
     _aux: AuxiliaryOutput | None
+    _started: bool
 
     @property
     def disturbance(self) -> float:
@@ -88,6 +89,23 @@ class KnownInputs:
             np.multiply(aux.g, delta, out=ztmp)
             aux.z0 += ztmp
         self._hist[self._hpos] += delta
+
+    def shift_origin(self, delta: float) -> None:
+        r"""The output's origin moved by ``delta`` (a re-referenced sensor) in a loop whose
+        input is a command of the output itself (the cascade's altitude command): the free
+        response and the input move with it, :math:`y^0 \mathrel{+}= \delta`,
+        :math:`u(k-1) \mathrel{+}= \delta`, and nothing else (the move history, the plan, the
+        disturbance and the auxiliary output are kept). A loop with unit DC gain and no
+        dependence on the output's level is translation invariant, so ``step(y + δ, sp + δ)``
+        then gives the move ``step(y, sp)`` would have: a jump the estimator re-synchronised
+        to enters the loop as a set-point step of :math:`-\delta` would, not as an output
+        disturbance on top of the inner loop's own reaction. Call it before :meth:`step`;
+        non-finite values and a controller not started yet are ignored."""
+        delta = float(delta)
+        if not abs(delta) < MAX_MAGNITUDE or not delta or not self._started:
+            return
+        self._y0 += delta
+        self.u_prev += delta
 
     def record_applied(self, u: float) -> None:
         """Tell the controller the input the plant really applied at the last step.

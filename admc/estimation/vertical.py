@@ -29,10 +29,16 @@ under a constant force, so the loop is offset-free on :math:`\hat h`).
   the estimate by at most :math:`K\nu_{max}`.
 
 An invalid or stuck measurement leaves the prediction as the estimate (the cascade "flies on its
-model"). After ``resync_samples`` consecutive outliers (the vehicle really is elsewhere, or a
-bias stepped in) the filter believes the sensor again: the altitude state is reset to :math:`y`
-and the rate and force kept. :attr:`fault` names the last sample's check; counts are kept.
-Nothing here raises once constructed.
+model"). A run of outliers starts either with a *jump* — :math:`|\nu| > 2\nu_{max}`, or the
+innovation moved by more than the whole gate in one sample, :math:`|\nu(k) - \nu(k-1)| >
+\nu_{max}` (a bias step, a drift's end: no force moves the vehicle a gate's width in one
+sample) — and the prediction is the estimate, or with a gradual crossing (the plant changed),
+and the clipped innovation keeps following it. After ``resync_samples`` consecutive outliers
+(the vehicle really is elsewhere, or a bias stepped in) the filter believes the sensor again:
+the altitude state is reset to :math:`y` and the rate and force kept; :attr:`resync_shift`
+is that sample's jump :math:`y - \hat h^-`, which the cascade uses to re-reference the loop
+(:meth:`admc.sim.cascade.Cascade.step`). :attr:`fault` names the last sample's check; counts
+are kept. Nothing here raises once constructed.
 """
 
 from __future__ import annotations
@@ -198,7 +204,8 @@ class VerticalKalman:
         new._u_prev = self._u_prev
         new._last_y, new._repeats, new._outliers = self._last_y, self._repeats, self._outliers
         new.fault, new.fast, new.innovation = self.fault, self.fast, self.innovation
-        new._jump, new._v_avg = self._jump, self._v_avg
+        new._jump, new._nu_prev, new._v_avg = self._jump, self._nu_prev, self._v_avg
+        new.resync_shift = self.resync_shift
         new._f_avg = self._f_avg + (params.mass - self.params.mass) * self.params.gravity
         new.counts = dict(self.counts)
         return new
@@ -220,7 +227,9 @@ class VerticalKalman:
         self.counts = dict.fromkeys(FAULTS, 0)
         self.fast = False
         self.innovation = 0.0
+        self.resync_shift = 0.0
         self._jump = False
+        self._nu_prev = math.nan  # the last sample's raw innovation (NaN: none to compare)
         self._v_avg = 0.0
         self._f_avg = 0.0
 
@@ -258,6 +267,8 @@ class VerticalKalman:
     def update(self, y: float) -> float:
         r"""Take :math:`y(k)`; return :math:`\hat h(k)`."""
         y = float(y)
+        self.resync_shift = 0.0
+        nu_prev, self._nu_prev = self._nu_prev, math.nan
         if not self._started:
             if abs(y) < MAX_MAGNITUDE:
                 self._x = [y, 0.0, 0.0]
@@ -289,11 +300,13 @@ class VerticalKalman:
         fault = "ok"
         if abs(nu) > threshold:
             if self._outliers == 0:  # a run of outliers starts: a jump, or a drift across?
-                self._jump = abs(nu) > 2.0 * threshold
+                # (NaN after a rejected sample or at the start: the comparison is False)
+                self._jump = abs(nu) > 2.0 * threshold or abs(nu - nu_prev) > threshold
             self._outliers += 1
             if self._outliers >= self.resync_samples:  # the sensor believed again
                 self._x = [y, p1, p2]
                 self._outliers = 0
+                self.resync_shift = nu
                 self._mark("resync")
                 return y
             if self._jump:  # the reading jumped: a sensor fault, fly on the model
@@ -301,10 +314,12 @@ class VerticalKalman:
             # the innovation grew across the gate: the plant changed; Huber's clipped
             # innovation keeps following it at the gate's rate, and a lone spike that
             # crossed the gate gradually still moves the estimate by at most K·threshold
+            self._nu_prev = nu
             nu = threshold if nu > 0 else -threshold
             fault = "outlier"
         else:
             self._outliers = 0
+            self._nu_prev = nu
         k0, k1, k2 = self._gains[fast]
         x0, x1, x2 = p0 + k0 * nu, p1 + k1 * nu, p2 + k2 * nu
         self._x = [x0, x1, x2]

@@ -220,6 +220,16 @@ class PID:
         if 0.0 < scale < MAX_MAGNITUDE:
             self.gain_scale = scale
 
+    def shift_origin(self, delta: float) -> None:
+        r"""The measurement's origin moved by ``delta`` (a re-referenced sensor, with the
+        set-point moved by the same amount by whoever gives it): the filtered derivative, on the
+        measurement, must not see the jump, so the previous measurement moves with it. With
+        :math:`\beta = 1` the PID is then translation invariant: ``step(y + δ, r + δ)`` gives
+        what ``step(y, r)`` would have. Non-finite values are ignored."""
+        delta = float(delta)
+        if abs(delta) < MAX_MAGNITUDE and self._y_prev is not None:
+            self._y_prev += delta
+
     def set_feed_forward(self, u0: float) -> None:
         r"""Set the feed-forward :math:`u_0` of the PID sum (default the gains' ``u_offset``,
         the nominal hover thrust); an estimated force or hover thrust enters here, so the clamp

@@ -9,7 +9,15 @@ One sample of :meth:`Cascade.step` (docs/architecture.md draws it):
 2. the adaptation, if any, updates its estimates and sets the PID's feed-forward and gains
    (:class:`admc.adaptive.physical.PhysicalAdaptation`);
 3. the outer controller computes the altitude command from :math:`\hat h` (eq. 19's
-   correction :math:`\hat h(k) - f(k|k)`) — or from :math:`y` without an estimator;
+   correction :math:`\hat h(k) - f(k|k)`) — or from :math:`y` without an estimator; on the
+   sample the filter re-synchronises to a jump :math:`\delta` (a bias step, a drift's end:
+   :attr:`~admc.estimation.vertical.VerticalKalman.resync_shift`) the loop is first
+   re-referenced to it — the outer controller's free response and command and the PID's last
+   measurement move by :math:`\delta` (``shift_origin``) — so the jump enters as a set-point
+   step of :math:`-\delta` would, through the outer controller's designed response, rather
+   than as an output disturbance the outer controller corrects on top of the PID's own
+   reaction (which overshot: docs/adaptive.md, "Sensor faults"); the PID alone keeps its
+   reaction;
 4. the PID computes the thrust from the command and :math:`\hat h` (``filter_pid``) or
    :math:`y` — :math:`\hat h` whenever the filter rejected the sample (:attr:`faulty`), so a
    spike or a frozen reading never reaches it.
@@ -124,6 +132,12 @@ class Cascade:
         y_pid = h if self.filter_pid or faulty else y
         if self.outer is None:
             return self.inner.step(y_pid, setpoint)
+        shift = getattr(est, "resync_shift", 0.0)
+        if shift:  # the filter re-synchronised to a jump: re-reference the loop to it
+            shift_origin = getattr(self.outer, "shift_origin", None)
+            if shift_origin is not None:
+                shift_origin(shift)
+                self.inner.shift_origin(shift)
         command = self.outer.step(h, setpoint)
         self.last_command = command
         return self.inner.step(y_pid, command)

@@ -62,6 +62,10 @@ double admc_pid_step(admc_pid *pid, double y, double r) { /* PID.step */
     return u;
 }
 
+void admc_pid_shift_origin(admc_pid *pid, double delta) { /* PID.shift_origin */
+    if (fabs(delta) < ADMC_MAX_MAGNITUDE && pid->has_y_prev) pid->y_prev += delta;
+}
+
 void admc_pid_record_applied(admc_pid *pid, double u) { /* PID.record_applied */
     if (!isfinite(u)) return;
     if (pid->anti_windup && pid->integrate) pid->integral += pid->k_t * (u - pid->last_output);
@@ -107,6 +111,8 @@ void admc_kalman_reset(admc_kalman *kf, int has_y, double y) { /* VerticalKalman
     kf->fast = 0;
     kf->innovation = 0.0;
     kf->jump = 0;
+    kf->nu_prev = NAN;
+    kf->resync_shift = 0.0;
     kf->v_avg = 0.0;
     kf->f_avg = 0.0;
 }
@@ -133,9 +139,11 @@ static double predict(admc_kalman *kf, double p0, double p1, double p2, int faul
 }
 
 double admc_kalman_update(admc_kalman *kf, double y) { /* VerticalKalman.update */
-    double x0, x1, x2, du, p0, p1, p2, nu, threshold;
+    double x0, x1, x2, du, p0, p1, p2, nu, threshold, nu_prev = kf->nu_prev;
     const double *A = kf->A, *B = kf->B, *k;
     int fast, fault;
+    kf->resync_shift = 0.0;
+    kf->nu_prev = NAN;
     if (!kf->started) {
         if (fabs(y) < ADMC_MAX_MAGNITUDE) {
             kf->x[0] = y;
@@ -170,21 +178,26 @@ double admc_kalman_update(admc_kalman *kf, double y) { /* VerticalKalman.update 
     kf->innovation = nu / kf->scale[fast];
     fault = ADMC_KF_OK;
     if (fabs(nu) > threshold) {
-        if (kf->outliers == 0) kf->jump = fabs(nu) > 2.0 * threshold;
+        /* a jump: twice the gate, or the whole gate in one sample (NaN: False) */
+        if (kf->outliers == 0)
+            kf->jump = fabs(nu) > 2.0 * threshold || fabs(nu - nu_prev) > threshold;
         kf->outliers++;
         if (kf->outliers >= kf->resync_samples) {
             kf->x[0] = y;
             kf->x[1] = p1;
             kf->x[2] = p2;
             kf->outliers = 0;
+            kf->resync_shift = nu;
             mark(kf, ADMC_KF_RESYNC);
             return y;
         }
         if (kf->jump) return predict(kf, p0, p1, p2, ADMC_KF_OUTLIER);
+        kf->nu_prev = nu;
         nu = nu > 0 ? threshold : -threshold;
         fault = ADMC_KF_OUTLIER;
     } else {
         kf->outliers = 0;
+        kf->nu_prev = nu;
     }
     k = kf->K[fast];
     x0 = p0 + k[0] * nu;
@@ -267,6 +280,10 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
     /* the PID on the raw sensor never sees a rejected sample: the filter's prediction then */
     y_pid = (c->filter_pid || rejected) ? h : y;
     if (!c->has_outer) return admc_pid_step(&c->pid, y_pid, setpoint[0]);
+    if (c->kf.resync_shift != 0.0) { /* Cascade.step: the loop re-referenced to the jump */
+        admc_dmc_shift_origin(&c->dmc, c->kf.resync_shift);
+        admc_pid_shift_origin(&c->pid, c->kf.resync_shift);
+    }
     command = admc_dmc_step(&c->dmc, h, setpoint, n_setpoint);
     c->last_command = command;
     return admc_pid_step(&c->pid, y_pid, command);

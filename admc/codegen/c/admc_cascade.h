@@ -31,7 +31,7 @@ typedef struct {
     double smooth, hover, stuck_tolerance;
     int stuck_samples, resync_samples;
     /* state */
-    double x[3], u_prev, last_y, innovation, v_avg, f_avg;
+    double x[3], u_prev, last_y, innovation, v_avg, f_avg, nu_prev, resync_shift;
     int started, repeats, outliers, fault, fast, jump;
     long counts[5];
 } admc_kalman;
@@ -63,6 +63,7 @@ void admc_pid_configure(admc_pid *pid, const double *g);
 void admc_pid_reset(admc_pid *pid);
 double admc_pid_step(admc_pid *pid, double y, double r);
 void admc_pid_record_applied(admc_pid *pid, double u);
+void admc_pid_shift_origin(admc_pid *pid, double delta);
 /* k = [A (9), B (3), K (3), K_fast (3), threshold, threshold_fast, scale, scale_fast, smooth,
  * hover, stuck_tolerance, stuck_samples, resync_samples] */
 void admc_kalman_configure(admc_kalman *kf, const double *k);

@@ -506,6 +506,13 @@ void admc_dmc_add_known_input(admc_dmc *s, double delta) { /* KnownInputs.add_kn
     s->hist[s->hpos] += delta;
 }
 
+void admc_dmc_shift_origin(admc_dmc *s, double delta) { /* KnownInputs.shift_origin */
+    int i;
+    if (!(fabs(delta) < ADMC_MAX_MAGNITUDE) || delta == 0.0 || !s->started) return;
+    for (i = 0; i < ADMC_M; i++) s->y0[i] += delta;
+    s->u_prev += delta;
+}
+
 void admc_dmc_record_applied(admc_dmc *s, double u) { /* KnownInputs.record_applied */
     int i;
     double corr;

@@ -100,6 +100,8 @@ void admc_dmc_feed_forward(admc_dmc *s, double d);
 void admc_dmc_record_output(admc_dmc *s, double z);
 void admc_dmc_record_applied(admc_dmc *s, double u);
 void admc_dmc_add_known_input(admc_dmc *s, double delta);
+/* The output's origin moved by delta (a re-referenced sensor): y0 and u_prev move with it. */
+void admc_dmc_shift_origin(admc_dmc *s, double delta);
 void admc_dmc_set_alpha(admc_dmc *s, double alpha);
 
 #endif
