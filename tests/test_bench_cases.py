@@ -62,3 +62,30 @@ def test_the_plan_pairs_every_controller_on_every_run() -> None:
     # noise-free deterministic cases once, noisy ones once per seed
     assert {k for k in by_point if k[1] == 0.0} == {("hover", 0.0, 0), ("disturbance", 0.0, 0)}
     assert sum(1 for k in by_point if k[1] == 0.02) == 2 * 3
+
+
+@pytest.mark.parametrize(
+    ("case", "noise", "controller"),
+    [
+        ("bias_step", 0.01, "ADMC"),
+        ("drift", 0.02, "DMC+filter"),
+        ("payload80", 0.02, "oracle"),
+        ("payload80", 0.0, "ADMC"),  # two switches
+        ("drift", 0.0, "ADMC"),  # switches and faults
+    ],
+)
+def test_a_row_flown_in_c_is_the_python_row(case: str, noise: float, controller: str) -> None:
+    """``engine="c"`` (``admc bench cases --engine c``): a controller with a C path gives the
+    Python engine's row to rounding, its switches and faults counted on the trace as the
+    controller counts them; the oracle, which has none, is flown in Python."""
+    from admc.apps.bench.cases import NUMERIC_FIELDS, run_one
+    from admc.codegen.build import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler on this machine: the C engine cannot be built")
+    a, b = run_one(case, noise, 0, controller), run_one(case, noise, 0, controller, engine="c")
+    assert a["status"] == b["status"] == "ok"
+    for field in NUMERIC_FIELDS:
+        if field in a and field not in ("seed", "noise"):
+            assert b[field] == pytest.approx(a[field], rel=1e-9, abs=1e-12), field
+    assert (a["switches"] > 0) == ((case, noise) in (("payload80", 0.0), ("drift", 0.0)))

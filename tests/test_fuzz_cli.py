@@ -343,6 +343,7 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("bench cases", "--seeds"): ints_outside(1, c.MAX_SEEDS),
         ("bench cases", "--workers"): ints_outside(1, c.MAX_WORKERS),
         ("bench cases", "--csv"): paths,
+        ("bench cases", "--engine"): NAME.filter(lambda t: t not in ("python", "c")),
         ("bench plant", "--no-check"): st.just(""),  # a flag of bench solve only
         ("bench plant", "--scaling"): st.just(""),  # a flag of bench peers only
         ("soak", "--loop"): NAME.filter(lambda t: t not in ("adaptive", "closed", "both")),

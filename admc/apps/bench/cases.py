@@ -195,8 +195,13 @@ def run_metrics(trace: Any, scenario: Any, sigma: float) -> dict[str, float]:
     }
 
 
-def run_one(case: str, noise: float, seed: int, controller: str) -> dict[str, Any]:
-    """One row (plain data; never raises: a failure is its ``status``)."""
+def run_one(
+    case: str, noise: float, seed: int, controller: str, engine: str = "python"
+) -> dict[str, Any]:
+    """One row (plain data; never raises: a failure is its ``status``). ``engine="c"`` flies
+    a controller with a C path in C (:func:`admc.simulate`'s ``engine``: the same trace to
+    rounding) and the others (the oracle, the paper's scheme) in Python."""
+    from ...codegen.exceptions import ExportError
     from ...models.quadrotor import Quadrotor
     from ...sim.scenarios import SCENARIOS
     from ...sim.simulate import simulate
@@ -212,16 +217,41 @@ def run_one(case: str, noise: float, seed: int, controller: str) -> dict[str, An
     try:
         scenario = SCENARIOS[case].with_(noise_std=noise)
         ctl = make_controller(controller, noise, scenario, seed)
-        trace = simulate(Quadrotor(), ctl, scenario, seed=seed)
+        flown_in_c = engine == "c"
+        try:
+            trace = simulate(Quadrotor(), ctl, scenario, seed=seed, engine=engine)  # type: ignore[arg-type]
+        except ExportError:  # no C path for this controller: the Python engine
+            trace = simulate(Quadrotor(), ctl, scenario, seed=seed)
+            flown_in_c = False
         row.update(run_metrics(trace, scenario, noise))
-        switches = getattr(ctl, "switch_times", [])
-        row["switches"] = len(switches)
-        row["faults"] = getattr(ctl, "n_faults", 0)
+        if flown_in_c:  # the object passed was not stepped: the counts are the trace's
+            row.update(_trace_counts(trace))
+        else:
+            row["switches"] = len(getattr(ctl, "switch_times", []))
+            row["faults"] = getattr(ctl, "n_faults", 0)
         if not math.isfinite(row["iae"]) or row["peak"] > 1e3:
             row["status"] = "diverged"
     except Exception as err:  # a run's failure is its row
         row["status"] = f"error: {type(err).__name__}: {err}"[:200]
     return row
+
+
+def _trace_counts(trace: Any) -> dict[str, int]:
+    """``switches`` (the ``mode`` column's changes) and ``faults`` (samples whose
+    ``sensor_fault`` rejected the reading) of a trace: what ``switch_times`` and ``n_faults``
+    count on the controller (tests/test_bench_cases.py checks they agree)."""
+    from ...estimation.vertical import FAULTS
+
+    out = {"switches": 0, "faults": 0}
+    mode = trace.extra.get("mode")
+    if mode is not None:
+        m = np.asarray(mode).astype(str)
+        out["switches"] = int(np.count_nonzero(m[1:] != m[:-1]))
+    fault = trace.extra.get("sensor_fault")
+    if fault is not None:
+        f = np.asarray(fault).astype(str)
+        out["faults"] = int(np.count_nonzero(~np.isin(f, [FAULTS[0], "resync"])))
+    return out
 
 
 def plan(seeds: int, cases: Iterable[str] | None = None) -> list[tuple[str, float, int, str]]:
@@ -249,8 +279,11 @@ def run(
     workers: int | None = None,
     cases: Iterable[str] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    engine: str = "python",
 ) -> list[dict[str, Any]]:
-    """Run the benchmark into ``out_csv`` (appended row by row, resumed); returns all rows."""
+    """Run the benchmark into ``out_csv`` (appended row by row, resumed); returns all rows.
+    ``engine``: :func:`run_one`'s (a row does not say which engine flew it: they agree to
+    rounding, tests/test_codegen_admc.py)."""
     path = Path(out_csv)
     done: dict[str, dict[str, Any]] = {}
     if path.exists():
@@ -266,7 +299,7 @@ def run(
             writer.writeheader()
         n_workers = workers or max(1, (os.cpu_count() or 1))
         with ProcessPoolExecutor(n_workers) as pool:
-            futures = [pool.submit(run_one, *p) for p in todo]
+            futures = [pool.submit(run_one, *p, engine) for p in todo]
             for i, fut in enumerate(as_completed(futures), 1):
                 row = fut.result()
                 writer.writerow({k: row.get(k, "") for k in FIELDS})

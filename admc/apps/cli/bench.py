@@ -35,7 +35,7 @@ _OPTIONS = {
     "peers": {"contender", "steps", "horizons", "scaling", "plot"},
     "simulate": {"solver", "repeats", "t_end", "calls"},
     "plant": {"calls"},
-    "cases": {"seeds", "csv", "workers"},
+    "cases": {"seeds", "csv", "workers", "engine"},
     "margins": {"calls"},
     "codegen": {"steps", "repeats"},
 }
@@ -55,6 +55,7 @@ _UNSET: dict[str, Any] = {
     "seeds": None,
     "csv": None,
     "workers": None,
+    "engine": None,
 }
 
 
@@ -95,7 +96,13 @@ def _bench_cases(args: argparse.Namespace) -> int:
     seeds = args.seeds or 16
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
     with _output_errors("--csv", out, "failed on"):
-        rows = cases.run(out, seeds=seeds, workers=args.workers, progress=_Progress("runs", 50))
+        rows = cases.run(
+            out,
+            seeds=seeds,
+            workers=args.workers,
+            progress=_Progress("runs", 50),
+            engine=args.engine or "python",
+        )
     print(cases.to_markdown(cases.summary(rows)))
     return 0
 
@@ -322,4 +329,10 @@ def add_parser(sub: Any) -> None:
         "--workers",
         type=_int_in(1, MAX_WORKERS),
         help=f"cases: processes, 1 to {MAX_WORKERS} (default: cores)",
+    )
+    bench.add_argument(
+        "--engine",
+        choices=["python", "c"],
+        help="cases: c flies every controller with a C path in C (the same rows to rounding; "
+        "the oracle and the paper's scheme stay Python; default python)",
     )
