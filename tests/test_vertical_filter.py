@@ -302,7 +302,7 @@ def test_resync_after_consecutive_outliers(resync_samples: int) -> None:
     p = prediction(x_prev, u_prev)
     # the jump the cascade re-references to: the reading against the written-out prediction
     assert est.resync_shift == pytest.approx(y - p[0], rel=1e-12)
-    if resync_samples > 1:  # the run's rate/force restarted from the averages, then predicted
+    if resync_samples > 1:  # a jump's run keeps predicting the rate and force
         np.testing.assert_allclose(est.x[1:], p[1:], rtol=1e-12, atol=1e-14)
     assert est.counts["resync"] == 1
     assert not est.faulty
@@ -336,6 +336,27 @@ def test_a_gradual_crossing_is_followed_and_a_sudden_one_is_not() -> None:
         assert est.resync_shift == 0.0
         expected = p if sudden else p + K * thr
         np.testing.assert_allclose(est.x, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_a_jump_keeps_the_momentum_and_a_dropout_restarts_from_the_averages() -> None:
+    """While moving (a noisy climb at 0.5 m/s): a jump's outlier is the written-out
+    prediction of the whole state, rate and force included (a run of at most resync_samples
+    samples: the momentum is kept); a NaN reading keeps the altitude prediction but restarts
+    the rate from its 1 s average (a fault that can last seconds), here well below 0.5 m/s."""
+    est = VerticalKalman(P, DT, sigma_y=0.01)
+    rng = np.random.default_rng(3)
+    for k in range(30):  # the average of the rate still far below the rate
+        est.update(1.0 + 0.5 * k * DT + 0.01 * rng.standard_normal())
+        est.record_applied(P.hover_thrust)
+    x_prev = est.x
+    jumped = copy.deepcopy(est)
+    jumped.update(x_prev[0] + 5.0)
+    assert jumped.fault == "outlier"
+    np.testing.assert_allclose(jumped.x, prediction(x_prev, P.hover_thrust), rtol=1e-12)
+    est.update(math.nan)
+    assert est.fault == "invalid"
+    assert est.altitude == pytest.approx(prediction(x_prev, P.hover_thrust)[0], rel=1e-12)
+    assert abs(est.rate) < 0.5 * abs(x_prev[1])
 
 
 # --------------------------------------------------------------------------- with_mass

@@ -331,10 +331,14 @@ class VerticalKalman:
         return x0
 
     def _predict(self, p0: float, p1: float, p2: float, fault: str) -> float:
-        """No correction: the prediction is the estimate. On entering a fault the rate and
-        the force restart from their slow averages, so dead reckoning does not integrate the
-        last sample's noise (a 0.1 N force error is 2 m after 5 s)."""
-        if not self.faulty:
+        """No correction: the prediction is the estimate. On entering an invalid or stuck
+        fault (which can last seconds) the rate and the force restart from their slow
+        averages, so dead reckoning does not integrate the last sample's noise (a 0.1 N force
+        error is 2 m after 5 s). A jump's run of outliers lasts at most ``resync_samples``
+        samples and keeps them: over 0.2 s the vehicle's momentum matters more than their
+        noise (a drift's end at 1 cm, the worst of 16 seeds: 4.0 cm beyond the PID alone's
+        peak with the averages, 1.9 cm with the estimates; docs/adaptive.md item 2)."""
+        if fault != "outlier" and self.fault not in ("invalid", "stuck"):
             p1, p2 = self._v_avg, self._f_avg
         self._x = [p0, p1, p2]
         self._mark(fault)

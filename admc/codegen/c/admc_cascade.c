@@ -127,7 +127,8 @@ static void mark(admc_kalman *kf, int fault) {
 }
 
 static double predict(admc_kalman *kf, double p0, double p1, double p2, int fault) {
-    if (!faulty(kf)) {
+    /* VerticalKalman._predict: entering an invalid or stuck fault, the slow averages */
+    if (fault != ADMC_KF_OUTLIER && kf->fault != ADMC_KF_INVALID && kf->fault != ADMC_KF_STUCK) {
         p1 = kf->v_avg;
         p2 = kf->f_avg;
     }
