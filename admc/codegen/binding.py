@@ -342,7 +342,9 @@ class CCascadeStep:
         The parts' data; ``dmc`` and ``kalman`` may be ``None`` (no outer controller, the raw
         sensor).
     filter_pid
-        The PID acts on the estimate (as :class:`admc.sim.cascade.Cascade`).
+        ``admc_cascade_configure``'s flags: 1 if the PID acts on the estimate, | 2 if the
+        outer controller is conditioned on the PID's saturation (as
+        :class:`admc.sim.cascade.Cascade`'s ``filter_pid`` and ``condition``).
     adapt
         The default ADMC's adaptation (needs ``kalman``), or ``None``.
     """
@@ -353,7 +355,7 @@ class CCascadeStep:
         dmc: DMCData | None,
         pid: PIDData,
         kalman: KalmanData | None,
-        filter_pid: bool,
+        filter_pid: int,
         adapt: AdaptData | None = None,
     ) -> None:
         lib = load(path)

@@ -48,7 +48,7 @@ def c_array(name: str, values: Iterable[float] | np.ndarray | None, length: int)
 
 
 def data_source(
-    dmc: DMCData | None, pid: PIDData, kalman: KalmanData | None, filter_pid: bool
+    dmc: DMCData | None, pid: PIDData, kalman: KalmanData | None, filter_pid: int
 ) -> str:
     """The text of ``admc_data.c``."""
     out = [
@@ -195,7 +195,7 @@ def write_library(
     dmc: DMCData | None,
     pid: PIDData,
     kalman: KalmanData | None,
-    filter_pid: bool,
+    filter_pid: int,
     dt: float,
     sizes: Sizes,
     plant: tuple[str, str, dict[str, float]] | None = None,

@@ -136,14 +136,14 @@ def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
 
 def cascade_parts(
     controller: Any, *, adaptation: bool = False
-) -> tuple[DMCData | None, PIDData, KalmanData | None, bool, str]:
+) -> tuple[DMCData | None, PIDData, KalmanData | None, int, str]:
     """The C data of a cascade's parts, or :class:`ExportError` naming the one with no C path.
 
     ``adaptation``: the caller compiles the cascade's adaptation itself (:func:`compile_cascade`
     with :func:`adapt_data`); otherwise (an exported library, which has no Python to prepare
     a refreshed filter) a cascade with one is refused."""
     if isinstance(controller, PID):
-        return None, pid_data(controller), None, True, "PID"
+        return None, pid_data(controller), None, 1, "PID"
     if not isinstance(controller, Cascade):
         raise ExportError(
             f"controller: {type(controller).__name__} has no C path (a Cascade of DMC, PID "
@@ -165,7 +165,9 @@ def cascade_parts(
         raise ExportError(f"inner: {type(controller.inner).__name__} has no C path (a PID has)")
     dmc = None if outer is None else dmc_data(outer)
     kalman = None if est is None else kalman_data(est)
-    return dmc, pid_data(controller.inner), kalman, controller.filter_pid, controller.name
+    # admc_cascade_configure's flags: filter_pid | condition << 1
+    flags = int(controller.filter_pid) | int(getattr(controller, "condition", False)) << 1
+    return dmc, pid_data(controller.inner), kalman, flags, controller.name
 
 
 def _sizes(dmc: DMCData | None) -> Sizes:

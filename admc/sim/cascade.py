@@ -32,7 +32,18 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol
 
+from .._validate import MAX_MAGNITUDE
 from ..models.pid import PID
+
+#: Samples in a row (0.2 s at 25 ms) the thrust must stay clamped on one side before the
+#: outer controller is conditioned on it (:class:`Cascade`'s ``condition``): a clamp the
+#: noise causes lasts a sample or two; one that winds the command up lasts seconds. Measured
+#: over 1, 3, 4, 6, 8 and 10 (docs/adaptive.md, "Conditioning").
+CONDITION_SAMPLES = 8
+#: How far (N) the applied thrust must be from the PID's unclamped output to count as clamped:
+#: far below any actuator's resolution, far above rounding (a thrust passed back through
+#: another engine differs from this one's by ~1e-15 N).
+CLAMP_TOL = 1e-6
 
 
 class Controller(Protocol):
@@ -58,6 +69,16 @@ class Cascade:
     adaptation
         The estimator-based adaptation (``swap(estimator)``, ``update(estimator, pid)``), or
         ``None``.
+    condition
+        With an outer controller and the PID on the estimate (``filter_pid``): once the
+        applied thrust has not been what the PID asked for (its clamp, an actuator override)
+        for :data:`CONDITION_SAMPLES` samples in a row on the same side, tell the outer
+        controller the *effective* command, the one at which the PID's unclamped output is
+        the applied thrust (:meth:`record_applied`; Hanus' conditioning technique), so the
+        command cannot wind up while the thrust is on a limit. On by default; never on the
+        raw sensor, whose noise clamps the PID for a sample or two at a time (the effective
+        command would carry that noise into the outer controller: docs/adaptive.md,
+        "Conditioning").
     filter_pid
         With an estimator: the PID acts on :math:`\\hat h` (default) rather than on :math:`y`.
     """
@@ -71,6 +92,7 @@ class Cascade:
         estimator: Any = None,
         adaptation: Any = None,
         filter_pid: bool = True,
+        condition: bool = True,
     ) -> None:
         self.outer = outer
         self.inner = inner
@@ -78,6 +100,8 @@ class Cascade:
         self.estimator = estimator
         self.adaptation = adaptation
         self.filter_pid = filter_pid
+        self.condition = bool(condition)
+        self._clamped = 0  # samples in a row with the thrust clamped, signed by the side
         self.last_command = math.nan
         self.n_faults = 0
 
@@ -143,14 +167,42 @@ class Cascade:
         return self.inner.step(y_pid, command)
 
     def record_applied(self, thrust: float) -> None:
-        """Pass the applied thrust to the PID's anti-windup, the estimator and the outer
-        controller's thrust prediction (if it constrains the thrust)."""
+        r"""Pass the applied thrust to the PID's anti-windup, the estimator and the outer
+        controller's thrust prediction (if it constrains the thrust); then, with
+        ``condition``, the effective command to the outer controller: the PID's unclamped
+        output is :math:`v = u_0 + s k_p(\beta r - \hat h) + I + D`, so the command at which it
+        would have been the applied thrust :math:`u` is
+
+        .. math:: r_{eff} = r - \frac{v - u}{s\,k_p\,\beta},
+
+        and ``outer.record_applied(r_eff)`` puts the moves the loop really got into the outer
+        controller's free response (a PID sample held on bad input, :math:`\beta = 0` or a
+        non-finite value: nothing is told)."""
         self.inner.record_applied(thrust)
         if self.estimator is not None:
             self.estimator.record_applied(thrust)
         record = getattr(self.outer, "record_output", None)
         if record is not None:
             record(thrust)
+        if self.condition and self.filter_pid and self.estimator is not None:
+            self._condition(float(thrust))
+
+    def _condition(self, thrust: float) -> None:
+        """The effective command to the outer controller (:meth:`record_applied`), once the
+        thrust has been clamped on one side for :data:`CONDITION_SAMPLES` samples."""
+        pid = self.inner
+        record = getattr(self.outer, "record_applied", None)
+        gap = pid.last_unsaturated - thrust
+        if record is None or pid.last_held or not abs(gap) < MAX_MAGNITUDE:
+            self._clamped = 0
+            return
+        side = (gap > CLAMP_TOL) - (gap < -CLAMP_TOL)  # a rounding residue is not a clamp
+        run = self._clamped
+        run = run + side if run * side > 0 else side
+        self._clamped = run
+        k = pid.gain_scale * pid.gains.kp * pid.gains.setpoint_weight
+        if abs(run) >= CONDITION_SAMPLES and k > 0.0 and math.isfinite(self.last_command):
+            record(self.last_command - gap / k)
 
     def trace_fields(self) -> dict[str, Any]:
         """Per-sample values of the outer controller and the estimator for :class:`admc.Trace`."""

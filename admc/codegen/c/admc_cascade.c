@@ -221,10 +221,13 @@ void admc_kalman_record_applied(admc_kalman *kf, double u) {
 }
 
 /* ------------------------------------------------------------------ cascade (sim/cascade.py) */
-void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, int filter_pid) {
+/* flags: filter_pid | condition << 1 (Cascade's filter_pid and condition) */
+void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, int flags) {
     c->has_outer = has_outer;
     c->has_estimator = has_estimator;
-    c->filter_pid = filter_pid;
+    c->filter_pid = flags & 1;
+    c->condition = (flags >> 1) & 1;
+    c->clamped = 0;
     c->n_faults = 0;
     c->last_command = NAN;
     c->request = 0;
@@ -291,9 +294,28 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
 }
 
 void admc_cascade_record_applied(admc_cascade *c, double thrust) {
+    const admc_pid *p = &c->pid;
+    double gap, k;
+    int side, run;
     admc_pid_record_applied(&c->pid, thrust);
     if (c->has_estimator) admc_kalman_record_applied(&c->kf, thrust);
     if (c->has_outer) admc_dmc_record_output(&c->dmc, thrust);
+    /* Cascade._condition: once clamped on one side for ADMC_CONDITION_SAMPLES samples, the
+     * effective command r - (v - u) / (s kp beta) to the DMC */
+    if (!(c->condition && c->filter_pid && c->has_estimator)) return;
+    gap = p->last_unsaturated - thrust;
+    if (!c->has_outer || p->last_held || !(fabs(gap) < ADMC_MAX_MAGNITUDE)) {
+        c->clamped = 0;
+        return;
+    }
+    side = (gap > ADMC_CLAMP_TOL) - (gap < -ADMC_CLAMP_TOL);
+    run = c->clamped;
+    run = run * side > 0 ? run + side : side;
+    c->clamped = run;
+    k = p->gain_scale * p->kp * p->beta;
+    if ((run >= ADMC_CONDITION_SAMPLES || run <= -ADMC_CONDITION_SAMPLES) && k > 0.0 &&
+        isfinite(c->last_command))
+        admc_dmc_record_applied(&c->dmc, c->last_command - gap / k);
 }
 
 /* Byte offsets of a cascade's parts and fields a binding reads (admc/codegen/binding.py). */

@@ -10,6 +10,11 @@
 
 #include "admc_dmc.h"
 
+/* admc.sim.cascade.CONDITION_SAMPLES */
+#define ADMC_CONDITION_SAMPLES 8
+/* admc.sim.cascade.CLAMP_TOL (N) */
+#define ADMC_CLAMP_TOL 1e-6
+
 typedef struct {
     /* gains: kp, ki, kd, dt, u_min, u_max, setpoint_weight, a_d, b_d, k_t, u_offset */
     double kp, ki, kd, dt, u_min, u_max, beta, a_d, b_d, k_t, u_offset;
@@ -42,7 +47,7 @@ typedef struct {
     admc_dmc dmc;
     admc_pid pid;
     admc_kalman kf;
-    int has_outer, has_estimator, filter_pid;
+    int has_outer, has_estimator, filter_pid, condition, clamped;
     long n_faults;
     double last_command;
     /* nonzero after a step: Python has work to do before the next sample (e.g. an adaptation

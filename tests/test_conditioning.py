@@ -1,0 +1,80 @@
+"""The outer controller conditioned on the PID's saturation (``Cascade.condition``).
+
+References: the PID's own arithmetic (a copy of the PID taken before the sample, stepped at the
+effective command, must give exactly the applied thrust as its unclamped output: the
+definition of Hanus' realisable reference), the oscillation flag of :mod:`admc.sim.metrics`
+(known by hand in tests/test_bench_cases.py), and the same cascade with ``condition=False``.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from admc import SCENARIOS, Quadrotor, simulate
+from admc.apps.bench.cases import run_metrics
+from admc.sim.cascade import CONDITION_SAMPLES
+from admc.sim.loops import dmc_loop
+
+
+def test_the_effective_command_makes_the_pid_ask_for_the_applied_thrust() -> None:
+    """Payload +80 % noise free: the thrust sits on T_max for seconds. On every sample where
+    the DMC's command was replaced, the PID as it was before the sample, stepped at the new
+    command, asks for the applied thrust exactly; it is replaced only after CONDITION_SAMPLES
+    clamped samples in a row."""
+    sc = SCENARIOS["payload80"]
+    plant = Quadrotor()
+    plant.reset(sc.h0)
+    ctl = dmc_loop(solver="daqp", sigma_y=0.005)
+    dt, n = 0.025, round(6.0 / 0.025)
+    t = np.arange(n) * dt
+    _, masses, _ = sc.profiles(t, plant.params.mass)
+    replaced = clamped_in_a_row = 0
+    for k in range(n):
+        plant.set_mass(masses[k])
+        before = copy.deepcopy(ctl.inner)
+        thrust = ctl.step(plant.altitude(), sc.setpoint(t[k]))
+        plant.step(thrust, dt, 0.0)
+        applied = plant.last_thrust
+        command = ctl.last_command
+        ctl.record_applied(applied)
+        clamped = ctl.inner.last_unsaturated - applied > 1e-6  # the upper limit, here
+        clamped_in_a_row = clamped_in_a_row + 1 if clamped else 0
+        if ctl.outer.u_prev != command:
+            replaced += 1
+            assert clamped_in_a_row >= CONDITION_SAMPLES
+            before.step(ctl.estimator.altitude, ctl.outer.u_prev)
+            assert before.last_unsaturated == pytest.approx(applied, rel=1e-12, abs=1e-9)
+        elif clamped_in_a_row >= CONDITION_SAMPLES:
+            raise AssertionError(f"sample {k}: clamped {clamped_in_a_row} in a row, not told")
+    assert replaced > 10
+
+
+@pytest.mark.parametrize("seed", [15, 20, 23])
+def test_the_filtered_dmc_no_longer_winds_up_into_a_limit_cycle(seed: int) -> None:
+    """Payload +80 % at 2 cm, the seeds on which the filtered DMC oscillated (thrust on T_max
+    for seconds, the command wound up 3-4 m above the vehicle, peaks of 2-3 m): conditioned,
+    no sustained oscillation and a peak below 1 m (the sag itself is about 0.5 m);
+    unconditioned, the oscillation and a peak above 2 m."""
+    sc = SCENARIOS["payload80"].with_(noise_std=0.02)
+    out = {}
+    for condition in (True, False):
+        ctl = dmc_loop(solver="daqp", sigma_y=0.02, alpha=0.7)
+        ctl.condition = condition
+        out[condition] = run_metrics(simulate(Quadrotor(), ctl, sc, seed=seed), sc, 0.02)
+    assert out[False]["oscillating"] == 1.0 and out[False]["peak"] > 2.0
+    assert out[True]["oscillating"] == 0.0 and out[True]["peak"] < 1.0
+
+
+def test_nothing_changes_where_the_thrust_is_never_held_on_a_limit() -> None:
+    """Hover at 2 cm: the noise clamps the PID for a sample or two at most, never for
+    CONDITION_SAMPLES in a row; the conditioned cascade flies the unconditioned one's trace."""
+    sc = SCENARIOS["hover"].with_(noise_std=0.02, t_end=10.0)
+    traces = []
+    for condition in (True, False):
+        ctl = dmc_loop(solver="daqp", sigma_y=0.02, alpha=0.7)
+        ctl.condition = condition
+        traces.append(simulate(Quadrotor(), ctl, sc, seed=2))
+    np.testing.assert_array_equal(traces[0].thrust, traces[1].thrust)
