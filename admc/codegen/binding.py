@@ -1,4 +1,8 @@
-"""The ctypes binding of the compiled controller: :class:`CDMCStep` and :class:`CCascadeStep`.
+"""The binding of the compiled controller: :class:`CDMCStep` and :class:`CCascadeStep`.
+
+Configuration and state go through ctypes; the per-sample step through a small CPython
+extension (``c/admc_pyfast.c``) when it builds, else cffi's ABI mode, else ctypes
+(:func:`_fast_step`, ``call_path``).
 
 Knows only arrays and numbers (the controllers above this layer hand their configuration
 over as a :class:`DMCData`, :class:`PIDData`, :class:`KalmanData`, :class:`AdaptData`); one
@@ -9,6 +13,9 @@ controller whose memory Python allocates (a ctypes array): the C code allocates 
 from __future__ import annotations
 
 import ctypes
+import importlib.util
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -17,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ProblemError
-from .build import Sizes
+from .build import Sizes, fast_extension, record_fast_failure
 
 _D = ctypes.POINTER(ctypes.c_double)
 #: Field order of ``admc_dmc_offsets``.
@@ -183,6 +190,9 @@ class _Memory:
 class CDMCStep:
     """One C DMC (``admc_dmc``) in memory owned by this object.
 
+    ``call_path``: how :meth:`step` reaches the C function, ``"cpython"`` (the extension),
+    ``"cffi"`` or ``"ctypes"`` (:func:`_fast_step`).
+
     Parameters
     ----------
     path
@@ -193,6 +203,8 @@ class CDMCStep:
         The address of the ``admc_dmc`` inside a larger C object (a cascade), or ``None`` to
         allocate a stand-alone one.
     """
+
+    call_path = "ctypes"
 
     def __init__(self, path: Path, data: DMCData, base: int | None = None, keep: object = None):
         lib = load(path)
@@ -391,6 +403,12 @@ class CCascadeStep:
 
         self.record_applied = record_applied  # type: ignore[method-assign]
 
+    @property
+    def call_path(self) -> str:
+        """How :meth:`step` reaches the C function (``"cpython"``, ``"cffi"``, ``"ctypes"``;
+        a cascade without a DMC steps through ctypes)."""
+        return self.dmc.call_path if self.dmc is not None else "ctypes"
+
     def step(self, y: float, setpoint: object) -> float:
         """``admc_cascade_step`` (a cascade with a DMC binds :func:`_fast_step` instead)."""
         buf = (ctypes.c_double * 1)(float(setpoint))  # type: ignore[arg-type]
@@ -471,17 +489,94 @@ def _cffi(path: str) -> Any:
     return ffi, ffi.dlopen(path)
 
 
+#: The ways :func:`_fast_step` may call the C step, in order of preference: the CPython
+#: extension (``c/admc_pyfast.c``, :func:`admc.codegen.build.fast_extension`), cffi's ABI mode,
+#: ctypes. :func:`using` narrows it (the benchmark compares them).
+CALL_PATHS: tuple[str, ...] = ("cpython", "cffi", "ctypes")
+_paths: list[tuple[str, ...]] = [CALL_PATHS]
+
+
+@contextmanager
+def using(*paths: str) -> Iterator[None]:
+    """Within the block, controllers built bind their step through the first available of
+    ``paths`` (a subset of :data:`CALL_PATHS`; ctypes is always available)."""
+    unknown = set(paths) - set(CALL_PATHS)
+    if unknown or not paths:
+        raise ValueError(f"using: call paths are {CALL_PATHS}, got {paths}")
+    _paths.append(paths)
+    try:
+        yield
+    finally:
+        _paths.pop()
+
+
+@lru_cache(maxsize=8)
+def _import_pyfast(path: str) -> Any:
+    spec = importlib.util.spec_from_file_location("admc_pyfast", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _pyfast() -> Any:
+    """The ``admc_pyfast`` extension module, built and imported on first use, or ``None``
+    (the reason in :func:`admc.codegen.build.fast_failure`)."""
+    path = fast_extension()
+    if path is None:
+        return None
+    try:
+        return _import_pyfast(str(path))
+    except (ImportError, OSError) as err:
+        record_fast_failure(f"the CPython extension did not import: {err}")
+        return None
+
+
 def _fast_step(dmc: CDMCStep, fn: Any, addr: Any, served: tuple[int, Any] | None = None) -> Any:
     """``step(y, setpoint)`` calling ``fn(addr, y, setpoint buffer, n)`` with every lookup
-    bound: a float64 array of the horizon's shape and a float take the short paths. With cffi
-    the same C function and buffers are called through it instead of ctypes. ``served``:
-    ``(address of an int, service)``: ``service()`` is called after a call that left the int
-    nonzero (:meth:`CCascadeStep.served_step`)."""
+    bound: a float64 array of the horizon's shape and a float take the short paths. The call
+    goes through the CPython extension (``admc_pyfast.Step``: the same C function, buffers
+    and branches without a Python frame) when it builds, else through cffi when installed,
+    else ctypes; ``dmc.call_path`` says which. ``served``: ``(address of an int, service)``:
+    ``service()`` is called after a call that left the int nonzero
+    (:meth:`CCascadeStep.served_step`)."""
     sp1, spp, view, p = dmc._sp1, dmc._spp, dmc._spp_view, dmc.p
-    found = _cffi(str(dmc.lib._name))
+    shape = (p,)
+    ndarray = np.ndarray
+    slow = dmc.setpoint
+    allowed = _paths[-1]
+    ext = _pyfast() if "cpython" in allowed else None
+    if ext is not None:
+
+        def rest(setpoint: Any) -> int | None:
+            # the branches below that the extension does not take itself
+            if type(setpoint) is ndarray and setpoint.shape == shape:
+                view[:] = setpoint
+                return p
+            return slow(setpoint)
+
+        request_addr, service = (0, None) if served is None else served
+        keep = (dmc, dmc.lib, dmc._mem, dmc._sp1, dmc._spp)
+        fast = ext.Step(
+            int(ctypes.cast(fn, ctypes.c_void_p).value or 0),
+            int(addr),
+            ctypes.addressof(dmc._sp1),
+            ctypes.addressof(dmc._spp),
+            p,
+            ndarray,
+            rest,
+            keep,
+            request_addr,
+            service,
+        )
+        dmc.call_path = "cpython"
+        return fast
+    found = _cffi(str(dmc.lib._name)) if "cffi" in allowed else None
     request: Any = None
     if served is not None:
         request = (ctypes.c_int * 1).from_address(served[0])
+    dmc.call_path = "ctypes"
     if found is not None:
         ffi, clib = found
         name = getattr(fn, "__name__", "")
@@ -491,9 +586,7 @@ def _fast_step(dmc: CDMCStep, fn: Any, addr: Any, served: tuple[int, Any] | None
         spp = ffi.cast("double *", ctypes.addressof(dmc._spp))
         if served is not None:
             request = ffi.cast("int *", served[0])
-    shape = (p,)
-    ndarray = np.ndarray
-    slow = dmc.setpoint
+        dmc.call_path = "cffi"
     if served is not None:
         service = served[1]
 

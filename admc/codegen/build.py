@@ -11,6 +11,12 @@ concurrent process never loads a half-written file. Nothing here raises for a mi
 compiler or a failed build: :func:`library` answers ``None`` with the reason in
 :func:`last_failure`, and the caller runs the Python step (``ADMC_CODEGEN=0`` asks for that
 on purpose).
+
+:func:`fast_extension` builds the small CPython extension (``c/admc_pyfast.c``) through which
+:mod:`admc.codegen.binding` calls the C step once per sample, cached the same way (keyed by
+its source, the compiler and the interpreter's ABI); without it (no ``Python.h``, a failed
+build, ``ADMC_CODEGEN_EXT=0``) the binding calls through cffi or ctypes, the reason in
+:func:`fast_failure`.
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ import os
 import platform
 import shutil
 import subprocess
+import sys
+import sysconfig
 import tempfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -63,6 +71,13 @@ ADMC_SOURCES = ("admc_dmc.c", "admc_cascade.c", "admc_adapt.c")
 RUN_SOURCES = ("admc_run.c",)
 
 _failure: list[str] = []
+_fast_failure: list[str] = []
+
+#: The CPython extension calling the C step without an FFI (``c/admc_pyfast.c``,
+#: :func:`fast_extension`); not part of what ``admc export`` copies.
+FAST_SOURCE = "admc_pyfast.c"
+#: Its flags: the extension only copies the set-point and calls the step (no arithmetic).
+FAST_CFLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
 
 
 @dataclass(frozen=True)
@@ -270,3 +285,85 @@ def _daqp_objects(cc: str, folder: Path) -> Path:
 def _suffix() -> str:
     system = platform.system()
     return ".dylib" if system == "Darwin" else ".dll" if system == "Windows" else ".so"
+
+
+def fast_enabled() -> bool:
+    """False when codegen is off (:func:`enabled`) or ``ADMC_CODEGEN_EXT`` is ``0``, ``off``,
+    ``false`` or ``no`` (the binding then calls the C step through cffi or ctypes)."""
+    value = os.environ.get("ADMC_CODEGEN_EXT", "1").strip().lower()
+    return enabled() and value not in ("0", "off", "false", "no")
+
+
+def fast_failure() -> str | None:
+    """Why the last :func:`fast_extension` call answered ``None`` (or ``None`` if it did not)."""
+    return _fast_failure[-1] if _fast_failure else None
+
+
+def record_fast_failure(reason: str) -> None:
+    """Record why the extension cannot be used (an import that failed after the build)."""
+    _fast_failure.append(reason)
+
+
+def fast_key(cc: str, include: str) -> str:
+    """Hash naming the extension: its source, the compiler and flags, the interpreter's
+    headers and ABI (``EXT_SUFFIX``, the version), the machine."""
+    h = hashlib.sha256()
+    h.update((C_DIR / FAST_SOURCE).read_bytes())
+    ext = str(sysconfig.get_config_var("EXT_SUFFIX") or "")
+    parts = (cc, " ".join(FAST_CFLAGS), include, ext, sys.version, platform.machine())
+    for part in parts:
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:24]
+
+
+def fast_command(cc: str, include: str, out: Path) -> list[str]:
+    """The command building the extension ``out`` (macOS resolves Python's symbols at load)."""
+    extra = ["-undefined", "dynamic_lookup"] if platform.system() == "Darwin" else []
+    return [cc, *FAST_CFLAGS, *extra, f"-I{include}", str(C_DIR / FAST_SOURCE), "-o", str(out)]
+
+
+def fast_extension() -> Path | None:
+    """The compiled ``admc_pyfast`` module for this interpreter, built on first use (~1 s) and
+    cached beside the libraries; ``None`` if it cannot be had (``ADMC_CODEGEN=0`` or
+    ``ADMC_CODEGEN_EXT=0``, no compiler, no ``Python.h``, a failed build:
+    :func:`fast_failure` says which). Never raises."""
+    _fast_failure.clear()
+    if not fast_enabled():
+        _fast_failure.append("ADMC_CODEGEN or ADMC_CODEGEN_EXT is off")
+        return None
+    if platform.system() == "Windows":
+        _fast_failure.append("the CPython extension is not built on Windows")
+        return None
+    cc = compiler()
+    if cc is None:
+        _fast_failure.append("no C compiler found (set CC, or install cc/gcc/clang)")
+        return None
+    include = sysconfig.get_paths().get("include", "")
+    if not include or not (Path(include) / "Python.h").is_file():
+        where = include or "the interpreter's include path (sysconfig)"
+        _fast_failure.append(f"no Python.h in {where}")
+        return None
+    try:
+        return _fast_built(cc, include, cache_dir())
+    except (OSError, subprocess.SubprocessError) as err:
+        detail = getattr(err, "stderr", b"") or b""
+        text = detail.decode(errors="replace").strip().splitlines()
+        errors = [line.strip() for line in text if "error" in line]
+        reason = errors[0] if errors else text[-1].strip() if text else err
+        _fast_failure.append(f"the CPython extension's build failed: {reason}")
+        return None
+
+
+@lru_cache(maxsize=8)
+def _fast_built(cc: str, include: str, folder: Path) -> Path:
+    ext = str(sysconfig.get_config_var("EXT_SUFFIX") or _suffix())
+    lib = folder / f"admc_pyfast-{fast_key(cc, include)}{ext}"
+    if lib.exists():
+        return lib
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        out = Path(tmp) / lib.name
+        subprocess.run(fast_command(cc, include, out), check=True, capture_output=True, timeout=120)
+        os.replace(out, lib)
+    return lib
