@@ -395,6 +395,7 @@ def test_the_ctypes_path_without_cffi_gives_the_same_inputs(monkeypatch) -> None
     from admc.codegen import binding
 
     monkeypatch.setattr(binding, "_cffi", lambda path: None)
+    monkeypatch.setattr(binding, "_pyfast", lambda: None)  # nor the CPython extension
     box = Constraints(u_min=0, u_max=1, du_min=-0.1, du_max=0.1)
     c = _small_dmc("c", 1.0, 0.6, 0.05, 0.5, constraints=box)
     py = _small_dmc("python", 1.0, 0.6, 0.05, 0.5, constraints=box)

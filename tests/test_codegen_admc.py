@@ -342,6 +342,7 @@ def test_the_ctypes_path_without_cffi_serves_the_same(monkeypatch) -> None:
     from admc.codegen import binding
 
     monkeypatch.setattr(binding, "_cffi", lambda path: None)
+    monkeypatch.setattr(binding, "_pyfast", lambda: None)  # nor the CPython extension
     lock = _fly("payload80", 0.003, 0.003)
     assert lock.c.n_refresh > 0 and lock.c.n_services >= lock.c.n_refresh
     _assert_equal(lock)

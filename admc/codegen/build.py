@@ -355,8 +355,9 @@ def fast_extension() -> Path | None:
         return None
 
 
-@lru_cache(maxsize=8)
 def _fast_built(cc: str, include: str, folder: Path) -> Path:
+    # not memoised: the name (a hash of a 10 kB source) is cheap, and a flag or source
+    # change within a process must not be answered by the old file
     ext = str(sysconfig.get_config_var("EXT_SUFFIX") or _suffix())
     lib = folder / f"admc_pyfast-{fast_key(cc, include)}{ext}"
     if lib.exists():

@@ -4,7 +4,8 @@ The measurements, each Python against C:
 
 - :func:`step_timing`: ``DMC.step`` of the default cascade (``dmc_loop()``: p = 20, c = 5,
   the loop model, thrust rows, DAQP) in closed loop on the plant, every call timed with
-  ``perf_counter_ns`` around the call (so the C figure includes the ctypes binding);
+  ``perf_counter_ns`` around the call (so the C figure includes the binding: the CPython
+  extension, cffi or ctypes, :func:`binding_note`);
 - :func:`simulate_rates`: :func:`admc.simulate` steps/s of the DMC cascades, ``engine="python"``,
   ``engine="c"`` with the per-sample Python loop calling the C cascade (``"c per-sample"``,
   :func:`admc.sim.c_run.per_sample_only`) and ``engine="c"`` with the whole run in C
@@ -41,6 +42,33 @@ class StepTiming:
     p9999_us: float
     max_us: float
     qp_share: float
+    #: how the C step was called (:attr:`admc.codegen.binding.CDMCStep.call_path`; "" for
+    #: the Python engine)
+    call_path: str = ""
+
+
+def call_path_of(controller: Any) -> str:
+    """``"cpython"``, ``"cffi"`` or ``"ctypes"``: how ``controller``'s step reaches the C
+    function (a ``DMC(engine="c")``, a compiled cascade or ADMC); ``""`` for a Python one."""
+    for attr in ("_cs", "_c"):
+        inner = getattr(controller, attr, None)
+        if inner is not None and hasattr(inner, "call_path"):
+            return str(inner.call_path)
+    return ""
+
+
+def binding_note() -> str:
+    """One line: which call path a C controller built now takes, and why not the extension
+    when it is not taken."""
+    import importlib.util
+
+    from ...codegen.binding import _pyfast
+    from ...codegen.build import fast_failure
+
+    if _pyfast() is not None:
+        return "the C step is called through the CPython extension (admc_pyfast)"
+    via = "cffi" if importlib.util.find_spec("cffi") is not None else "ctypes"
+    return f"the C step is called through {via} (the CPython extension: {fast_failure()})"
 
 
 class TimedStep:
@@ -76,16 +104,26 @@ class TimedStep:
 
 
 def step_timing(
-    engine: str, steps: int = 1_000_000, scenario: str = "noise", dt: float = 0.025
+    engine: str,
+    steps: int = 1_000_000,
+    scenario: str = "noise",
+    dt: float = 0.025,
+    call_path: str | None = None,
 ) -> StepTiming:
     """``DMC.step`` of ``dmc_loop(engine=engine)`` timed over ``steps`` samples of ``scenario``
-    (stretched to ``steps * dt`` seconds)."""
+    (stretched to ``steps * dt`` seconds). ``call_path``: bind the C step through that path
+    (``"cpython"``, ``"cffi"``, ``"ctypes"``: :func:`admc.codegen.binding.using`), else the
+    first available."""
+    from contextlib import nullcontext
+
+    from ...codegen.binding import using
     from ...models.quadrotor import Quadrotor
     from ...sim.loops import dmc_loop
     from ...sim.scenarios import SCENARIOS
     from ...sim.simulate import simulate
 
-    casc = dmc_loop(dt=dt, engine=engine)
+    with using(call_path) if call_path else nullcontext():
+        casc = dmc_loop(dt=dt, engine=engine)
     dmc = casc.outer
     timed = TimedStep(dmc, steps)
     casc.outer = timed
@@ -100,6 +138,7 @@ def step_timing(
         float(np.percentile(us, 99.99)),
         float(us.max()),
         dmc.n_solves / max(dmc.n_steps, 1),
+        call_path_of(dmc),
     )
 
 
@@ -297,6 +336,7 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     from .common import machine
 
     print(f"admc bench codegen — {machine()}, load average {os.getloadavg()[0]:.2f}")
+    print(binding_note())
     print("\nDMC.step of dmc_loop() (p = 20, c = 5, thrust rows, DAQP), closed loop, 'noise'\n")
     print(STEP_HEAD, flush=True)
     for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):

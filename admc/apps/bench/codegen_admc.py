@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .codegen import RATE_HEAD, SimulateRate, TimedStep, rate_row
+from .codegen import RATE_HEAD, SimulateRate, TimedStep, call_path_of, rate_row
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,8 @@ class ADMCStepTiming:
     refreshes: int
     services: int
     service_max_us: float
+    #: how the C step was called ("cpython", "cffi", "ctypes"; "" for Python)
+    call_path: str = ""
 
 
 def admc_step_timing(
@@ -50,10 +52,15 @@ def admc_step_timing(
     scenario: str = "noise",
     sigma_y: float = 0.02,
     dt: float = 0.025,
+    call_path: str | None = None,
 ) -> ADMCStepTiming:
     """The ADMC sample of ``admc_loop(sigma_y=sigma_y)`` timed over ``steps`` samples of
     ``scenario`` (stretched, its sensor noise ``sigma_y``): ``engine="c"`` the compiled
-    :class:`admc.sim.c_cascade.CADMC`, ``"python"`` the Python cascade."""
+    :class:`admc.sim.c_cascade.CADMC` (its step bound through ``call_path`` if given:
+    :func:`admc.codegen.binding.using`), ``"python"`` the Python cascade."""
+    from contextlib import nullcontext
+
+    from ...codegen.binding import using
     from ...models.quadrotor import Quadrotor
     from ...sim.c_cascade import CADMC, compile_cascade
     from ...sim.loops import admc_loop
@@ -63,7 +70,8 @@ def admc_step_timing(
     loop = admc_loop(dt=dt, sigma_y=sigma_y)
     ctl: Any = loop
     if engine == "c":
-        ctl = compile_cascade(loop)
+        with using(call_path) if call_path else nullcontext():
+            ctl = compile_cascade(loop)
         if not isinstance(ctl, CADMC):
             raise RuntimeError("admc bench codegen: no C compiler for the C ADMC")
     timed = TimedStep(ctl, steps)
@@ -84,6 +92,7 @@ def admc_step_timing(
         int(refreshes),
         ctl.n_services if c else 0,
         float(us[timed.served].max()) if timed.served else 0.0,
+        call_path_of(ctl) if c else "",
     )
 
 
