@@ -35,6 +35,20 @@ needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler on this 
 REFERENCE = "cffi" if importlib.util.find_spec("cffi") is not None else "ctypes"
 
 
+@pytest.fixture(params=["numpy", "buffer"])
+def preview_copy(request: Any, monkeypatch: Any) -> str:
+    """Both builds of the extension: a preview read through numpy's headers, or through the
+    buffer protocol (a numpy without its headers; ``build.FAST_NUMPY = False``)."""
+    if request.param == "buffer":
+        monkeypatch.setattr(build, "FAST_NUMPY", False)
+    module = binding._pyfast()
+    assert module is not None, build.fast_failure()
+    if request.param == "numpy" and build.numpy_include() is None:
+        pytest.skip("numpy has no C headers here")
+    assert module.PREVIEW_COPY == request.param
+    return str(request.param)
+
+
 def _bits(u: float) -> bytes:
     return struct.pack("<d", u)
 
@@ -126,7 +140,7 @@ def _counters(dmc: Any) -> tuple[Any, ...]:
 @needs_cc
 @pytest.mark.parametrize("odd", [False, True], ids=["previews", "odd-types"])
 @pytest.mark.parametrize("name", ["noise", "payload80", "spike", "nan_burst", "dropout"])
-def test_the_dmc_step_is_bitwise_the_ffi_step(name: str, odd: bool) -> None:
+def test_the_dmc_step_is_bitwise_the_ffi_step(name: str, odd: bool, preview_copy: str) -> None:
     """``DMC(engine="c").step`` (``admc_dmc_step``), closed loop on shipped cases."""
     ref = _built(REFERENCE, lambda: dmc_loop(engine="c"))
     fast = _built("cpython", lambda: dmc_loop(engine="c").outer)
@@ -143,7 +157,7 @@ def test_the_dmc_step_is_bitwise_the_ffi_step(name: str, odd: bool) -> None:
 @needs_cc
 @pytest.mark.parametrize("odd", [False, True], ids=["previews", "odd-types"])
 @pytest.mark.parametrize("name", ["noise", "payload80", "stuck"])
-def test_the_cascade_step_is_bitwise_the_ffi_step(name: str, odd: bool) -> None:
+def test_the_cascade_step_is_bitwise_the_ffi_step(name: str, odd: bool, preview_copy: str) -> None:
     """A compiled DMC + filter cascade (``admc_cascade_step``), closed loop."""
     from admc.sim.c_cascade import compile_cascade
 
@@ -173,7 +187,7 @@ class _Counts:
     [("payload80", 0.003, 0.003), ("hover", 0.02, 0.005), ("noise", 0.02, 0.02)],
 )
 def test_the_served_admc_step_is_bitwise_the_ffi_step(
-    name: str, noise_std: float, sigma_y: float, odd: bool
+    name: str, noise_std: float, sigma_y: float, odd: bool, preview_copy: str
 ) -> None:
     """The default ADMC in C (``CADMC.step``: the served step) with its refreshes and
     re-designs: the same inputs, the same services at the same samples."""
@@ -211,7 +225,7 @@ def test_the_served_admc_step_is_bitwise_the_ffi_step(
 
 
 @needs_cc
-def test_an_exception_from_service_propagates_at_the_same_sample() -> None:
+def test_an_exception_from_service_propagates_at_the_same_sample(preview_copy: str) -> None:
     """``service()`` runs right after a step that left ``request`` set; what it raises is
     what the step raises (as from the Python closure)."""
     from admc.sim.c_cascade import compile_cascade
@@ -244,7 +258,7 @@ def _outcome(step: Any, *args: Any, **kw: Any) -> tuple[Any, ...]:
 
 
 @needs_cc
-def test_odd_and_bad_arguments_do_what_the_ffi_step_does() -> None:
+def test_odd_and_bad_arguments_do_what_the_ffi_step_does(preview_copy: str) -> None:
     """The same answer or the same exception type (ProblemError: the same message) for the
     odd inputs, one after another on both copies (a NaN set-point is a step, too)."""
     ref = _built(REFERENCE, lambda: dmc_loop(engine="c").outer)

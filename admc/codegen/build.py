@@ -78,6 +78,9 @@ _fast_failure: list[str] = []
 FAST_SOURCE = "admc_pyfast.c"
 #: Its flags: the extension only copies the set-point and calls the step (no arithmetic).
 FAST_CFLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+#: Read a preview array's fields through numpy's headers when numpy has them (else, or when
+#: False, the buffer protocol: 0.15-0.4 µs more a closed-loop step, docs/performance.md).
+FAST_NUMPY = True
 
 
 @dataclass(frozen=True)
@@ -304,22 +307,41 @@ def record_fast_failure(reason: str) -> None:
     _fast_failure.append(reason)
 
 
-def fast_key(cc: str, include: str) -> str:
+def numpy_include() -> str | None:
+    """numpy's C headers folder, when :data:`FAST_NUMPY` and numpy ships them."""
+    if not FAST_NUMPY:
+        return None
+    try:
+        import numpy
+    except ImportError:
+        return None
+    folder = Path(numpy.get_include())
+    return str(folder) if (folder / "numpy" / "ndarraytypes.h").is_file() else None
+
+
+def fast_key(cc: str, include: str, np_include: str | None = None) -> str:
     """Hash naming the extension: its source, the compiler and flags, the interpreter's
-    headers and ABI (``EXT_SUFFIX``, the version), the machine."""
+    headers and ABI (``EXT_SUFFIX``, the version), numpy's headers and version when used,
+    the machine."""
     h = hashlib.sha256()
     h.update((C_DIR / FAST_SOURCE).read_bytes())
     ext = str(sysconfig.get_config_var("EXT_SUFFIX") or "")
-    parts = (cc, " ".join(FAST_CFLAGS), include, ext, sys.version, platform.machine())
+    parts = [cc, " ".join(FAST_CFLAGS), include, ext, sys.version, platform.machine()]
+    if np_include is not None:
+        import numpy
+
+        parts += [np_include, numpy.__version__]
     for part in parts:
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]
 
 
-def fast_command(cc: str, include: str, out: Path) -> list[str]:
+def fast_command(cc: str, include: str, out: Path, np_include: str | None = None) -> list[str]:
     """The command building the extension ``out`` (macOS resolves Python's symbols at load)."""
     extra = ["-undefined", "dynamic_lookup"] if platform.system() == "Darwin" else []
+    if np_include is not None:
+        extra += ["-DADMC_PYFAST_NUMPY", f"-I{np_include}"]
     return [cc, *FAST_CFLAGS, *extra, f"-I{include}", str(C_DIR / FAST_SOURCE), "-o", str(out)]
 
 
@@ -359,12 +381,14 @@ def _fast_built(cc: str, include: str, folder: Path) -> Path:
     # not memoised: the name (a hash of a 10 kB source) is cheap, and a flag or source
     # change within a process must not be answered by the old file
     ext = str(sysconfig.get_config_var("EXT_SUFFIX") or _suffix())
-    lib = folder / f"admc_pyfast-{fast_key(cc, include)}{ext}"
+    np_include = numpy_include()
+    lib = folder / f"admc_pyfast-{fast_key(cc, include, np_include)}{ext}"
     if lib.exists():
         return lib
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / lib.name
-        subprocess.run(fast_command(cc, include, out), check=True, capture_output=True, timeout=120)
+        cmd = fast_command(cc, include, out, np_include)
+        subprocess.run(cmd, check=True, capture_output=True, timeout=120)
         os.replace(out, lib)
     return lib

@@ -8,8 +8,9 @@
  * doubles); calling it is the closure it replaces, without the Python frame and the FFI:
  *
  *   - a float set-point (exactly `float`) goes into the scalar buffer, n = 1;
- *   - an exact numpy.ndarray exporting a C-contiguous buffer of format "d" and shape (p,) is
- *     copied into the preview buffer, n = p;
+ *   - an exact numpy.ndarray, C-contiguous, native float64 and of shape (p,) is copied into
+ *     the preview buffer, n = p (its fields read through numpy's headers when built with
+ *     them, else its buffer exported: format "d");
  *   - anything else is handed to `slow(setpoint)` (Python), which fills the buffers itself
  *     and answers None (the scalar buffer, n = 1) or anything else (the preview, n = p);
  *   - y is converted as cffi and ctypes do (PyFloat_AsDouble), after the set-point;
@@ -42,6 +43,29 @@ typedef struct {
     PyObject *keep;
 } StepObject;
 
+#ifdef ADMC_PYFAST_NUMPY
+/* Built against the running numpy's headers (build.py passes -DADMC_PYFAST_NUMPY and numpy's
+ * include folder when it has them, and keys the file by numpy's version): the exact ndarray's
+ * own fields are read, no buffer is exported (measured 0.15-0.4 us less a closed-loop step,
+ * where the export allocates its format and shape for every fresh row). Only the struct
+ * accessors are used: no numpy C-API table, no import_array. */
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/ndarraytypes.h>
+#define ADMC_PREVIEW_COPY "numpy"
+
+static int fill_preview(StepObject *self, PyObject *sp) {
+    PyArrayObject *a = (PyArrayObject *)sp;
+    if (PyArray_NDIM(a) != 1 || PyArray_DIMS(a)[0] != self->p || PyArray_TYPE(a) != NPY_DOUBLE ||
+        !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISNBO(PyArray_DESCR(a)->byteorder)) {
+        return 0;
+    }
+    memcpy(self->spp, PyArray_DATA(a), (size_t)self->p * sizeof(double));
+    return 1;
+}
+#else
+/* The buffer protocol: a C-contiguous buffer of format "d" and shape (p,). */
+#define ADMC_PREVIEW_COPY "buffer"
+
 static int fill_preview(StepObject *self, PyObject *sp) {
     Py_buffer view;
     if (PyObject_GetBuffer(sp, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
@@ -57,6 +81,7 @@ static int fill_preview(StepObject *self, PyObject *sp) {
     PyBuffer_Release(&view);
     return ok;
 }
+#endif
 
 static PyObject *step_call(StepObject *self, PyObject *y, PyObject *sp) {
     const double *buf;
@@ -265,6 +290,10 @@ PyMODINIT_FUNC PyInit_admc_pyfast(void) {
     Py_INCREF(&StepType);
     if (PyModule_AddObject(m, "Step", (PyObject *)&StepType) < 0) {
         Py_DECREF(&StepType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    if (PyModule_AddStringConstant(m, "PREVIEW_COPY", ADMC_PREVIEW_COPY) < 0) {
         Py_DECREF(m);
         return NULL;
     }
