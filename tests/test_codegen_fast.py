@@ -358,6 +358,12 @@ def test_a_missing_extension_falls_back_and_says_why(monkeypatch, tmp_path, why:
     assert build.fast_extension() is None
     assert expected in (build.fast_failure() or "")
     assert list(tmp_path.iterdir()) == []  # nothing half-built left in the cache
+    if why == "failed-build":  # not retried for every controller: the reason is kept
+        runs: list[object] = []
+        with monkeypatch.context() as m:
+            m.setattr(build.subprocess, "run", lambda *a, **k: runs.append(a))
+            assert build.fast_extension() is None and runs == []
+        assert expected in (build.fast_failure() or "")
     if cache is None:  # the controller's library from the usual cache
         monkeypatch.delenv("ADMC_CACHE_DIR")
     else:

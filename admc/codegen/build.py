@@ -72,6 +72,9 @@ RUN_SOURCES = ("admc_run.c",)
 
 _failure: list[str] = []
 _fast_failure: list[str] = []
+#: Builds of the extension that failed in this process (target file -> reason): not retried
+#: for every controller.
+_fast_failed: dict[Path, str] = {}
 
 #: The CPython extension calling the C step without an FFI (``c/admc_pyfast.c``,
 #: :func:`fast_extension`); not part of what ``admc export`` copies.
@@ -366,25 +369,34 @@ def fast_extension() -> Path | None:
         where = include or "the interpreter's include path (sysconfig)"
         _fast_failure.append(f"no Python.h in {where}")
         return None
+    target = _fast_target(cc, include, cache_dir())
+    if target in _fast_failed:
+        _fast_failure.append(_fast_failed[target])
+        return None
     try:
-        return _fast_built(cc, include, cache_dir())
+        return _fast_built(cc, include, target)
     except (OSError, subprocess.SubprocessError) as err:
         detail = getattr(err, "stderr", b"") or b""
         text = detail.decode(errors="replace").strip().splitlines()
         errors = [line.strip() for line in text if "error" in line]
         reason = errors[0] if errors else text[-1].strip() if text else err
-        _fast_failure.append(f"the CPython extension's build failed: {reason}")
+        _fast_failed[target] = f"the CPython extension's build failed: {reason}"
+        _fast_failure.append(_fast_failed[target])
         return None
 
 
-def _fast_built(cc: str, include: str, folder: Path) -> Path:
+def _fast_target(cc: str, include: str, folder: Path) -> Path:
     # not memoised: the name (a hash of a 10 kB source) is cheap, and a flag or source
     # change within a process must not be answered by the old file
     ext = str(sysconfig.get_config_var("EXT_SUFFIX") or _suffix())
-    np_include = numpy_include()
-    lib = folder / f"admc_pyfast-{fast_key(cc, include, np_include)}{ext}"
+    return folder / f"admc_pyfast-{fast_key(cc, include, numpy_include())}{ext}"
+
+
+def _fast_built(cc: str, include: str, lib: Path) -> Path:
     if lib.exists():
         return lib
+    np_include = numpy_include()
+    folder = lib.parent
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         out = Path(tmp) / lib.name
