@@ -489,3 +489,30 @@ def test_a_scenario_subclass_overriding_the_scalar_methods_is_asked_per_time(
     a, asked = _per_sample(monkeypatch, Quadrotor(), dmc_loop(), odd, seed=1)
     assert asked
     _same(a, b)
+
+
+def test_the_real_time_block_restores_the_policy_and_says_what_it_got(monkeypatch) -> None:
+    """``admc.apps.bench.common.realtime``: the policy before is the policy after, whatever
+    was granted; refused (an unprivileged user), it says so and the block still runs; the
+    deadline rows say which scheduling they ran under."""
+    import os
+
+    from admc.apps.bench import codegen as bench
+    from admc.apps.bench.common import realtime
+
+    before = os.sched_getscheduler(0)
+    with realtime() as got:
+        assert got.startswith(("SCHED_FIFO", "not granted"))
+        if got.startswith("SCHED_FIFO"):
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO
+    assert os.sched_getscheduler(0) == before
+
+    def refuse(*args: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    with realtime() as got:
+        assert got.startswith("not granted: Operation not permitted")
+    assert os.sched_getscheduler(0) == before
+    dl = bench.deadline_misses(("DMC",), dt=1e-3, steps=50, engines=("c whole-run",), realtime=True)
+    assert dl[0].scheduling.startswith("not granted") and 0 <= dl[0].misses <= 50

@@ -247,6 +247,7 @@ class DeadlineRow:
     median_us: float
     p99_us: float
     max_us: float
+    scheduling: str = "ordinary"
 
 
 def deadline_misses(
@@ -255,10 +256,15 @@ def deadline_misses(
     steps: int = 60_000,
     scenario: str = "step",
     engines: tuple[str, ...] = tuple(ENGINES),
+    realtime: bool = False,
 ) -> list[DeadlineRow]:
     """``simulate`` at ``dt`` for ``steps`` samples; the samples whose controller time
     (``Trace.compute_time``, the whole cascade sample) exceeds ``dt``. ``loops``: ``"DMC"``
-    (``dmc_loop``), ``"DMC+filter"`` (σ_y = 2 cm), ``"ADMC"`` (``admc_loop``, σ_y = 2 cm)."""
+    (``dmc_loop``), ``"DMC+filter"`` (σ_y = 2 cm), ``"ADMC"`` (``admc_loop``, σ_y = 2 cm).
+    ``realtime``: each run inside :func:`admc.apps.bench.common.realtime` (``SCHED_FIFO``,
+    memory locked, where granted; the row's ``scheduling`` says what was)."""
+    from contextlib import nullcontext
+
     from ...models.quadrotor import Quadrotor
     from ...sim.loops import admc_loop, dmc_loop
     from ...sim.scenarios import SCENARIOS
@@ -270,12 +276,15 @@ def deadline_misses(
         "DMC+filter": lambda: dmc_loop(dt=dt, sigma_y=0.02),
         "ADMC": lambda: admc_loop(dt=dt, sigma_y=0.02),
     }
+    from .common import realtime as realtime_block
+
     for which in loops:
         for engine in engines:
             controller = build[which]()
-            tr = _simulate(
-                engine, Quadrotor(), controller, sc, dt=dt, seed=1, engine=ENGINES[engine]
-            )
+            plant = Quadrotor()
+            block = realtime_block() if realtime else nullcontext("ordinary")
+            with block as scheduling:
+                tr = _simulate(engine, plant, controller, sc, dt=dt, seed=1, engine=ENGINES[engine])
             us = tr.compute_time * 1e6
             rows.append(
                 DeadlineRow(
@@ -287,6 +296,7 @@ def deadline_misses(
                     float(np.median(us)),
                     float(np.percentile(us, 99)),
                     float(us.max()),
+                    scheduling,
                 )
             )
     return rows
@@ -300,8 +310,8 @@ RATE_HEAD = (
     "| loop | scenario | engine | steps | steps/s (median) | min – max |\n|---|---|---|---|---|---|"
 )
 DEADLINE_HEAD = (
-    "| loop | engine | dt | samples | misses | median µs | p99 µs | max µs |\n"
-    "|---|---|---|---|---|---|---|---|"
+    "| loop | engine | scheduling | dt | samples | misses | median µs | p99 µs | max µs |\n"
+    "|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -324,7 +334,8 @@ def rate_row(r: SimulateRate) -> str:
 def deadline_row(r: DeadlineRow) -> str:
     """One Markdown row of :data:`DEADLINE_HEAD`."""
     return (
-        f"| {r.loop} | {r.engine} | {r.dt:g} | {r.steps:,} | {r.misses} | {r.median_us:.2f} | "
+        f"| {r.loop} | {r.engine} | {r.scheduling} | {r.dt:g} | {r.steps:,} | {r.misses} | "
+        f"{r.median_us:.2f} | "
         f"{r.p99_us:.2f} | {r.max_us:.1f} |"
     )
 
@@ -352,10 +363,11 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(LOCKSTEP_HEAD, flush=True)
     for lrow in lockstep():
         print(lockstep_row(lrow), flush=True)
-    print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step')\n")
+    print("\ndeadline misses at dt = 1e-4 s, 60,000 samples ('step'), ordinary and real-time\n")
     print(DEADLINE_HEAD, flush=True)
-    for row in deadline_misses():
-        print(deadline_row(row), flush=True)
+    for rt in (False, True):
+        for row in deadline_misses(realtime=rt):
+            print(deadline_row(row), flush=True)
     print("\na 1,000-run study (20 s 'disturbance', 10 values of r x 100 replicates), 2 workers\n")
     print(STUDY_HEAD, flush=True)
     print(study_row(study_wall("c")), flush=True)
