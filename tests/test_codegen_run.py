@@ -427,8 +427,12 @@ def test_the_codegen_bench_has_its_whole_run_rows() -> None:
     per-sample one through the per-sample loop), the study counts its runs."""
     from admc.apps.bench import codegen as bench
 
-    rows = bench.simulate_rates(("DMC",), ("hover",), repeats=1, t_end=1.0)
-    assert [r.engine for r in rows] == ["python", "c per-sample", "c whole-run"]
+    rows = bench.simulate_rates(("DMC", "ADMC"), ("hover",), repeats=1, t_end=1.0)
+    assert [(r.loop, r.engine) for r in rows] == [
+        (loop, engine)
+        for loop in ("DMC", "ADMC")
+        for engine in ("python", "c per-sample", "c whole-run")
+    ]
     assert all(r.steps == 40 and r.median > 0 for r in rows)
     dl = bench.deadline_misses(("DMC",), dt=1e-3, steps=50, engines=("c per-sample", "c whole-run"))
     assert [r.engine for r in dl] == ["c per-sample", "c whole-run"]

@@ -199,7 +199,7 @@ def simulate_rates(
     for which in loops:
         for case in scenarios:
             scenario = SCENARIOS[case].with_(t_end=t_end)
-            labels = ("python", "c") if which == "ADMC" else tuple(ENGINES)
+            labels = tuple(ENGINES)
             rates: dict[str, list[float]] = {label: [] for label in labels}
             n = 0
             for rep in range(repeats):
@@ -218,11 +218,10 @@ def simulate_rates(
                     n = len(tr)
                     rates[engine].append(n / wall)
             for engine, r in rates.items():
-                label = "c (DMC)" if which == "ADMC" and engine == "c" else engine
                 row = SimulateRate(
                     which,
                     case,
-                    label,
+                    engine,
                     n,
                     repeats,
                     float(np.median(r)),
