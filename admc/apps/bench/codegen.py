@@ -504,6 +504,14 @@ class _Lockstep:
         self.py.record_output(z)
         self.c.record_output(z)
 
+    def record_applied(self, u: float) -> None:  # the cascade's conditioning
+        self.py.record_applied(u)
+        self.c.record_applied(u)
+
+    def shift_origin(self, delta: float) -> None:  # the cascade's re-reference on a resync
+        self.py.shift_origin(delta)
+        self.c.shift_origin(delta)
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self.py, name)
 
