@@ -185,6 +185,20 @@ def test_resample_keeps_step_response_at_common_instants(factor: int) -> None:
     np.testing.assert_allclose(back.step_response(60), m.step_response(60), rtol=1e-8, atol=1e-12)
 
 
+@pytest.mark.parametrize("factor", [2, 3])
+def test_resample_with_more_input_than_output_lags_keeps_the_step_response(factor: int) -> None:
+    """nb > na (an input delay beyond the poles): coarser sampling gives, at every common
+    instant, the original model's own simulated step response (and no warning escapes)."""
+    import warnings
+
+    m = admc.ARXModel((-0.9,), (0.1, 0.05), 0.025)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        coarse = m.resample(m.dt * factor)
+    fine = m.simulate(np.ones(40 * factor))
+    np.testing.assert_allclose(coarse.simulate(np.ones(40)), fine[::factor], rtol=1e-9, atol=1e-12)
+
+
 def test_resample_matches_python_control_continuous_equivalent() -> None:
     """Coarser sampling of the paper model equals python-control's ZOH of the continuous model
     obtained independently by scipy's matrix logarithm of a 1st-order section."""

@@ -252,6 +252,11 @@ class ARXModel:
         den = np.r_[1.0, self.a, np.zeros(order - self.na)]
         with warnings.catch_warnings():  # scipy warns on tiny leading coefficients at small dt
             warnings.simplefilter("ignore", BadCoefficients)
+            # nb > na pads the realisation with poles at 0 (the input's extra delays), which have
+            # no logarithm: logm warns and regularises them to a pole at about -46/dt, which
+            # discretises back to ~1e-40, the delay (tests/test_identification.py checks the
+            # step response at every common instant)
+            warnings.filterwarnings("ignore", message="The logm input matrix is exactly singular")
             try:
                 with np.errstate(all="ignore"):
                     return self._resample(num, den, order, new_dt)
