@@ -9,6 +9,7 @@ definition of Hanus' realisable reference), the oscillation flag of :mod:`admc.s
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import numpy as np
 import pytest
@@ -78,3 +79,55 @@ def test_nothing_changes_where_the_thrust_is_never_held_on_a_limit() -> None:
         ctl.condition = condition
         traces.append(simulate(Quadrotor(), ctl, sc, seed=2))
     np.testing.assert_array_equal(traces[0].thrust, traces[1].thrust)
+
+
+def _robust_dmc(sigma_y: float) -> Any:
+    from admc import ROBUST_TUNING
+
+    return dmc_loop(solver="daqp", sigma_y=sigma_y, **ROBUST_TUNING)
+
+
+def test_on_the_raw_sensor_a_move_into_the_clamp_is_withheld() -> None:
+    """The robust preset flies the PID on the raw sensor: after CONDITION_SAMPLES clamped
+    samples, a move that pushes further into the clamp is undone (the command before the
+    sample restored, exactly), and no other move is touched."""
+    sc = SCENARIOS["payload80"]
+    plant = Quadrotor()
+    plant.reset(sc.h0)
+    ctl = _robust_dmc(0.005)
+    assert not ctl.filter_pid
+    dt, n = 0.025, round(6.0 / 0.025)
+    t = np.arange(n) * dt
+    _, masses, _ = sc.profiles(t, plant.params.mass)
+    withheld = clamped_in_a_row = 0
+    for k in range(n):
+        plant.set_mass(masses[k])
+        before = ctl.outer.u_prev
+        ctl.step(plant.altitude(), sc.setpoint(t[k]))
+        plant.step(ctl.inner.last_output, dt, 0.0)
+        applied = plant.last_thrust
+        command = ctl.last_command
+        ctl.record_applied(applied)
+        clamped = ctl.inner.last_unsaturated - applied > 1e-6
+        clamped_in_a_row = clamped_in_a_row + 1 if clamped else 0
+        deepens = clamped_in_a_row >= CONDITION_SAMPLES and command > before
+        if deepens:
+            withheld += 1
+            assert ctl.outer.u_prev == before
+        else:
+            assert ctl.outer.u_prev == command
+    assert withheld > 5
+
+
+@pytest.mark.parametrize("seed", [2, 8, 9])
+def test_the_robust_preset_no_longer_winds_up_into_a_limit_cycle(seed: int) -> None:
+    """Payload +80 % at 2 cm, the seeds on which DMC-robust oscillated: conditioned (the
+    command frozen), no sustained oscillation; unconditioned, the oscillation."""
+    sc = SCENARIOS["payload80"].with_(noise_std=0.02)
+    out = {}
+    for condition in (True, False):
+        ctl = _robust_dmc(0.02)
+        ctl.condition = condition
+        out[condition] = run_metrics(simulate(Quadrotor(), ctl, sc, seed=seed), sc, 0.02)
+    assert out[False]["oscillating"] == 1.0
+    assert out[True]["oscillating"] == 0.0

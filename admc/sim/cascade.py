@@ -70,15 +70,15 @@ class Cascade:
         The estimator-based adaptation (``swap(estimator)``, ``update(estimator, pid)``), or
         ``None``.
     condition
-        With an outer controller and the PID on the estimate (``filter_pid``): once the
-        applied thrust has not been what the PID asked for (its clamp, an actuator override)
-        for :data:`CONDITION_SAMPLES` samples in a row on the same side, tell the outer
-        controller the *effective* command, the one at which the PID's unclamped output is
-        the applied thrust (:meth:`record_applied`; Hanus' conditioning technique), so the
-        command cannot wind up while the thrust is on a limit. On by default; never on the
-        raw sensor, whose noise clamps the PID for a sample or two at a time (the effective
-        command would carry that noise into the outer controller: docs/adaptive.md,
-        "Conditioning").
+        With an outer controller and an estimator: once the applied thrust has not been what
+        the PID asked for (its clamp, an actuator override) for :data:`CONDITION_SAMPLES`
+        samples in a row on the same side, tell the outer controller so the command cannot
+        wind up while the thrust is on a limit (:meth:`record_applied`): with the PID on the
+        estimate (``filter_pid``) the *effective* command, the one at which the PID's
+        unclamped output is the applied thrust (Hanus' conditioning technique); with the PID
+        on the raw sensor, whose noise would make that command noisy, the previous command
+        whenever this sample's move deepens the clamp. On by default (docs/adaptive.md item
+        8); a cascade without an estimator (DMC₀, the reference) is never conditioned.
     filter_pid
         With an estimator: the PID acts on :math:`\\hat h` (default) rather than on :math:`y`.
     """
@@ -102,6 +102,7 @@ class Cascade:
         self.filter_pid = filter_pid
         self.condition = bool(condition)
         self._clamped = 0  # samples in a row with the thrust clamped, signed by the side
+        self._command_before = math.nan  # the outer controller's command before this sample
         self.last_command = math.nan
         self.n_faults = 0
 
@@ -162,6 +163,7 @@ class Cascade:
             if shift_origin is not None:
                 shift_origin(shift)
                 self.inner.shift_origin(shift)
+        self._command_before = getattr(self.outer, "u_prev", math.nan)  # for the conditioning
         command = self.outer.step(h, setpoint)
         self.last_command = command
         return self.inner.step(y_pid, command)
@@ -177,14 +179,18 @@ class Cascade:
 
         and ``outer.record_applied(r_eff)`` puts the moves the loop really got into the outer
         controller's free response (a PID sample held on bad input, :math:`\beta = 0` or a
-        non-finite value: nothing is told)."""
+        non-finite value: nothing is told). With the PID on the raw sensor (``filter_pid=False``)
+        :math:`v` carries the raw noise (through :math:`k_p` and the derivative, newtons at
+        2 cm), so :math:`r_{eff}` would too: there a move that pushes further into the clamp is
+        withheld instead, ``outer.record_applied(r(k-1))`` (the command frozen while the thrust
+        stays on the limit; docs/adaptive.md item 8)."""
         self.inner.record_applied(thrust)
         if self.estimator is not None:
             self.estimator.record_applied(thrust)
         record = getattr(self.outer, "record_output", None)
         if record is not None:
             record(thrust)
-        if self.condition and self.filter_pid and self.estimator is not None:
+        if self.condition and self.estimator is not None:
             self._condition(float(thrust))
 
     def _condition(self, thrust: float) -> None:
@@ -200,8 +206,15 @@ class Cascade:
         run = self._clamped
         run = run + side if run * side > 0 else side
         self._clamped = run
+        if abs(run) < CONDITION_SAMPLES or not math.isfinite(self.last_command):
+            return
+        if not self.filter_pid:  # the raw sensor: freeze a move that deepens the clamp
+            before = self._command_before
+            if math.isfinite(before) and (self.last_command - before) * side > 0.0:
+                record(before)
+            return
         k = pid.gain_scale * pid.gains.kp * pid.gains.setpoint_weight
-        if abs(run) >= CONDITION_SAMPLES and k > 0.0 and math.isfinite(self.last_command):
+        if k > 0.0:
             record(self.last_command - gap / k)
 
     def trace_fields(self) -> dict[str, Any]:

@@ -228,6 +228,7 @@ void admc_cascade_configure(admc_cascade *c, int has_outer, int has_estimator, i
     c->filter_pid = flags & 1;
     c->condition = (flags >> 1) & 1;
     c->clamped = 0;
+    c->command_before = NAN;
     c->n_faults = 0;
     c->last_command = NAN;
     c->request = 0;
@@ -288,6 +289,7 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
         admc_dmc_shift_origin(&c->dmc, c->kf.resync_shift);
         admc_pid_shift_origin(&c->pid, c->kf.resync_shift);
     }
+    c->command_before = c->dmc.u_prev; /* for the conditioning */
     command = admc_dmc_step(&c->dmc, h, setpoint, n_setpoint);
     c->last_command = command;
     return admc_pid_step(&c->pid, y_pid, command);
@@ -301,8 +303,9 @@ void admc_cascade_record_applied(admc_cascade *c, double thrust) {
     if (c->has_estimator) admc_kalman_record_applied(&c->kf, thrust);
     if (c->has_outer) admc_dmc_record_output(&c->dmc, thrust);
     /* Cascade._condition: once clamped on one side for ADMC_CONDITION_SAMPLES samples, the
-     * effective command r - (v - u) / (s kp beta) to the DMC */
-    if (!(c->condition && c->filter_pid && c->has_estimator)) return;
+     * effective command r - (v - u) / (s kp beta) to the DMC (the PID on the estimate), or the
+     * command before this sample's move if the move deepens the clamp (the raw sensor) */
+    if (!(c->condition && c->has_estimator)) return;
     gap = p->last_unsaturated - thrust;
     if (!c->has_outer || p->last_held || !(fabs(gap) < ADMC_MAX_MAGNITUDE)) {
         c->clamped = 0;
@@ -312,10 +315,16 @@ void admc_cascade_record_applied(admc_cascade *c, double thrust) {
     run = c->clamped;
     run = run * side > 0 ? run + side : side;
     c->clamped = run;
+    if (!(run >= ADMC_CONDITION_SAMPLES || run <= -ADMC_CONDITION_SAMPLES) ||
+        !isfinite(c->last_command))
+        return;
+    if (!c->filter_pid) {
+        if (isfinite(c->command_before) && (c->last_command - c->command_before) * side > 0.0)
+            admc_dmc_record_applied(&c->dmc, c->command_before);
+        return;
+    }
     k = p->gain_scale * p->kp * p->beta;
-    if ((run >= ADMC_CONDITION_SAMPLES || run <= -ADMC_CONDITION_SAMPLES) && k > 0.0 &&
-        isfinite(c->last_command))
-        admc_dmc_record_applied(&c->dmc, c->last_command - gap / k);
+    if (k > 0.0) admc_dmc_record_applied(&c->dmc, c->last_command - gap / k);
 }
 
 /* Byte offsets of a cascade's parts and fields a binding reads (admc/codegen/binding.py). */

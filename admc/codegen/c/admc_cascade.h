@@ -49,7 +49,7 @@ typedef struct {
     admc_kalman kf;
     int has_outer, has_estimator, filter_pid, condition, clamped;
     long n_faults;
-    double last_command;
+    double last_command, command_before; /* the DMC's command after / before this sample */
     /* nonzero after a step: Python has work to do before the next sample (e.g. an adaptation
      * preparing a refreshed model); a whole-run loop (admc_run) pauses there and Python clears
      * it before resuming. 0 unless a part sets it: the adaptation ORs in ADMC_REQUEST_REFRESH
