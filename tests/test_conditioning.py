@@ -20,20 +20,27 @@ from admc.sim.cascade import CONDITION_SAMPLES
 from admc.sim.loops import dmc_loop
 
 
+def _payload80() -> tuple[Any, Quadrotor, float, np.ndarray, np.ndarray]:
+    """Payload +80 % noise free, 6 s at 25 ms, for a loop stepped by hand: the scenario, the
+    plant at its start, dt, the sample times and the plant's mass at each."""
+    sc = SCENARIOS["payload80"]
+    plant = Quadrotor()
+    plant.reset(sc.h0)
+    dt = 0.025
+    t = np.arange(round(6.0 / dt)) * dt
+    _, masses, _ = sc.profiles(t, plant.params.mass)
+    return sc, plant, dt, t, masses
+
+
 def test_the_effective_command_makes_the_pid_ask_for_the_applied_thrust() -> None:
     """Payload +80 % noise free: the thrust sits on T_max for seconds. On every sample where
     the DMC's command was replaced, the PID as it was before the sample, stepped at the new
     command, asks for the applied thrust exactly; it is replaced only after CONDITION_SAMPLES
     clamped samples in a row."""
-    sc = SCENARIOS["payload80"]
-    plant = Quadrotor()
-    plant.reset(sc.h0)
     ctl = dmc_loop(solver="daqp", sigma_y=0.005)
-    dt, n = 0.025, round(6.0 / 0.025)
-    t = np.arange(n) * dt
-    _, masses, _ = sc.profiles(t, plant.params.mass)
+    sc, plant, dt, t, masses = _payload80()
     replaced = clamped_in_a_row = 0
-    for k in range(n):
+    for k in range(t.size):
         plant.set_mass(masses[k])
         before = copy.deepcopy(ctl.inner)
         thrust = ctl.step(plant.altitude(), sc.setpoint(t[k]))
@@ -91,16 +98,11 @@ def test_on_the_raw_sensor_a_move_into_the_clamp_is_withheld() -> None:
     """The robust preset flies the PID on the raw sensor: after CONDITION_SAMPLES clamped
     samples, a move that pushes further into the clamp is undone (the command before the
     sample restored, exactly), and no other move is touched."""
-    sc = SCENARIOS["payload80"]
-    plant = Quadrotor()
-    plant.reset(sc.h0)
     ctl = _robust_dmc(0.005)
     assert not ctl.filter_pid
-    dt, n = 0.025, round(6.0 / 0.025)
-    t = np.arange(n) * dt
-    _, masses, _ = sc.profiles(t, plant.params.mass)
+    sc, plant, dt, t, masses = _payload80()
     withheld = clamped_in_a_row = 0
-    for k in range(n):
+    for k in range(t.size):
         plant.set_mass(masses[k])
         before = ctl.outer.u_prev
         ctl.step(plant.altitude(), sc.setpoint(t[k]))
