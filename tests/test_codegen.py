@@ -376,7 +376,9 @@ def test_the_codegen_bench_measures_what_it_says() -> None:
     row = bench.step_timing("c", 300)
     assert row.steps == 300 and 0.0 < row.median_us <= row.p99_us <= row.max_us
     assert 0.0 <= row.qp_share <= 1.0
-    engines = bench.qp_engines(300)
+    from admc.apps.bench.codegen_checks import qp_engines
+
+    engines = qp_engines(300)
     assert engines[0].qps > 0 and engines[0].max_error == 0.0
     assert engines[-1].max_error < 1e-6  # OSQP eps 1e-6 + polishing finds DAQP's optimum
 
@@ -400,10 +402,10 @@ def test_the_admc_with_its_dmc_in_c_flies_the_python_trace(name: str) -> None:
 @needs_cc
 def test_the_ctypes_path_without_cffi_gives_the_same_inputs(monkeypatch) -> None:
     """cffi is only faster: with it hidden the binding calls the same C through ctypes."""
-    from admc.codegen import binding
+    from admc.codegen import call_path
 
-    monkeypatch.setattr(binding, "_cffi", lambda path: None)
-    monkeypatch.setattr(binding, "_pyfast", lambda: None)  # nor the CPython extension
+    monkeypatch.setattr(call_path, "cffi_functions", lambda path: None)
+    monkeypatch.setattr(call_path, "_pyfast", lambda: None)  # nor the CPython extension
     box = Constraints(u_min=0, u_max=1, du_min=-0.1, du_max=0.1)
     c = _small_dmc("c", 1.0, 0.6, 0.05, 0.5, constraints=box)
     py = _small_dmc("python", 1.0, 0.6, 0.05, 0.5, constraints=box)

@@ -339,10 +339,10 @@ def test_the_admc_bench_measures_what_it_says() -> None:
 @needs_cc
 def test_the_ctypes_path_without_cffi_serves_the_same(monkeypatch) -> None:
     """cffi is only faster: with it hidden the served step reads ``request`` through ctypes."""
-    from admc.codegen import binding
+    from admc.codegen import call_path
 
-    monkeypatch.setattr(binding, "_cffi", lambda path: None)
-    monkeypatch.setattr(binding, "_pyfast", lambda: None)  # nor the CPython extension
+    monkeypatch.setattr(call_path, "cffi_functions", lambda path: None)
+    monkeypatch.setattr(call_path, "_pyfast", lambda: None)  # nor the CPython extension
     lock = _fly("payload80", 0.003, 0.003)
     assert lock.c.n_refresh > 0 and lock.c.n_services >= lock.c.n_refresh
     _assert_equal(lock)

@@ -1,7 +1,7 @@
 """The C step called through the CPython extension (``admc/codegen/c/admc_pyfast.c``) against
 the same C controller called through cffi (or ctypes without cffi).
 
-The reference is the FFI path of :func:`admc.codegen.binding._fast_step`, which the extension
+The reference is the FFI path of :func:`admc.codegen.call_path.fast_step`, which the extension
 replaces: two copies of one controller, one bound each way, get the same measurements,
 set-points and applied thrusts in lockstep while the reference flies the plant, and every
 returned input must be bitwise equal (the same C function on the same buffers), with the same
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from admc.codegen import binding, build
+from admc.codegen import build, call_path
 from admc.codegen.build import compiler
 from admc.exceptions import ProblemError
 from admc.models.quadrotor import Quadrotor
@@ -41,7 +41,7 @@ def preview_copy(request: Any, monkeypatch: Any) -> str:
     buffer protocol (a numpy without its headers; ``build.FAST_NUMPY = False``)."""
     if request.param == "buffer":
         monkeypatch.setattr(build, "FAST_NUMPY", False)
-    module = binding._pyfast()
+    module = call_path._pyfast()
     assert module is not None, build.fast_failure()
     if request.param == "numpy" and build.numpy_include() is None:
         pytest.skip("numpy has no C headers here")
@@ -54,7 +54,7 @@ def _bits(u: float) -> bytes:
 
 
 def _built(path: str, make: Any) -> Any:
-    with binding.using(path):
+    with call_path.using(path):
         return make()
 
 
@@ -300,7 +300,7 @@ def test_odd_and_bad_arguments_do_what_the_ffi_step_does(preview_copy: str) -> N
 
 @needs_cc
 def test_the_step_keeps_its_controller_alive_and_is_collected_with_it() -> None:
-    with binding.using("cpython"):
+    with call_path.using("cpython"):
         dmc = dmc_loop(engine="c").outer
     cs = dmc._cs
     step = cs.step
@@ -319,10 +319,10 @@ def test_the_step_keeps_its_controller_alive_and_is_collected_with_it() -> None:
 @needs_cc
 def test_without_the_extension_the_ffi_paths_run(monkeypatch) -> None:
     """No extension: cffi (when installed), then ctypes; the same inputs either way."""
-    monkeypatch.setattr(binding, "_pyfast", lambda: None)
+    monkeypatch.setattr(call_path, "_pyfast", lambda: None)
     a = dmc_loop(engine="c").outer
     assert _path(a) == REFERENCE
-    monkeypatch.setattr(binding, "_cffi", lambda path: None)
+    monkeypatch.setattr(call_path, "cffi_functions", lambda path: None)
     b = dmc_loop(engine="c").outer
     assert _path(b) == "ctypes"
     pv = np.linspace(0.0, 1.0, a.p)

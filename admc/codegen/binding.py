@@ -2,7 +2,7 @@
 
 Configuration and state go through ctypes; the per-sample step through a small CPython
 extension (``c/admc_pyfast.c``) when it builds, else cffi's ABI mode, else ctypes
-(:func:`_fast_step`, ``call_path``).
+(:func:`admc.codegen.call_path.fast_step`, ``call_path``).
 
 Knows only arrays and numbers (the controllers above this layer hand their configuration
 over as a :class:`DMCData`, :class:`PIDData`, :class:`KalmanData`, :class:`AdaptData`); one
@@ -13,9 +13,6 @@ controller whose memory Python allocates (a ctypes array): the C code allocates 
 from __future__ import annotations
 
 import ctypes
-import importlib.util
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -24,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ProblemError
-from .build import Sizes, fast_extension, record_fast_failure
+from . import call_path
+from .build import Sizes
+from .call_path import fast_step
 
 _D = ctypes.POINTER(ctypes.c_double)
 #: Field order of ``admc_dmc_offsets``.
@@ -192,7 +191,7 @@ class CDMCStep:
     """One C DMC (``admc_dmc``) in memory owned by this object.
 
     ``call_path``: how :meth:`step` reaches the C function, ``"cpython"`` (the extension),
-    ``"cffi"`` or ``"ctypes"`` (:func:`_fast_step`).
+    ``"cffi"`` or ``"ctypes"`` (:func:`admc.codegen.call_path.fast_step`).
 
     Parameters
     ----------
@@ -264,13 +263,14 @@ class CDMCStep:
         self._spp_view = np.ctypeslib.as_array(self._spp)
         self._step = lib.admc_dmc_step
         self.p = p
-        self.step = _fast_step(self, self._step, base)  # type: ignore[method-assign]
+        self.step = fast_step(self, self._step, base)  # type: ignore[method-assign]
 
     # -- the per-sample calls ----------------------------------------------------------------
     def step(self, y: float, setpoint: object) -> float:
         """``admc_dmc_step``: a scalar or ``p`` set-points (checked as :meth:`admc.DMC.step`).
 
-        Replaced per object by :func:`_fast_step` (the same, with its lookups bound)."""
+        Replaced per object by :func:`admc.codegen.call_path.fast_step` (the same, with its
+        lookups bound)."""
         if self.setpoint(setpoint) is None:
             return float(self._step(self.addr, y, self._sp1, 1))
         return float(self._step(self.addr, y, self._spp, self.p))
@@ -398,9 +398,9 @@ class CCascadeStep:
         self._step = lib.admc_cascade_step
         self._record = lib.admc_cascade_record_applied
         if self.dmc is not None:
-            self.step = _fast_step(self.dmc, self._step, base)  # type: ignore[method-assign]
+            self.step = fast_step(self.dmc, self._step, base)  # type: ignore[method-assign]
         record, addr = self._record, base
-        found = _cffi(str(path))
+        found = call_path.cffi_functions(str(path))
         if found is not None:
             record, addr = found[1].admc_cascade_record_applied, found[0].cast("void *", base)
 
@@ -416,7 +416,8 @@ class CCascadeStep:
         return self.dmc.call_path if self.dmc is not None else "ctypes"
 
     def step(self, y: float, setpoint: object) -> float:
-        """``admc_cascade_step`` (a cascade with a DMC binds :func:`_fast_step` instead)."""
+        """``admc_cascade_step`` (a cascade with a DMC binds
+        :func:`admc.codegen.call_path.fast_step` instead)."""
         buf = (ctypes.c_double * 1)(float(setpoint))  # type: ignore[arg-type]
         return float(self._step(self.addr, y, buf, 1))
 
@@ -429,7 +430,7 @@ class CCascadeStep:
         cascade's ``request`` set (one Python frame: the check is inlined in the bound step)."""
         request = _field_addr(self.lib, self.addr, "request")
         if self.dmc is not None:
-            return _fast_step(self.dmc, self._step, self.addr, (request, service))
+            return fast_step(self.dmc, self._step, self.addr, (request, service))
         flag, plain = ctypes.c_int.from_address(request), self.step
 
         def step(y: float, setpoint: object) -> float:
@@ -476,157 +477,6 @@ def _adapt_fields(lib: ctypes.CDLL, base: int) -> dict[str, Any]:
         name: kinds.get(name, ctypes.c_double).from_address(base + o[name])
         for name in _ADAPT_FIELDS
     }
-
-
-@lru_cache(maxsize=64)
-def _cffi(path: str) -> Any:
-    """The per-sample functions through cffi's ABI mode when cffi is installed (measured ~30 %
-    less call overhead than ctypes here), else ``None`` (ctypes does everything)."""
-    try:
-        import cffi
-    except ImportError:
-        return None
-    ffi = cffi.FFI()
-    ffi.cdef(
-        "double admc_dmc_step(void *s, double y, const double *sp, int n);"
-        "double admc_cascade_step(void *c, double y, const double *sp, int n);"
-        "void admc_cascade_record_applied(void *c, double thrust);"
-    )
-    return ffi, ffi.dlopen(path)
-
-
-#: The ways :func:`_fast_step` may call the C step, in order of preference: the CPython
-#: extension (``c/admc_pyfast.c``, :func:`admc.codegen.build.fast_extension`), cffi's ABI mode,
-#: ctypes. :func:`using` narrows it (the benchmark compares them).
-CALL_PATHS: tuple[str, ...] = ("cpython", "cffi", "ctypes")
-_paths: list[tuple[str, ...]] = [CALL_PATHS]
-
-
-@contextmanager
-def using(*paths: str) -> Iterator[None]:
-    """Within the block, controllers built bind their step through the first available of
-    ``paths`` (a subset of :data:`CALL_PATHS`; ctypes is always available)."""
-    unknown = set(paths) - set(CALL_PATHS)
-    if unknown or not paths:
-        raise ValueError(f"using: call paths are {CALL_PATHS}, got {paths}")
-    _paths.append(paths)
-    try:
-        yield
-    finally:
-        _paths.pop()
-
-
-@lru_cache(maxsize=8)
-def _import_pyfast(path: str) -> Any:
-    spec = importlib.util.spec_from_file_location("admc_pyfast", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"cannot load {path}")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def _pyfast() -> Any:
-    """The ``admc_pyfast`` extension module, built and imported on first use, or ``None``
-    (the reason in :func:`admc.codegen.build.fast_failure`)."""
-    path = fast_extension()
-    if path is None:
-        return None
-    try:
-        return _import_pyfast(str(path))
-    except (ImportError, OSError) as err:
-        record_fast_failure(f"the CPython extension did not import: {err}")
-        return None
-
-
-def _fast_step(dmc: CDMCStep, fn: Any, addr: Any, served: tuple[int, Any] | None = None) -> Any:
-    """``step(y, setpoint)`` calling ``fn(addr, y, setpoint buffer, n)`` with every lookup
-    bound: a float64 array of the horizon's shape and a float take the short paths. The call
-    goes through the CPython extension (``admc_pyfast.Step``: the same C function, buffers
-    and branches without a Python frame) when it builds, else through cffi when installed,
-    else ctypes; ``dmc.call_path`` says which. ``served``: ``(address of an int, service)``:
-    ``service()`` is called after a call that left the int nonzero
-    (:meth:`CCascadeStep.served_step`)."""
-    sp1, spp, view, p = dmc._sp1, dmc._spp, dmc._spp_view, dmc.p
-    shape = (p,)
-    ndarray = np.ndarray
-    slow = dmc.setpoint
-    allowed = _paths[-1]
-    ext = _pyfast() if "cpython" in allowed else None
-    if ext is not None:
-
-        def rest(setpoint: Any) -> int | None:
-            # the branches below that the extension does not take itself
-            if type(setpoint) is ndarray and setpoint.shape == shape:
-                view[:] = setpoint
-                return p
-            return slow(setpoint)
-
-        request_addr, service = (0, None) if served is None else served
-        keep = (dmc, dmc.lib, dmc._mem, dmc._sp1, dmc._spp)
-        fast = ext.Step(
-            int(ctypes.cast(fn, ctypes.c_void_p).value or 0),
-            int(addr),
-            ctypes.addressof(dmc._sp1),
-            ctypes.addressof(dmc._spp),
-            p,
-            ndarray,
-            rest,
-            keep,
-            request_addr,
-            service,
-        )
-        dmc.call_path = "cpython"
-        return fast
-    found = _cffi(str(dmc.lib._name)) if "cffi" in allowed else None
-    request: Any = None
-    if served is not None:
-        request = (ctypes.c_int * 1).from_address(served[0])
-    dmc.call_path = "ctypes"
-    if found is not None:
-        ffi, clib = found
-        name = getattr(fn, "__name__", "")
-        fn = getattr(clib, name)
-        addr = ffi.cast("void *", addr)
-        sp1 = ffi.cast("double *", ctypes.addressof(dmc._sp1))
-        spp = ffi.cast("double *", ctypes.addressof(dmc._spp))
-        if served is not None:
-            request = ffi.cast("int *", served[0])
-        dmc.call_path = "cffi"
-    if served is not None:
-        service = served[1]
-
-        def served_step(y: float, setpoint: Any) -> float:
-            tp = type(setpoint)
-            if tp is ndarray and setpoint.shape == shape:
-                view[:] = setpoint
-                u = fn(addr, y, spp, p)
-            elif tp is float:
-                sp1[0] = setpoint
-                u = fn(addr, y, sp1, 1)
-            elif slow(setpoint) is None:
-                u = fn(addr, y, sp1, 1)
-            else:
-                u = fn(addr, y, spp, p)
-            if request[0]:
-                service()
-            return u
-
-        return served_step
-
-    def step(y: float, setpoint: Any) -> float:
-        tp = type(setpoint)
-        if tp is ndarray and setpoint.shape == shape:
-            view[:] = setpoint
-            return fn(addr, y, spp, p)
-        if tp is float:
-            sp1[0] = setpoint
-            return fn(addr, y, sp1, 1)
-        if slow(setpoint) is None:
-            return fn(addr, y, sp1, 1)
-        return fn(addr, y, spp, p)
-
-    return step
 
 
 def _field_addr(lib: ctypes.CDLL, base: int, name: str) -> int:

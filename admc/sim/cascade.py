@@ -163,7 +163,8 @@ class Cascade:
             if shift_origin is not None:
                 shift_origin(shift)
                 self.inner.shift_origin(shift)
-        self._command_before = getattr(self.outer, "u_prev", math.nan)  # for the conditioning
+        if self.condition and not self.filter_pid:  # the raw sensor's freeze needs it
+            self._command_before = getattr(self.outer, "u_prev", math.nan)
         command = self.outer.step(h, setpoint)
         self.last_command = command
         return self.inner.step(y_pid, command)

@@ -12,15 +12,13 @@
 
 from __future__ import annotations
 
-import gc
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .codegen import RATE_HEAD, SimulateRate, TimedStep, call_path_of, rate_row
+from .codegen import RATE_HEAD, SimulateRate, TimedStep, call_path_of, interleaved_rates, rate_row
 
 
 @dataclass(frozen=True)
@@ -57,10 +55,10 @@ def admc_step_timing(
     """The ADMC sample of ``admc_loop(sigma_y=sigma_y)`` timed over ``steps`` samples of
     ``scenario`` (stretched, its sensor noise ``sigma_y``): ``engine="c"`` the compiled
     :class:`admc.sim.c_cascade.CADMC` (its step bound through ``call_path`` if given:
-    :func:`admc.codegen.binding.using`), ``"python"`` the Python cascade."""
+    :func:`admc.codegen.call_path.using`), ``"python"`` the Python cascade."""
     from contextlib import nullcontext
 
-    from ...codegen.binding import using
+    from ...codegen.call_path import using
     from ...models.quadrotor import Quadrotor
     from ...sim.c_cascade import CADMC, compile_cascade
     from ...sim.loops import admc_loop
@@ -113,39 +111,20 @@ def admc_simulate_rates(
     from ...sim.simulate import simulate
 
     variants = (("python", "python", "python"), ("c (DMC)", "c", "python"), ("c", "python", "c"))
+
+    def runner(sigma: float, dmc_engine: str, engine: str, scenario: Any) -> Callable[[int], Any]:
+        def run(seed: int) -> Any:
+            controller, plant = admc_loop(sigma_y=sigma, engine=dmc_engine), Quadrotor()
+            return simulate(plant, controller, scenario, seed=seed, engine=engine)  # type: ignore[arg-type]
+
+        return run
+
     rows = []
     for sigma in sigma_ys:
         for case in scenarios:
             scenario = SCENARIOS[case].with_(t_end=t_end, noise_std=sigma)
-            rates: dict[str, list[float]] = {label: [] for label, _, _ in variants}
-            n = 0
-            for rep in range(repeats):
-                for label, dmc_engine, engine in variants:
-                    controller, plant = admc_loop(sigma_y=sigma, engine=dmc_engine), Quadrotor()
-                    gc.collect()
-                    gc.disable()
-                    try:
-                        t0 = time.perf_counter()
-                        tr = simulate(plant, controller, scenario, seed=rep + 1, engine=engine)  # type: ignore[arg-type]
-                        wall = time.perf_counter() - t0
-                    finally:
-                        gc.enable()
-                    n = len(tr)
-                    rates[label].append(n / wall)
-            for label, r in rates.items():
-                row = SimulateRate(
-                    f"ADMC σ_y={sigma * 100:g} cm",
-                    case,
-                    label,
-                    n,
-                    repeats,
-                    float(np.median(r)),
-                    float(np.min(r)),
-                    float(np.max(r)),
-                )
-                rows.append(row)
-                if on_row is not None:
-                    on_row(row)
+            runs = {label: runner(sigma, d, e, scenario) for label, d, e in variants}
+            rows += interleaved_rates(f"ADMC σ_y={sigma * 100:g} cm", case, runs, repeats, on_row)
     return rows
 
 
