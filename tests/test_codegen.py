@@ -18,6 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from admc.apps.bench.codegen_checks import TwinInputs
 from admc.codegen.build import compiler
 from admc.codegen.exceptions import ExportError
 from admc.dmc.controller import DMC
@@ -37,7 +38,7 @@ def _status(x: Any) -> str:
     return str(getattr(x, "value", x))
 
 
-class Lockstep:
+class Lockstep(TwinInputs):
     """The Python DMC flies; the C DMC gets the same inputs; every answer is compared."""
 
     def __init__(self, py: DMC, c: DMC) -> None:
@@ -57,18 +58,6 @@ class Lockstep:
         if sa != sb:
             self.mismatch.append((self.py.n_steps, str(sa), str(sb)))
         return a
-
-    def record_output(self, z: float) -> None:
-        self.py.record_output(z)
-        self.c.record_output(z)
-
-    def record_applied(self, u: float) -> None:  # the cascade's conditioning
-        self.py.record_applied(u)
-        self.c.record_applied(u)
-
-    def shift_origin(self, delta: float) -> None:  # the cascade's re-reference on a resync
-        self.py.shift_origin(delta)
-        self.c.shift_origin(delta)
 
     def counters(self, dmc: DMC) -> tuple[int, ...]:
         return (dmc.n_steps, dmc.n_solves, dmc.n_fast_path, dmc.n_fallbacks, dmc.n_invalid)

@@ -125,7 +125,28 @@ class LockstepRow:
     invalid: int
 
 
-class _Lockstep:
+class TwinInputs:
+    """What a cascade tells its outer controller besides ``step``, passed to both of a pair
+    ``py`` and ``c`` (the thrust rows' output, the conditioning's applied command, the
+    re-reference on a resync): the lockstep wrappers' common part."""
+
+    py: Any
+    c: Any
+
+    def record_output(self, z: float) -> None:
+        self.py.record_output(z)
+        self.c.record_output(z)
+
+    def record_applied(self, u: float) -> None:
+        self.py.record_applied(u)
+        self.c.record_applied(u)
+
+    def shift_origin(self, delta: float) -> None:
+        self.py.shift_origin(delta)
+        self.c.shift_origin(delta)
+
+
+class _Lockstep(TwinInputs):
     """The Python DMC flies; the C DMC gets the same inputs; the largest difference is kept."""
 
     def __init__(self, py: Any, c: Any) -> None:
@@ -141,18 +162,6 @@ class _Lockstep:
         ):
             self.mismatches += 1
         return float(a)
-
-    def record_output(self, z: float) -> None:
-        self.py.record_output(z)
-        self.c.record_output(z)
-
-    def record_applied(self, u: float) -> None:  # the cascade's conditioning
-        self.py.record_applied(u)
-        self.c.record_applied(u)
-
-    def shift_origin(self, delta: float) -> None:  # the cascade's re-reference on a resync
-        self.py.shift_origin(delta)
-        self.c.shift_origin(delta)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.py, name)
