@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from admc.codegen.build import C_DIR, compiler
 from admc.codegen.exceptions import ExportError
@@ -56,6 +58,8 @@ SENSOR_FAULTS = ("bias_step", "drift", "dropout", "nan_burst", "spike", "stuck")
 NOISE = ((0.0, 0.003), (0.003, 0.003), (0.0, 0.02), (0.01, 0.01), (0.02, 0.02))
 _FLOATS = ("altitude_estimate", "force_estimate", "effective_mass")
 _M0 = admc_loop().adaptation.params.mass
+#: a supervisor that switches every few samples on a 3 mm sensor (false alarms)
+HAIR_TRIGGER = {"threshold": 0.5, "hold": 1, "warmup": 0, "drift": 0.0}
 
 
 class ADMCLockstep:
@@ -132,7 +136,6 @@ def _assert_equal(lock: ADMCLockstep, tol: float = TOL, thrust_tol: float = TOL)
     py_counts, c_counts = lock.counts()
     assert py_counts == c_counts
     assert lock.py.switch_times == lock.c.switch_times
-    assert lock.c.n_refresh_dropped == 0
 
 
 @needs_cc
@@ -182,22 +185,65 @@ def test_c_admc_against_the_all_python_admc(name: str, sigma_y: float) -> None:
 
 
 @needs_cc
-def test_a_refresh_with_mass_rejects_is_counted_and_the_last_model_kept(monkeypatch) -> None:
-    """``with_mass`` raising ValueError for masses above 1.3 m0 (for both controllers: C's
-    service calls the same Python method): counted, the last model kept, retried later."""
-    real = VerticalKalman.with_mass
+@settings(max_examples=60, deadline=None)
+@given(
+    mass=st.floats(0.05, 50.0),
+    sigma_y=st.sampled_from([0.001, 0.0025, 0.005, 0.01, 0.02, 0.04, 0.32]),
+    full=st.booleans(),
+)
+def test_the_c_refresh_design_is_the_python_filter_bitwise(
+    c_admc: Any, mass: float, sigma_y: float, full: bool
+) -> None:
+    """``admc_adapt_design`` (the refresh the C step designs itself) against
+    ``kalman_data(VerticalKalman.redesigned(...))`` of the filter the C ADMC was built from:
+    every number of the design equal, for any mass and noise level."""
+    from admc.sim.c_cascade import kalman_data
 
-    def refusing(self: VerticalKalman, mass: float) -> VerticalKalman:
-        if mass > 1.3 * _M0:
-            raise ValueError("mass: refused by the test")
-        return real(self, mass)
+    rate = 0.3 if full else 0.05
+    c, template = c_admc
+    got = c._c.design(mass, sigma_y, rate)
+    expected = kalman_data(template.redesigned(mass=mass, sigma_y=sigma_y, force_rate=rate))
+    assert got is not None
+    want = expected.values[:24].copy()
+    want[22] = 0.0  # the smoothing factor: a design keeps the filter's
+    assert got.tolist() == want.tolist()
 
-    monkeypatch.setattr(VerticalKalman, "with_mass", refusing)
-    lock = _fly("payload80", 0.003, 0.003)
-    ad = lock.py.adaptation
-    assert ad.n_refresh_rejected > 0 and ad.n_refresh > 0
-    assert max(lock.py.trace_fields()["effective_mass"], ad.model_mass) <= 1.3 * _M0
-    _assert_equal(lock)
+
+@needs_cc
+@pytest.mark.parametrize(
+    ("mass", "sigma_y", "rate"),
+    [
+        (2e6, 0.02, 0.05),
+        (-1.0, 0.02, 0.05),
+        (math.nan, 0.02, 0.05),
+        (0.5, 2e3, 0.05),
+        (0.5, 0.0, 0.05),
+        (0.5, 0.02, 2e6),
+        (0.5, 0.02, math.inf),
+    ],
+)
+def test_the_c_refresh_design_refuses_what_python_refuses(
+    c_admc: Any, mass: float, sigma_y: float, rate: float
+) -> None:
+    """Where ``redesigned`` raises (a ValueError: the mass, the noise or the rate out of the
+    filter's range), the C design refuses (counted by the step as a rejected refresh, the last
+    model kept)."""
+    c, template = c_admc
+    with pytest.raises(ValueError):
+        template.redesigned(mass=mass, sigma_y=sigma_y, force_rate=rate)
+    assert c._c.design(mass, sigma_y, rate) is None
+
+
+@pytest.fixture(scope="module")
+def c_admc() -> tuple[Any, VerticalKalman]:
+    """A compiled default ADMC and the Python filter it was built from."""
+    from admc.sim.c_cascade import compile_cascade
+
+    loop = admc_loop(sigma_y=0.02)
+    c = compile_cascade(loop)
+    if c is None:  # the build failed and said why (a warning line)
+        pytest.skip("the C library did not build on this machine")
+    return c, loop.estimator
 
 
 @needs_cc
@@ -206,8 +252,7 @@ def test_many_switches_are_collected_through_the_request() -> None:
     far more switches than the C buffer holds: they reach Python through ``request``."""
     from admc.codegen.binding import ADAPT_SWITCHES
 
-    sup = {"threshold": 0.5, "hold": 1, "warmup": 0, "drift": 0.0}
-    lock = _fly("hover", 0.003, 0.003, supervisor=sup)
+    lock = _fly("hover", 0.003, 0.003, supervisor=HAIR_TRIGGER)
     assert len(lock.py.switch_times) > 4 * ADAPT_SWITCHES
     _assert_equal(lock)
     assert int(lock.c._fields["n_switches_lost"].value) == 0
@@ -236,35 +281,26 @@ def test_the_adaptation_options_are_equal(options: dict[str, Any]) -> None:
 
 
 @needs_cc
-def test_the_request_contract_without_and_with_service() -> None:
-    """The C step alone leaves ``request`` set at a refresh decision; served (:meth:`service`)
-    the new filter is swapped in at the next sample; unserved it is dropped (counted) and
-    decided again: no stale model is ever swapped in."""
+def test_the_c_step_alone_refreshes_as_python_does() -> None:
+    """No Python between samples (the raw C call; ``request`` never served, only cleared): the
+    C ADMC designs its refreshed filters itself, on the samples the Python ADMC does, to the
+    same model masses bitwise (the trace's ``effective_mass`` column, written by the Python
+    ADMC that flew the plant)."""
     from admc.sim.c_cascade import compile_cascade
 
-    def run(serve: bool) -> tuple[Any, list[int]]:
-        c = compile_cascade(admc_loop(sigma_y=0.003))
-        assert c is not None
-        raw = c._c.step  # the C call without CADMC.step's service
-        requests: list[int] = []
-        tr = simulate(Quadrotor(), admc_loop(sigma_y=0.003), SCENARIOS["payload80"], seed=5)
-        for k in range(len(tr)):
-            raw(float(tr.measured[k]), float(tr.setpoint[k]))
-            if c._request.value:
-                requests.append(k)
-                if serve:
-                    c.service()
-                c._request.value = 0
-            c.record_applied(float(tr.thrust[k]))
-        return c, requests
-
-    served, asked = run(True)
-    unserved, asked_unserved = run(False)
-    assert served.n_refresh > 0 and len(asked) >= served.n_refresh
-    assert unserved.n_refresh == 0 and len(asked_unserved) > 0
-    # each request is dropped at the next sample (a request at the last sample has none)
-    assert unserved.n_refresh_dropped in (len(asked_unserved), len(asked_unserved) - 1)
-    assert unserved.model_mass == _M0
+    c = compile_cascade(admc_loop(sigma_y=0.003))
+    assert c is not None
+    raw = c._c.step  # the C call without CADMC.step's service
+    tr = simulate(Quadrotor(), admc_loop(sigma_y=0.003), SCENARIOS["payload80"], seed=5)
+    masses = []
+    for k in range(len(tr)):
+        raw(float(tr.measured[k]), float(tr.setpoint[k]))
+        c._request.value = 0
+        c.record_applied(float(tr.thrust[k]))
+        masses.append(c.model_mass)
+    expected = tr.to_pandas()["effective_mass"].to_numpy()
+    assert c.n_refresh > 3 and c.n_services == 0
+    assert np.array_equal(np.array(masses), expected)
 
 
 @needs_cc
@@ -315,21 +351,22 @@ def test_what_has_no_c_path_is_still_refused_naming_it() -> None:
         compile_cascade(bare)
     from admc.sim.export import export
 
-    with pytest.raises(ExportError, match=r"^adaptation: "):
-        export(admc_loop(), "/nonexistent/never-written")
+    with pytest.raises(ExportError, match=r"^adaptation: Other has no C path"):
+        export(loop, "/nonexistent/never-written")
 
 
 @needs_cc
 def test_the_admc_bench_measures_what_it_says() -> None:
-    """``admc bench codegen``'s ADMC part on short runs: one timing per sample, the refreshes
-    served (one service per refresh on this case), a row per engine."""
+    """``admc bench codegen``'s ADMC part on short runs: one timing per sample, the samples
+    that designed a refresh timed, a row per engine."""
     from admc.apps.bench import codegen_admc as bench
 
     row = bench.admc_step_timing("c", 400, "payload80", 0.003)
     assert row.steps == 400 and 0.0 < row.median_us <= row.p99_us <= row.max_us
-    assert row.refreshes > 0 and row.services >= row.refreshes
+    assert row.refreshes > 0 and 0.0 < row.design_max_us <= row.max_us
     py = bench.admc_step_timing("python", 400, "payload80", 0.003)
     assert py.refreshes == row.refreshes and py.services == 0
+    assert 0.0 < py.design_max_us <= py.max_us
     rates = bench.admc_simulate_rates(("payload80",), (0.003,), repeats=1, t_end=2.0)
     assert [r.engine for r in rates] == ["python", "c (DMC)", "c"]
     assert all(r.steps == 80 and r.median > 0 for r in rates)
@@ -338,13 +375,17 @@ def test_the_admc_bench_measures_what_it_says() -> None:
 
 @needs_cc
 def test_the_ctypes_path_without_cffi_serves_the_same(monkeypatch) -> None:
-    """cffi is only faster: with it hidden the served step reads ``request`` through ctypes."""
+    """cffi is only faster: with it hidden the served step reads ``request`` through ctypes
+    (the switches collected, the refreshes designed in C)."""
     from admc.codegen import call_path
 
     monkeypatch.setattr(call_path, "cffi_functions", lambda path: None)
     monkeypatch.setattr(call_path, "_pyfast", lambda: None)  # nor the CPython extension
     lock = _fly("payload80", 0.003, 0.003)
-    assert lock.c.n_refresh > 0 and lock.c.n_services >= lock.c.n_refresh
+    assert lock.c.n_refresh > 0
+    _assert_equal(lock)
+    lock = _fly("hover", 0.003, 0.003, supervisor=HAIR_TRIGGER)  # many switches to collect
+    assert lock.c.n_services > 0
     _assert_equal(lock)
 
 

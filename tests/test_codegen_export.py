@@ -78,10 +78,33 @@ def test_the_compiled_controller_needs_no_heap_and_nothing_beyond_libm() -> None
     assert names and names <= allowed | {"clock_gettime"}, names - allowed
 
 
+@pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+def test_the_c_example_flies_the_python_admc_trace(tmp_path: Path) -> None:
+    """The default ADMC exported, adaptation included: on the noise-free step the measured
+    noise re-designs the filter down the ladder (in C, in the exported library) as the
+    Python ADMC does; the traces agree to the DMC's rounding."""
+    folder = tmp_path / "controller"
+    result = export(admc_loop(sigma_y=0.02), folder, plant=True)
+    assert "#define ADMC_HAS_ADAPT 1" in (folder / "admc_controller.h").read_text()
+    assert "admc_cascade_adapt_configure" in (folder / "admc_data.c").read_text()
+    assert {p.name for p in result.files} >= {"admc_adapt.c", "admc_adapt.h"}
+    exe = tmp_path / "closed_loop"
+    _build_example(folder, exe, compiler() or "cc")
+    run = subprocess.run([str(exe), "600"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    trace = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
+    loop = admc_loop(sigma_y=0.02)
+    ref = simulate(Quadrotor(), loop, SCENARIOS["step"], seed=1)
+    assert loop.adaptation.n_redesign > 0  # the C library had a filter to design
+    for j, column in ((2, "altitude"), (3, "command"), (4, "thrust_cmd"), (5, "thrust")):
+        np.testing.assert_allclose(trace[:, j], getattr(ref, column), rtol=0, atol=1e-9)
+    assert ref.altitude[-1] == pytest.approx(2.0, abs=0.01)
+
+
 def test_what_cannot_be_exported_is_refused_before_anything_is_written(tmp_path: Path) -> None:
     folder = tmp_path / "out"
-    with pytest.raises(ExportError, match=r"^adaptation: "):
-        export(admc_loop(), folder)
+    with pytest.raises(ExportError, match=r"^outer: ForceAdaptiveDMC"):
+        export(admc_loop(variant="force"), folder)
     with pytest.raises(ExportError, match=r"^solver: "):
         export(dmc_loop(solver="osqp"), folder)
     assert not folder.exists()

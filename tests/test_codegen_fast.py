@@ -190,7 +190,8 @@ def test_the_served_admc_step_is_bitwise_the_ffi_step(
     name: str, noise_std: float, sigma_y: float, odd: bool, preview_copy: str
 ) -> None:
     """The default ADMC in C (``CADMC.step``: the served step) with its refreshes and
-    re-designs: the same inputs, the same services at the same samples."""
+    re-designs: the same inputs, the same services (the switches collected) at the same
+    samples."""
     from admc.sim.c_cascade import CADMC, compile_cascade
 
     ref = _built(REFERENCE, lambda: compile_cascade(admc_loop(sigma_y=sigma_y)))
@@ -219,7 +220,7 @@ def test_the_served_admc_step_is_bitwise_the_ffi_step(
         fast.switch_times,
     )
     if name == "payload80":
-        assert ref.n_refresh > 0 and ref.n_services >= ref.n_refresh
+        assert ref.n_refresh > 0
     if name == "hover":
         assert ref.n_redesign > 0
 
@@ -230,10 +231,13 @@ def test_an_exception_from_service_propagates_at_the_same_sample(preview_copy: s
     what the step raises (as from the Python closure)."""
     from admc.sim.c_cascade import compile_cascade
 
-    tr = simulate(Quadrotor(), admc_loop(sigma_y=0.003), SCENARIOS["payload80"], seed=5)
+    # a hair-trigger supervisor: switches every few samples, collected through ``request``
+    sup = {"threshold": 0.5, "hold": 1, "warmup": 0, "drift": 0.0}
+    hover = SCENARIOS["hover"].with_(noise_std=0.003)
+    tr = simulate(Quadrotor(), admc_loop(sigma_y=0.003, supervisor=sup), hover, seed=5)
     raised: list[tuple[int, str]] = []
     for path in (REFERENCE, "cpython"):
-        c = _built(path, lambda: compile_cascade(admc_loop(sigma_y=0.003)))
+        c = _built(path, lambda: compile_cascade(admc_loop(sigma_y=0.003, supervisor=sup)))
 
         def boom(c: Any = c) -> None:
             c.service()

@@ -89,7 +89,7 @@ class KalmanData:
 
 @dataclass(frozen=True, eq=False)
 class AdaptData:
-    """``admc_adapt_configure``'s 40 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
+    """``admc_adapt_configure``'s 47 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
 
     values: np.ndarray
 
@@ -103,7 +103,6 @@ _ADAPT_FIELDS = (
     "pending",
     "n_refresh",
     "n_refresh_rejected",
-    "n_refresh_dropped",
     "switch_k",
     "switch_mode",
     "n_switches",
@@ -157,8 +156,8 @@ def load(path: Path) -> ctypes.CDLL:
         "admc_cascade_step": (d, [v, d, _D, i]),
         "admc_cascade_record_applied": (None, [v, d]),
         "admc_cascade_adapt_configure": (None, [v, _D]),
-        "admc_cascade_adapt_load": (i, [v, _D, d]),
-        "admc_cascade_adapt_reject": (i, [v]),
+        "admc_filter_riccati": (i, [_D, _D, d, _D]),
+        "admc_adapt_design": (i, [v, d, d, d, v]),
         "admc_adapt_offsets": (i, [ctypes.POINTER(ctypes.c_long), i]),
         "admc_adapt_trusted": (i, [v]),
     }
@@ -441,15 +440,19 @@ class CCascadeStep:
 
         return step
 
-    def load_pending(self, kalman: KalmanData, mass: float) -> int:
-        """``admc_cascade_adapt_load``: the refreshed filter's design for ``mass`` (0; -1 when
-        no refresh was requested)."""
-        values = _c(kalman.values)
-        return int(self.lib.admc_cascade_adapt_load(self.addr, _ptr(values), float(mass)))
-
-    def reject_pending(self) -> int:
-        """``admc_cascade_adapt_reject``: the requested refresh refused (0; -1 when none)."""
-        return int(self.lib.admc_cascade_adapt_reject(self.addr))
+    def design(self, mass: float, sigma_y: float, force_rate: float) -> np.ndarray | None:
+        """``admc_adapt_design`` with this cascade's adaptation: the filter it would refresh
+        to, as ``admc_kalman_configure``'s first 24 numbers (A, B, K, K_fast, thresholds,
+        scales, the smoothing factor, which a design keeps, left 0, and the hover thrust), or
+        ``None`` where it refuses. For tests and inspection; the step calls it itself."""
+        out = _Memory(int(self.lib.admc_cascade_size()))  # larger than an admc_kalman
+        f = self.lib.admc_adapt_design
+        adapt = _field_addr(self.lib, self.addr, "adapt")
+        if f(adapt, float(mass), float(sigma_y), float(force_rate), out.addr) != 0:
+            return None
+        # admc_kalman starts with these doubles (admc_cascade.h): A[9], B[3], K[2][3],
+        # threshold[2], scale[2], smooth, hover
+        return np.array((ctypes.c_double * 24).from_address(out.addr))
 
     def trusted(self) -> bool:
         """``admc_adapt_trusted``: the effective mass estimate is usable."""
@@ -471,7 +474,7 @@ def _adapt_fields(lib: ctypes.CDLL, base: int) -> dict[str, Any]:
         "switch_k": ctypes.c_long * ADAPT_SWITCHES,
         "switch_mode": ctypes.c_int * ADAPT_SWITCHES,
     }
-    longs = ("n_refresh", "n_refresh_rejected", "n_refresh_dropped", "n_switches_total")
+    longs = ("n_refresh", "n_refresh_rejected", "n_switches_total")
     kinds |= dict.fromkeys((*longs, "n_switches_lost", "me_n", "n_redesign"), ctypes.c_long)
     return {
         name: kinds.get(name, ctypes.c_double).from_address(base + o[name])

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .binding import DMCData, KalmanData, PIDData
+from .binding import AdaptData, DMCData, KalmanData, PIDData
 from .build import ADMC_SOURCES, C_DIR, CFLAGS, DAQP_CFLAGS, DAQP_SOURCES, Sizes
 
 
@@ -48,7 +48,11 @@ def c_array(name: str, values: Iterable[float] | np.ndarray | None, length: int)
 
 
 def data_source(
-    dmc: DMCData | None, pid: PIDData, kalman: KalmanData | None, filter_pid: int
+    dmc: DMCData | None,
+    pid: PIDData,
+    kalman: KalmanData | None,
+    filter_pid: int,
+    adapt: AdaptData | None = None,
 ) -> str:
     """The text of ``admc_data.c``."""
     out = [
@@ -76,6 +80,8 @@ def data_source(
     out.append(c_array("pid_gains", pid.gains, 12))
     if kalman is not None:
         out.append(c_array("kf_values", kalman.values, 27))
+    if adapt is not None:
+        out.append(c_array("adapt_values", adapt.values, adapt.values.size))
     out.append("int admc_controller_init(admc_cascade *c) {")
     out.append("    int flag = 1;")
     if dmc is not None:
@@ -92,11 +98,15 @@ def data_source(
         f"    admc_cascade_configure(c, {int(dmc is not None)}, {int(kalman is not None)}, "
         f"{int(filter_pid)});"
     )
+    if adapt is not None:
+        out.append("    admc_cascade_adapt_configure(c, adapt_values);")
     out += ["    return flag;", "}", ""]
     return "\n".join(out)
 
 
-def controller_header(dmc: DMCData | None, kalman: KalmanData | None, dt: float) -> str:
+def controller_header(
+    dmc: DMCData | None, kalman: KalmanData | None, dt: float, adapt: bool = False
+) -> str:
     """The text of ``admc_controller.h``."""
     p = dmc.sizes.p if dmc is not None else 1
     return "\n".join(
@@ -113,6 +123,7 @@ def controller_header(dmc: DMCData | None, kalman: KalmanData | None, dt: float)
             f"#define ADMC_PREVIEW {p}",
             f"#define ADMC_HAS_DMC {int(dmc is not None)}",
             f"#define ADMC_HAS_ESTIMATOR {int(kalman is not None)}",
+            f"#define ADMC_HAS_ADAPT {int(adapt)}",
             "/* Configure ctl from the exported data; returns DAQP's set-up flag (> 0: ready). */",
             "int admc_controller_init(admc_cascade *c);",
             "#endif",
@@ -160,7 +171,7 @@ def makefile() -> str:
     )
 
 
-def readme(dmc: DMCData | None, dt: float, with_plant: bool) -> str:
+def readme(dmc: DMCData | None, dt: float, with_plant: bool, adapt: bool = False) -> str:
     """The folder's README.md."""
     sizes = "" if dmc is None else f" (p = {dmc.sizes.p}, c = {dmc.sizes.c})"
     lines = [
@@ -180,6 +191,16 @@ def readme(dmc: DMCData | None, dt: float, with_plant: bool) -> str:
         "`admc_cascade_record_applied(&ctl, applied_thrust)`. To refresh the model from an",
         "adaptation: `admc_dmc_set_model(&ctl.dmc, s_ext, H, neg_Gt, P, 1)` (admc_dmc.h).",
     ]
+    if adapt:
+        lines += [
+            "",
+            "The default ADMC's adaptation is included (`admc_adapt.c`): the effective mass,",
+            "the supervisor, the measured noise, and the refreshed filter designed in C at the",
+            "sample that decides it (two Riccati equations by doubling, a few microseconds).",
+            "Its switches are kept in `ctl.adapt.switch_k` / `switch_mode` (64; `ctl.request`",
+            "says when half full: read them and set `ctl.adapt.n_switches = 0`, or ignore it;",
+            "later switches are then only counted, `n_switches_lost`).",
+        ]
     if with_plant:
         lines += [
             "",
@@ -199,9 +220,11 @@ def write_library(
     dt: float,
     sizes: Sizes,
     plant: tuple[str, str, dict[str, float]] | None = None,
+    adapt: AdaptData | None = None,
 ) -> list[Path]:
     """Write the folder (created; the caller has checked it may be written). ``plant``:
-    ``(C source, header, numbers)`` of the plant. Returns the files written."""
+    ``(C source, header, numbers)`` of the plant; ``adapt``: the default ADMC's adaptation.
+    Returns the files written."""
     folder.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
 
@@ -223,10 +246,10 @@ def write_library(
     shutil.copyfile(C_DIR / "daqp" / "LICENSE", folder / "daqp" / "LICENSE")
     written.append(folder / "daqp" / "LICENSE")
     put("admc_sizes.h", sizes.header())
-    put("admc_controller.h", controller_header(dmc, kalman, dt))
-    put("admc_data.c", data_source(dmc, pid, kalman, filter_pid))
+    put("admc_controller.h", controller_header(dmc, kalman, dt, adapt is not None))
+    put("admc_data.c", data_source(dmc, pid, kalman, filter_pid, adapt))
     put("Makefile", makefile())
-    put("README.md", readme(dmc, dt, plant is not None))
+    put("README.md", readme(dmc, dt, plant is not None, adapt is not None))
     if plant is not None:
         src, header, numbers = plant
         put("quadrotor_plant.c", src)

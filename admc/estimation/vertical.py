@@ -47,12 +47,12 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from .._validate import MAX_MAGNITUDE, MIN_POSITIVE, integer, real
 from ..exceptions import ProblemError
 from ..models.quadrotor import QuadrotorParams
 from .kalman import force_model
+from .riccati import filter_riccati
 
 #: The fault names of :attr:`VerticalKalman.fault`, in the trace's ``sensor_fault`` column.
 FAULTS = ("ok", "invalid", "stuck", "outlier", "resync")
@@ -145,24 +145,26 @@ class VerticalKalman:
         self.reset()
 
     def _design(self, force_rate: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """The DARE prior covariance, the gain and the innovation variance for one :math:`q_F`."""
-        A, C = self.A, self.C
-        Q = np.diag([0.0, self.rate_noise**2, force_rate**2])
-        R = np.array([[self.sigma_y**2]])
-        try:
-            with np.errstate(all="ignore"):
-                P = solve_discrete_are(A.T, C[:, None], Q, R)
-        except (np.linalg.LinAlgError, ValueError) as err:
+        """The DARE prior covariance, the gain and the innovation variance for one :math:`q_F`
+        (:func:`admc.estimation.riccati.filter_riccati`: the doubling algorithm the C ADMC
+        repeats bitwise for its refreshes)."""
+        r = self.sigma_y * self.sigma_y  # products, not **: C repeats them bitwise
+        q = (0.0, self.rate_noise * self.rate_noise, force_rate * force_rate)
+        P_rows = filter_riccati(self._rows(self.A), q, r)
+        if P_rows is None:
             raise ProblemError(
                 f"sigma_y, force_rate: no filter for sigma_y = {self.sigma_y!r}, "
-                f"force_rate = {force_rate!r} ({err})"
-            ) from err
-        P = 0.5 * (P + P.T)
-        S = float(P[0, 0]) + self.sigma_y**2
-        K = P @ C / S
+                f"force_rate = {force_rate!r} (the Riccati equation did not converge)"
+            )
+        S = P_rows[0][0] + r
+        K = np.array([P_rows[i][0] / S for i in range(3)])
         if not (np.isfinite(K).all() and S > 0 and math.isfinite(S)):
             raise ProblemError("sigma_y, force_rate: the filter design is numerically singular")
-        return P, K, S
+        return np.array(P_rows), K, S
+
+    @staticmethod
+    def _rows(M: np.ndarray) -> list[list[float]]:
+        return [[float(v) for v in row] for row in M]
 
     def with_mass(self, mass: float) -> VerticalKalman:
         r"""The same filter re-derived for a model mass ``mass`` (a refreshed effective mass),

@@ -9,9 +9,10 @@ C call. It is a fresh copy of the configuration: the Python controller is not st
 
 The default ADMC (:func:`admc.admc_loop`, a cascade with a
 :class:`admc.adaptive.physical.PhysicalAdaptation`) becomes a :class:`CADMC`: the adaptation's
-per-sample work runs in C (``admc_adapt.c``); only the refresh's new filter (a Riccati
-solution, :meth:`VerticalKalman.with_mass`) is prepared in Python, by :meth:`CADMC.service`,
-which the C step asks for through the cascade's ``request`` flag (docs/codegen.md).
+per-sample work runs in C (``admc_adapt.c``), the refresh's new filter included (the force
+model at the new mass and its Riccati equations, :mod:`admc.estimation.riccati`'s doubling
+algorithm, bitwise :meth:`VerticalKalman.with_mass`'s). Python only collects the supervisor's
+switches, when the C step's ``request`` flag asks (docs/codegen.md).
 
 What has no C path (another adaptation, an estimator other than :class:`VerticalKalman`, an
 outer controller other than a DAQP :class:`admc.DMC`) raises
@@ -21,7 +22,6 @@ outer controller other than a DAQP :class:`admc.DMC`) raises
 
 from __future__ import annotations
 
-import copy
 import ctypes
 from typing import Any
 
@@ -62,10 +62,6 @@ _FALLBACK_TEXT = tuple(f"fallback:{name}" for name in _FALLBACK_NAMES)
 _STATUS_TEXT = ("reset", "optimal", "invalid_input", "error")
 #: ``ADMC_MODE_*`` of ``admc_adapt.h``.
 _MODES = (NOMINAL, DISTURBANCE)
-#: ``ADMC_PENDING_REQUESTED``: a refresh decided, waiting for :meth:`CADMC.service`.
-_REQUESTED = 1
-#: ``ADMC_KIND_NOISE``: the pending refresh re-designs the filter for a measured noise.
-_KIND_NOISE = 1
 
 
 def pid_data(pid: PID) -> PIDData:
@@ -131,6 +127,9 @@ def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
     values += [1.0 if a.noise == "measured" else 0.0, sigma, noise.clip, noise._cap_floor]
     values += [MEAN_ABS_PER_SIGMA, DOWN_RATIO, UP_RATIO, a.min_sigma, a.quiet_sigma]
     values += [*a.force_rates, FEED_FORWARD_TAU, a.dt, float(noise.window)]
+    # the filter's design, which the C refresh re-derives (VerticalKalman.redesigned)
+    e = estimator
+    values += [e.dt, e.rate_noise, e.gate, e.min_gate, e.sigma_y, e.force_rate, e.force_rate_fast]
     return AdaptData(np.array(values, dtype=np.float64))
 
 
@@ -139,9 +138,9 @@ def cascade_parts(
 ) -> tuple[DMCData | None, PIDData, KalmanData | None, int, str]:
     """The C data of a cascade's parts, or :class:`ExportError` naming the one with no C path.
 
-    ``adaptation``: the caller compiles the cascade's adaptation itself (:func:`compile_cascade`
-    with :func:`adapt_data`); otherwise (an exported library, which has no Python to prepare
-    a refreshed filter) a cascade with one is refused."""
+    ``adaptation``: the caller reads the cascade's adaptation itself (:func:`adapt_data`:
+    :func:`compile_cascade`, :func:`admc.sim.export.export`); otherwise a cascade with one is
+    refused (its adaptation would be silently left out)."""
     if isinstance(controller, PID):
         return None, pid_data(controller), None, 1, "PID"
     if not isinstance(controller, Cascade):
@@ -151,9 +150,7 @@ def cascade_parts(
         )
     if controller.adaptation is not None and not adaptation:
         raise ExportError(
-            "adaptation: the ADMC's adaptation needs Python to prepare its refreshed filters "
-            "(simulate(engine='c') runs it in C with that help; an exported library has "
-            "none; docs/codegen.md)"
+            "adaptation: this reader leaves the cascade's adaptation out (adapt_data reads it)"
         )
     outer = controller.outer
     if outer is not None and type(outer) not in (DMC, CDMC):
@@ -249,14 +246,13 @@ class CCascade:
 
 class CADMC(CCascade):
     """The default ADMC (a cascade with a :class:`PhysicalAdaptation`) in C: filter,
-    adaptation, DMC and PID in one call per sample (:func:`compile_cascade`).
+    adaptation (its refreshed filters designed in C too), DMC and PID in one call per sample
+    (:func:`compile_cascade`).
 
-    The C step leaves the cascade's ``request`` set when Python has work before the next
-    sample: a refresh to prepare (the new filter for the requested mass, by the same
-    :meth:`VerticalKalman.with_mass` as the Python ADMC; a ``ValueError`` from it is counted
-    in :attr:`n_refresh_rejected` and the last model kept) or switches to collect.
-    :meth:`service` does it; :meth:`step` calls it itself right after a sample that left the
-    request, and a whole-run loop in C calls it where it pauses, so both behave the same.
+    The C step leaves the cascade's ``request`` set when its buffer of the supervisor's
+    switches is half full; :meth:`service` collects them into :attr:`switch_times`.
+    :meth:`step` calls it itself right after such a sample, and a whole-run loop in C calls it
+    where it pauses, so both behave the same.
 
     Parameters
     ----------
@@ -264,18 +260,14 @@ class CADMC(CCascade):
         The C cascade, configured with its adaptation.
     name, p
         As :class:`CCascade`.
-    template
-        The filter whose :meth:`VerticalKalman.with_mass` prepares the refreshed designs (a
-        copy of the cascade's; its state is not used: C carries the state over).
     """
 
-    def __init__(self, step: CCascadeStep, name: str, p: int | None, template: Any) -> None:
+    def __init__(self, step: CCascadeStep, name: str, p: int | None) -> None:
         super().__init__(step, name, p, True)
         fields = step.adapt
         if fields is None:
             raise ExportError("adaptation: the C cascade was configured without one")
         self._fields = fields
-        self._template = template
         self._request = ctypes.c_int.from_address(_field_addr(step.lib, step.addr, "request"))
         self._switches: list[tuple[int, str]] = []
         #: :meth:`service` calls so far
@@ -283,24 +275,8 @@ class CADMC(CCascade):
         self.step = step.served_step(self.service)
 
     def service(self) -> None:
-        """Python's part between two samples: prepare a requested refresh and collect the
-        switches; clears ``request``. Nothing here raises for a refused refresh."""
+        """Python's part between two samples: collect the switches; clears ``request``."""
         self.n_services += 1
-        f = self._fields
-        if f["pending"].value == _REQUESTED:
-            try:
-                if f["pending_kind"].value == _KIND_NOISE:  # PhysicalAdaptation._measure
-                    new = self._template.redesigned(
-                        sigma_y=f["requested_sigma"].value,
-                        force_rate=f["requested_rate"].value,
-                    )
-                else:
-                    new = self._template.with_mass(f["requested_mass"].value)
-            except ValueError:  # no filter for that design: keep the last good model
-                self._c.reject_pending()
-            else:
-                self._c.load_pending(kalman_data(new), new.params.mass)
-                self._template = new  # the design later refreshes start from
         self._collect()
         self._request.value = 0
 
@@ -355,14 +331,9 @@ class CADMC(CCascade):
 
     @property
     def n_refresh_rejected(self) -> int:
-        """Refreshes :meth:`VerticalKalman.with_mass` refused (the last model kept)."""
+        """Refreshes whose filter could not be designed (where :meth:`VerticalKalman.with_mass`
+        raises; the last model kept)."""
         return int(self._fields["n_refresh_rejected"].value)
-
-    @property
-    def n_refresh_dropped(self) -> int:
-        """Requested refreshes nobody prepared before the next sample (0 whenever
-        :meth:`service` answers every request, as :meth:`step` does)."""
-        return int(self._fields["n_refresh_dropped"].value)
 
     @property
     def switch_times(self) -> list[tuple[int, str]]:
@@ -403,5 +374,5 @@ def compile_cascade(controller: Any) -> CCascade | None:
     step = CCascadeStep(path, dmc, pid, kalman, filter_pid, adapt)
     p = getattr(controller, "p", None)
     if adapt is not None:
-        return CADMC(step, name, p, copy.copy(controller.estimator))
+        return CADMC(step, name, p)
     return CCascade(step, name, p, kalman is not None, isinstance(controller, PID))

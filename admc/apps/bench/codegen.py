@@ -78,12 +78,17 @@ class TimedStep:
     ``times`` (ns), the clock read just around the call; the rest passes through.
     ``served``: the samples whose call ran :meth:`admc.sim.c_cascade.CADMC.service`."""
 
-    def __init__(self, controller: Any, steps: int) -> None:
+    def __init__(
+        self, controller: Any, steps: int, designing: Callable[[], bool] | None = None
+    ) -> None:
         self._ctl = controller
         self.times = np.zeros(steps, dtype=np.int64)
         self._k = 0
         self.p = controller.p
         self.served: list[int] = []
+        #: the samples after which ``designing()`` was true (a refresh designed in them)
+        self.designed: list[int] = []
+        self._designing = designing
 
     def step(self, y: float, setpoint: Any) -> float:
         clock = time.perf_counter_ns
@@ -99,6 +104,8 @@ class TimedStep:
             self._k = k + 1
             if getattr(ctl, "n_services", 0) != before:
                 self.served.append(k)
+            if self._designing is not None and self._designing():
+                self.designed.append(k)
         return float(u)
 
     def __getattr__(self, name: str) -> Any:

@@ -2,9 +2,9 @@
 
 - :func:`admc_step_timing`: the ADMC sample (filter, adaptation, DMC, PID) in closed loop on
   the plant, every call timed with ``perf_counter_ns`` around it: for ``engine="c"`` one C call
-  through the binding (:class:`admc.sim.c_cascade.CADMC`, its request check and, on the few
-  samples that refresh the filter, :meth:`~admc.sim.c_cascade.CADMC.service` included), for
-  ``"python"`` the Python :class:`admc.sim.cascade.Cascade`;
+  through the binding (:class:`admc.sim.c_cascade.CADMC`, its request check included; the
+  few samples that design a refreshed filter do it inside the C call), for ``"python"`` the
+  Python :class:`admc.sim.cascade.Cascade`;
 - :func:`admc_simulate_rates`: :func:`admc.simulate` steps/s of the ADMC, the Python ADMC,
   ``admc_loop(engine="c")`` (its DMC in C) and ``simulate(engine="c")`` (all of it in C)
   interleaved.
@@ -25,9 +25,11 @@ from .codegen import RATE_HEAD, SimulateRate, TimedStep, call_path_of, interleav
 class ADMCStepTiming:
     """Per-call times (µs) of the whole ADMC sample over ``steps`` closed-loop samples:
     ``CADMC.step`` (filter, adaptation, DMC and PID in one C call, the binding and the
-    request check included; the samples that served a refresh included too) or the Python
-    ``Cascade.step``. ``services``: the samples that called :meth:`CADMC.service`;
-    ``service_max_us``: the slowest of them (a refresh's ``with_mass``, two Riccati solutions)."""
+    request check included; the samples that design a refresh included too) or the Python
+    ``Cascade.step``. ``services``: the samples that called :meth:`CADMC.service` (to collect
+    the supervisor's switches); ``design_max_us``: the slowest of the samples that designed a
+    refreshed filter (the force model and two Riccati equations, :mod:`admc.estimation.riccati`:
+    in C for ``"c"``, in Python for ``"python"``)."""
 
     engine: str
     scenario: str
@@ -39,7 +41,7 @@ class ADMCStepTiming:
     max_us: float
     refreshes: int
     services: int
-    service_max_us: float
+    design_max_us: float
     #: how the C step was called ("cpython", "cffi", "ctypes"; "" for Python)
     call_path: str = ""
 
@@ -72,7 +74,19 @@ def admc_step_timing(
             ctl = compile_cascade(loop)
         if not isinstance(ctl, CADMC):
             raise RuntimeError("admc bench codegen: no C compiler for the C ADMC")
-    timed = TimedStep(ctl, steps)
+    if engine == "c":
+        fields = ctl._fields
+
+        def designing() -> bool:
+            return bool(fields["pending"].value)  # ADMC_PENDING_READY after a design
+
+    else:
+        adaptation = loop.adaptation
+
+        def designing() -> bool:
+            return adaptation._pending is not None
+
+    timed = TimedStep(ctl, steps, designing)
     sc = SCENARIOS[scenario].with_(t_end=steps * dt, noise_std=sigma_y)
     simulate(Quadrotor(), timed, sc, dt=dt, seed=1)
     us = timed.times[: timed._k] * 1e-3
@@ -89,7 +103,7 @@ def admc_step_timing(
         float(us.max()),
         int(refreshes),
         ctl.n_services if c else 0,
-        float(us[timed.served].max()) if timed.served else 0.0,
+        float(us[timed.designed].max()) if timed.designed else 0.0,
         call_path_of(ctl) if c else "",
     )
 
@@ -130,7 +144,7 @@ def admc_simulate_rates(
 
 ADMC_STEP_HEAD = (
     "| engine | scenario | σ_y | steps | median µs | p99 µs | p99.99 µs | max µs | refreshes | "
-    "services | a served sample, max µs |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "services | a designing sample, max µs |\n|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -139,7 +153,7 @@ def admc_step_row(r: ADMCStepTiming) -> str:
     return (
         f"| {r.engine} | {r.scenario} | {r.sigma_y * 100:g} cm | {r.steps:,} | "
         f"{r.median_us:.2f} | {r.p99_us:.2f} | {r.p9999_us:.2f} | {r.max_us:.1f} | "
-        f"{r.refreshes} | {r.services} | {r.service_max_us:.0f} |"
+        f"{r.refreshes} | {r.services} | {r.design_max_us:.0f} |"
     )
 
 

@@ -50,6 +50,13 @@ void admc_adapt_configure(admc_adapt *a, const double *v) {
     a->ff_tau = v[37];
     a->dt = v[38];
     a->nz_window = (long)v[39];
+    a->kf_dt = v[40];
+    a->kf_rate_noise = v[41];
+    a->kf_gate = v[42];
+    a->kf_min_gate = v[43];
+    a->kf_sigma = v[44];
+    a->kf_rate = v[45];
+    a->kf_rate_fast = v[46];
     admc_adapt_reset(a);
 }
 
@@ -74,7 +81,7 @@ void admc_adapt_reset(admc_adapt *a) { /* PhysicalAdaptation.reset */
     a->pending = ADMC_PENDING_NONE;
     a->force_ff = 0.0;
     a->requested_mass = a->pending_mass = NAN;
-    a->n_refresh = a->n_refresh_rejected = a->n_refresh_dropped = 0;
+    a->n_refresh = a->n_refresh_rejected = 0;
     /* SensorNoiseEstimator.reset, and the design at the declared noise */
     a->nz_mean = a->nz_sigma0 * a->nz_per_sigma;
     a->nz_y1 = a->nz_y2 = NAN;
@@ -212,8 +219,215 @@ static double noise_update(admc_adapt *a, double y) {
     return a->nz_mean / a->nz_per_sigma;
 }
 
+/* ------------------------------------------------------------ the refreshed filter */
+/* admc.estimation.riccati._solve3: w = [W | B] (3 x 9, rows), w[:, 3:] <- W^-1 B */
+static int solve3(double w[3][9]) {
+    int col, i, j, k, pivot;
+    double p, f, s, tmp;
+    for (col = 0; col < 3; col++) {
+        pivot = col;
+        for (i = col + 1; i < 3; i++)
+            if (fabs(w[i][col]) > fabs(w[pivot][col])) pivot = i;
+        if (pivot != col)
+            for (j = 0; j < 9; j++) {
+                tmp = w[col][j];
+                w[col][j] = w[pivot][j];
+                w[pivot][j] = tmp;
+            }
+        p = w[col][col];
+        if (!(p != 0.0 && isfinite(p))) return -1;
+        for (i = col + 1; i < 3; i++) {
+            f = w[i][col] / p;
+            for (j = col; j < 9; j++) w[i][j] = w[i][j] - f * w[col][j];
+        }
+    }
+    for (col = 2; col >= 0; col--) {
+        p = w[col][col];
+        for (j = 3; j < 9; j++) {
+            s = w[col][j];
+            for (k = col + 1; k < 3; k++) s = s - w[col][k] * w[k][j];
+            w[col][j] = s / p;
+        }
+    }
+    return 0;
+}
+
+static void mul3(const double x[3][3], const double y[3][3], double out[3][3]) {
+    int i, j, k;
+    double s;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) {
+            s = 0.0;
+            for (k = 0; k < 3; k++) s += x[i][k] * y[k][j];
+            out[i][j] = s;
+        }
+}
+
+static void transpose3(const double x[3][3], double out[3][3]) {
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) out[i][j] = x[j][i];
+}
+
+/* out = x + (y + y') / 2 */
+static void sym_add3(const double x[3][3], const double y[3][3], double out[3][3]) {
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) out[i][j] = x[i][j] + 0.5 * (y[i][j] + y[j][i]);
+}
+
+int admc_filter_riccati(const double *A, const double *q, double r, double *P) {
+    double a[3][3], g[3][3], h[3][3], w[3][9], m1[3][3], m2[3][3];
+    double t1[3][3], t2[3][3], at[3][3], a_next[3][3], g_next[3][3], h_next[3][3];
+    double s, change, size, d, e;
+    int it, i, j, k;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) {
+            a[i][j] = A[3 * j + i]; /* A_0 = A' */
+            g[i][j] = 0.0;
+            h[i][j] = 0.0;
+        }
+    g[0][0] = 1.0 / r;
+    for (i = 0; i < 3; i++) h[i][i] = q[i];
+    for (it = 0; it < ADMC_RICCATI_ITERATIONS; it++) {
+        for (i = 0; i < 3; i++) {
+            for (j = 0; j < 3; j++) {
+                s = 0.0;
+                for (k = 0; k < 3; k++) s += g[i][k] * h[k][j];
+                w[i][j] = i == j ? s + 1.0 : s;
+            }
+            for (j = 0; j < 3; j++) {
+                w[i][3 + j] = a[i][j];
+                w[i][6 + j] = g[i][j];
+            }
+        }
+        if (solve3(w) != 0) return -1;
+        for (i = 0; i < 3; i++)
+            for (j = 0; j < 3; j++) {
+                m1[i][j] = w[i][3 + j];
+                m2[i][j] = w[i][6 + j];
+            }
+        mul3(a, m1, a_next);
+        transpose3(a, at);
+        mul3(a, m2, t1);
+        mul3(t1, at, t2);
+        sym_add3(g, t2, g_next);
+        mul3(at, h, t1);
+        mul3(t1, m1, t2);
+        sym_add3(h, t2, h_next);
+        change = 0.0;
+        size = 0.0;
+        for (i = 0; i < 3; i++)
+            for (j = 0; j < 3; j++) {
+                d = fabs(h_next[i][j] - h[i][j]);
+                if (d > change) change = d;
+                e = fabs(h_next[i][j]);
+                if (!(e < HUGE_VAL)) return -1; /* NaN or inf: no solution */
+                if (e > size) size = e;
+            }
+        memcpy(a, a_next, sizeof(a));
+        memcpy(g, g_next, sizeof(g));
+        memcpy(h, h_next, sizeof(h));
+        if (change <= ADMC_RICCATI_TOLERANCE * size) {
+            for (i = 0; i < 3; i++)
+                for (j = 0; j < 3; j++) P[3 * i + j] = h[i][j];
+            return 0;
+        }
+    }
+    return -1;
+}
+
+/* VerticalKalman._design for one force_rate: the gain and the innovation variance */
+static int design_gain(const double *A, double rate_noise, double rate, double sigma, double *K,
+                       double *S) {
+    double q[3], P[9], r;
+    int i;
+    r = sigma * sigma;
+    q[0] = 0.0;
+    q[1] = rate_noise * rate_noise;
+    q[2] = rate * rate;
+    if (admc_filter_riccati(A, q, r, P) != 0) return -1;
+    *S = P[0] + r;
+    for (i = 0; i < 3; i++) K[i] = P[3 * i] / *S;
+    for (i = 0; i < 3; i++)
+        if (!isfinite(K[i])) return -1;
+    if (!(*S > 0 && isfinite(*S))) return -1;
+    return 0;
+}
+
+/* admc._validate.real(name, v, low=low, max_abs=max_abs) accepts v */
+static int in_range(double v, double low, double max_abs) {
+    return v == v && isfinite(v) && !(v < low) && !(fabs(v) >= max_abs);
+}
+
+int admc_adapt_design(const admc_adapt *a, double mass, double sigma, double rate,
+                      admc_kalman *out) {
+    double A[9], B[3], K[3], K_fast[3], S, S_fast, h, m, half, fast, t, t_fast, scale;
+    int i;
+    fast = py_max(a->kf_rate_fast, rate); /* redesigned: force_rate_fast=max(fast, rate) */
+    /* redesigned's real("mass", ...), VerticalKalman's real("sigma_y"/"force_rate"/...) */
+    if (!in_range(mass, 1e-100, 1e6) || !in_range(sigma, 1e-100, 1e3) ||
+        !in_range(rate, 1e-100, 1e6) || !in_range(fast, rate, 1e6))
+        return -1;
+    /* admc.estimation.kalman.force_model */
+    m = mass;
+    h = a->kf_dt;
+    half = h * h / (2.0 * m);
+    A[0] = 1.0, A[1] = h, A[2] = half;
+    A[3] = 0.0, A[4] = 1.0, A[5] = h / m;
+    A[6] = 0.0, A[7] = 0.0, A[8] = 1.0;
+    B[0] = half, B[1] = h / m, B[2] = 0.0;
+    if (design_gain(A, a->kf_rate_noise, rate, sigma, K, &S) != 0) return -1;
+    if (design_gain(A, a->kf_rate_noise, fast, sigma, K_fast, &S_fast) != 0) return -1;
+    scale = sqrt(S);
+    t = py_max(a->kf_gate * scale, a->kf_min_gate);
+    t_fast = py_max(a->kf_gate * sqrt(S_fast), a->kf_min_gate);
+    for (i = 0; i < 9; i++) out->A[i] = A[i];
+    for (i = 0; i < 3; i++) {
+        out->B[i] = B[i];
+        out->K[0][i] = K[i];
+        out->K[1][i] = K_fast[i];
+    }
+    out->threshold[0] = t;
+    out->threshold[1] = t_fast;
+    out->scale[0] = scale;
+    out->scale[1] = sqrt(S_fast);
+    out->hover = mass * a->kf_g; /* QuadrotorParams.hover_thrust */
+    return 0;
+}
+
+/* A refresh decided at this sample (PhysicalAdaptation.update / _measure): the filter for
+ * (mass, sigma, rate) designed now, the state snapshot carried over as
+ * VerticalKalman.redesigned does (F' = F + (m' - m) g), swapped in at the next sample; a
+ * design that fails is counted and the last model kept (decided again later, as Python). */
+static void prepare(admc_adapt *a, const admc_kalman *kf, double mass, double sigma,
+                    double rate) {
+    admc_kalman *p = &a->kf_pending;
+    double shift;
+    *p = *kf; /* the state redesigned carries over, now */
+    if (admc_adapt_design(a, mass, sigma, rate, p) != 0) {
+        /* with_mass's ValueError is counted; redesigned's for a noise level is not */
+        if (a->pending_kind == ADMC_KIND_MASS) a->n_refresh_rejected++;
+        a->pending = ADMC_PENDING_NONE;
+        return;
+    }
+    shift = (mass - a->kf_mass) * a->kf_g;
+    p->x[2] = p->x[2] + shift;
+    p->f_avg = p->f_avg + shift;
+    a->pending_mass = mass;
+    a->pending = ADMC_PENDING_READY;
+    if (a->pending_kind == ADMC_KIND_NOISE) { /* PhysicalAdaptation._measure's success */
+        a->design_sigma = sigma;
+        a->n_redesign++;
+    }
+    /* the design later refreshes start from (the pending filter's) */
+    a->kf_sigma = sigma;
+    a->kf_rate = rate;
+    a->kf_rate_fast = py_max(a->kf_rate_fast, rate);
+}
+
 /* PhysicalAdaptation._measure: the noise estimate and the design ladder */
-static void measure(admc_adapt *a, const admc_kalman *kf, int *request) {
+static void measure(admc_adapt *a, const admc_kalman *kf) {
     double sigma, level;
     if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) { /* skip() */
         a->nz_y1 = a->nz_y2 = NAN;
@@ -226,13 +440,11 @@ static void measure(admc_adapt *a, const admc_kalman *kf, int *request) {
     while (sigma > a->nz_up * level && level < ADMC_MAX_MAGNITUDE) level *= 2.0;
     while (sigma < a->nz_down * level && level / 2.0 >= a->nz_min_sigma) level /= 2.0;
     if (level == a->design_sigma) return;
-    a->kf_pending = *kf; /* the state redesigned carries over, now */
     a->requested_sigma = level;
     a->requested_rate = level > a->quiet_sigma ? a->quiet_rate : a->full_rate;
     a->requested_mass = a->kf_mass;
     a->pending_kind = ADMC_KIND_NOISE;
-    a->pending = ADMC_PENDING_REQUESTED;
-    *request |= ADMC_REQUEST_REFRESH;
+    prepare(a, kf, a->kf_mass, level, a->requested_rate);
 }
 
 /* ------------------------------------------------------------ PhysicalAdaptation */
@@ -248,8 +460,6 @@ void admc_adapt_swap(admc_adapt *a, admc_kalman *kf) {
             a->model_mass = a->pending_mass;
             a->n_refresh++;
         }
-    } else if (a->pending == ADMC_PENDING_REQUESTED) {
-        a->n_refresh_dropped++; /* Python never answered the request: decided again later */
     }
     a->pending = ADMC_PENDING_NONE;
 }
@@ -257,7 +467,7 @@ void admc_adapt_swap(admc_adapt *a, admc_kalman *kf) {
 void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *request) {
     int mode;
     double mass, tolerance, m, scale, force, u0;
-    if (a->measured && a->adapt) measure(a, kf, request);
+    if (a->measured && a->adapt) measure(a, kf);
     if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) return; /* faulty: hold */
     mode = a->quiet ? ADMC_MODE_NOMINAL : supervise(a, kf->innovation, request);
     mass = estimate_mass(a, kf->u_prev, kf->x[1]);
@@ -267,11 +477,9 @@ void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *reque
     tolerance = (a->quiet && a->model_mass == a->m0) ? a->quiet_tolerance : a->tolerance;
     if (a->estimate_mass && a->pending == ADMC_PENDING_NONE && admc_adapt_trusted(a) &&
         fabs(mass / a->model_mass - 1.0) > tolerance) {
-        a->kf_pending = *kf; /* the state with_mass carries over, now */
         a->requested_mass = mass;
         a->pending_kind = ADMC_KIND_MASS;
-        a->pending = ADMC_PENDING_REQUESTED;
-        *request |= ADMC_REQUEST_REFRESH;
+        prepare(a, kf, mass, a->kf_sigma, a->kf_rate);
     }
     m = a->model_mass;
     scale = m / a->m0; /* PID.set_gain_scale */
@@ -297,7 +505,6 @@ int admc_adapt_offsets(long *out, int n) {
         (long)offsetof(admc_adapt, pending),
         (long)offsetof(admc_adapt, n_refresh),
         (long)offsetof(admc_adapt, n_refresh_rejected),
-        (long)offsetof(admc_adapt, n_refresh_dropped),
         (long)offsetof(admc_adapt, switch_k),
         (long)offsetof(admc_adapt, switch_mode),
         (long)offsetof(admc_adapt, n_switches),

@@ -6,12 +6,12 @@
  * trusted; RLS._step for one parameter, Bierman's UD update unrolled). The arithmetic is the
  * Python's, in its order (compiled with -ffp-contract=off), so the results are equal.
  *
- * What stays in Python: preparing a refreshed filter (VerticalKalman.with_mass, two Riccati
- * equations). When the adaptation decides a refresh at sample k it snapshots the filter
- * (as with_mass copies its state), records the mass and sets the cascade's `request`; Python
- * then loads the new filter's design (admc_cascade_adapt_load) or refuses it
- * (admc_cascade_adapt_reject) before sample k + 1, whose start swaps it in (as
- * PhysicalAdaptation.swap). Static memory only. Part of admc (MIT).
+ * A refresh (the filter re-derived for a new effective mass or a measured noise level,
+ * VerticalKalman.with_mass / redesigned) is designed here too, at the sample that decides it
+ * (admc_adapt_design: the force model at the new mass and two Riccati equations by the
+ * doubling algorithm of admc/estimation/riccati.py, in its order, so bitwise the Python's),
+ * and swapped in at the start of the next sample, as PhysicalAdaptation.swap: no Python, no
+ * malloc, a few microseconds. Static memory only. Part of admc (MIT).
  *
  * Included by admc_cascade.h after admc_pid and admc_kalman: include admc_cascade.h instead.
  */
@@ -25,14 +25,15 @@
 #define ADMC_SWITCHES 64
 /* the refresh's state */
 #define ADMC_PENDING_NONE 0
-#define ADMC_PENDING_REQUESTED 1 /* decided, waiting for Python's filter */
-#define ADMC_PENDING_READY 2     /* loaded: swapped in at the next sample */
+#define ADMC_PENDING_READY 2 /* designed: swapped in at the next sample */
 /* what a pending refresh re-designs */
 #define ADMC_KIND_MASS 0
 #define ADMC_KIND_NOISE 1
-/* the bits an adaptation sets in admc_cascade.request */
-#define ADMC_REQUEST_REFRESH 1
+/* the bit an adaptation sets in admc_cascade.request */
 #define ADMC_REQUEST_SWITCHES 2
+/* admc.estimation.riccati: MAX_ITERATIONS, TOLERANCE */
+#define ADMC_RICCATI_ITERATIONS 100
+#define ADMC_RICCATI_TOLERANCE 1e-14
 
 typedef struct {
     /* PhysicalAdaptation: m0, g, tolerance, quiet_tolerance, the feed-forward low-pass factor
@@ -47,6 +48,9 @@ typedef struct {
     long me_warmup;
     /* the filter's model (VerticalKalman.params: mass, gravity) */
     double kf_mass, kf_g;
+    /* the filter's design (VerticalKalman: dt, rate_noise, gate, min_gate, and the current
+     * sigma_y, force_rate, force_rate_fast, which a noise re-design changes) */
+    double kf_dt, kf_rate_noise, kf_gate, kf_min_gate, kf_sigma, kf_rate, kf_rate_fast;
     /* state: the supervisor */
     long sup_k, left;
     double g_pos, g_neg;
@@ -65,7 +69,7 @@ typedef struct {
     /* state: the adaptation */
     double model_mass, force_ff, requested_mass, pending_mass;
     int pending;
-    long n_refresh, n_refresh_rejected, n_refresh_dropped;
+    long n_refresh, n_refresh_rejected;
     admc_kalman kf_pending;
     /* noise="measured" (PhysicalAdaptation._measure, SensorNoiseEstimator): the settings */
     int measured;
@@ -84,15 +88,26 @@ typedef struct {
  *      me_nominal, me_dt, me_g, me_beta, me_settled, me_low, me_high, lam, rho, trace_max,
  *      me_warmup, kf_mass, kf_g,
  *      measured, sigma0 (the declared sigma_y), clip, cap_floor, per_sigma, down, up,
- *      min_sigma, quiet_sigma, quiet_rate, full_rate, ff_tau, dt, window]
+ *      min_sigma, quiet_sigma, quiet_rate, full_rate, ff_tau, dt, window,
+ *      kf_dt, rate_noise, gate, min_gate, sigma_y, force_rate, force_rate_fast]
  * (ADMC_ADAPT_VALUES numbers); the state starts reset. */
-#define ADMC_ADAPT_VALUES 40
+#define ADMC_ADAPT_VALUES 47
 void admc_adapt_configure(admc_adapt *a, const double *v);
 void admc_adapt_reset(admc_adapt *a);
 /* PhysicalAdaptation.swap: the prepared filter in, at the start of a sample */
 void admc_adapt_swap(admc_adapt *a, admc_kalman *kf);
 /* PhysicalAdaptation.update, after admc_kalman_update; ORs ADMC_REQUEST_* into *request */
 void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *request);
+/* VerticalKalman(mass, sigma_y=sigma, force_rate=rate, force_rate_fast=max(the current
+ * force_rate_fast, rate)) with a's design: the filter's design part of *out (A, B, K, K_fast,
+ * thresholds, scales, hover; its state untouched); 0, or -1 where the Python constructor or
+ * redesigned would raise (a mass, sigma_y or rate out of range, no converged Riccati
+ * solution, a singular gain). */
+int admc_adapt_design(const admc_adapt *a, double mass, double sigma, double rate,
+                      admc_kalman *out);
+/* The filter's DARE P = A P A' - A P C'(C P C' + r)^-1 C P A' + Q, C = [1 0 0],
+ * Q = diag(q): admc.estimation.riccati.filter_riccati; 0, or -1 (not converged) */
+int admc_filter_riccati(const double *A, const double *q, double r, double *P);
 /* EffectiveMassEstimator.trusted */
 int admc_adapt_trusted(const admc_adapt *a);
 /* The byte offsets of the fields a binding reads, in the order of admc/codegen/binding.py's

@@ -240,33 +240,6 @@ void admc_cascade_adapt_configure(admc_cascade *c, const double *v) {
     c->has_adapt = c->has_estimator;
 }
 
-int admc_cascade_adapt_load(admc_cascade *c, const double *k, double mass) {
-    admc_adapt *a = &c->adapt;
-    admc_kalman *p = &a->kf_pending;
-    double shift;
-    if (!c->has_adapt || a->pending != ADMC_PENDING_REQUESTED) return -1;
-    admc_kalman_design(p, k);
-    /* VerticalKalman.with_mass: the force becomes the new model's residual, nothing jumps */
-    shift = (mass - a->kf_mass) * a->kf_g;
-    p->x[2] = p->x[2] + shift;
-    p->f_avg = p->f_avg + shift;
-    a->pending_mass = mass;
-    a->pending = ADMC_PENDING_READY;
-    if (a->pending_kind == ADMC_KIND_NOISE) { /* PhysicalAdaptation._measure's success */
-        a->design_sigma = a->requested_sigma;
-        a->n_redesign++;
-    }
-    return 0;
-}
-
-int admc_cascade_adapt_reject(admc_cascade *c) {
-    admc_adapt *a = &c->adapt;
-    if (!c->has_adapt || a->pending != ADMC_PENDING_REQUESTED) return -1;
-    a->n_refresh_rejected++;
-    a->pending = ADMC_PENDING_NONE;
-    return 0;
-}
-
 double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int n_setpoint) {
     double h, command, y_pid;
     int rejected;

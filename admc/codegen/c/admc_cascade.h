@@ -50,11 +50,10 @@ typedef struct {
     int has_outer, has_estimator, filter_pid, condition, clamped;
     long n_faults;
     double last_command, command_before; /* the DMC's command after / before this sample */
-    /* nonzero after a step: Python has work to do before the next sample (e.g. an adaptation
-     * preparing a refreshed model); a whole-run loop (admc_run) pauses there and Python clears
-     * it before resuming. 0 unless a part sets it: the adaptation ORs in ADMC_REQUEST_REFRESH
-     * (a refresh to prepare: admc_cascade_adapt_load or _reject before the next sample) and
-     * ADMC_REQUEST_SWITCHES (its switch buffer half full). */
+    /* nonzero after a step: Python has work to do before the next sample; a whole-run loop
+     * (admc_run) pauses there and Python clears it before resuming. 0 unless a part sets it:
+     * the adaptation ORs in ADMC_REQUEST_SWITCHES (its switch buffer half full: Python reads
+     * the switches; a flight computer may ignore it: switches past the buffer's are then counted lost). */
     int request;
     /* the default ADMC's adaptation (admc_adapt.h), when has_adapt */
     int has_adapt;
@@ -84,11 +83,5 @@ void admc_cascade_record_applied(admc_cascade *c, double thrust);
 /* The adaptation (after admc_cascade_configure, with an estimator): admc_adapt_configure's
  * numbers. */
 void admc_cascade_adapt_configure(admc_cascade *c, const double *v);
-/* Python's answer to a refresh request: the new filter's design (admc_kalman_configure's
- * numbers) for the model mass `mass`, swapped in at the start of the next sample (the state
- * carried over as VerticalKalman.with_mass does); 0, or -1 when no refresh was requested. */
-int admc_cascade_adapt_load(admc_cascade *c, const double *k, double mass);
-/* ... or its refusal (with_mass raised): counted, the last model kept; 0, or -1. */
-int admc_cascade_adapt_reject(admc_cascade *c);
 
 #endif
