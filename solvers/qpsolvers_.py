@@ -294,6 +294,15 @@ class QPSolversSolver(Solver):
                         sol = qpsolvers.solve_problem(problem, solver=self._solver, **kwargs)
         except qpsolvers.ParamError as err:
             raise ProblemError(f"{self.name}: rejected a setting: {err}") from err
+        except qpsolvers.ProblemError as err:
+            if "positive definite" not in str(err):
+                raise self._translate(err) from err
+            # ECOS's SOCP form needs a Cholesky factor of P: a PSD-singular P (valid, checked
+            # on construction) is this backend's limit, not bad input — an error status, as
+            # casadi:daqp gives, never a raise from a valid problem
+            elapsed = perf_counter() - t0
+            extras = {"native_status": f"ProblemError: {err}", "found": False}
+            return self._solution(None, Status.ERROR, None, 0, elapsed, extras)
         except Exception as err:  # native errors of any backend: never leak them
             raise self._translate(err) from err
         elapsed = perf_counter() - t0

@@ -67,7 +67,9 @@ def test_constraint_free_qp(name: str) -> None:
 
 
 #: Documented limitation (casadi_.py): CasADi's DAQP has no automatic proximal term.
-NEEDS_DEFINITE_P = {"casadi:daqp"}
+#: backends that need a positive definite P (DAQP in CasADi; ECOS through qpsolvers' SOCP form,
+#: a Cholesky factor of P): an error status for a PSD-singular one
+NEEDS_DEFINITE_P = {"casadi:daqp", "qpsolvers:ecos"}
 
 
 @pytest.mark.parametrize("name", QP_BACKENDS)
