@@ -41,7 +41,11 @@ PREFIX = "qpsolvers:"
 #: Offered only on request: HiGHS 1.16's QP solver answered "Unbounded" for the strictly convex
 #: ``min ½·1.0039x² - 0.0625x  s.t.  x <= 0.0625`` (HiGHS#1363 and #2489 report the same
 #: family of failures), and through CasADi it returned NaN or wrong "Optimal" answers.
-EXPERIMENTAL = frozenset(("highs",))
+#: ECOS 2.0.14 (installed with the ``bench`` extra) is a conic solver qpsolvers feeds through
+#: a Cholesky factor of P: a PSD-singular P cannot be posed (the status ``error``), the suite's
+#: sparse problem came back 1.2e-3 from the reference (tolerance 3e-4), and its infeasible
+#: and unbounded problems as ``error`` rather than a certificate (measured 2026-12-21).
+EXPERIMENTAL = frozenset(("highs", "ecos"))
 
 #: Defaults applied before the user's settings: tolerances chosen, not inherited (OSQP's
 #: 1e-3 violates bounds by ~1e-3; SCS's 1e-4 is as loose).
