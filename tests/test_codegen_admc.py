@@ -367,6 +367,10 @@ def test_the_admc_bench_measures_what_it_says() -> None:
     py = bench.admc_step_timing("python", 400, "payload80", 0.003)
     assert py.refreshes == row.refreshes and py.services == 0
     assert 0.0 < py.design_max_us <= py.max_us
+    for engine in ("c", "python"):
+        d = bench.design_timing(engine, 1e-4, 5)
+        assert d.calls == 5 and 0.0 < d.median_us <= d.p99_us <= d.max_us
+        assert bench.design_row(d).startswith(f"| {engine} | 0.0001 | 5 |")
     rates = bench.admc_simulate_rates(("payload80",), (0.003,), repeats=1, t_end=2.0)
     assert [r.engine for r in rates] == ["python", "c (DMC)", "c"]
     assert all(r.steps == 80 and r.median > 0 for r in rates)

@@ -5,6 +5,8 @@
   through the binding (:class:`admc.sim.c_cascade.CADMC`, its request check included; the
   few samples that design a refreshed filter do it inside the C call), for ``"python"`` the
   Python :class:`admc.sim.cascade.Cascade`;
+- :func:`design_timing`: the refreshed filter's design, in C (``admc_adapt_design``, through
+  ctypes) and in Python (:meth:`VerticalKalman.with_mass`);
 - :func:`admc_simulate_rates`: :func:`admc.simulate` steps/s of the ADMC, the Python ADMC,
   ``admc_loop(engine="c")`` (its DMC in C) and ``simulate(engine="c")`` (all of it in C)
   interleaved.
@@ -157,6 +159,76 @@ def admc_step_row(r: ADMCStepTiming) -> str:
     )
 
 
+@dataclass(frozen=True)
+class DesignTiming:
+    """Per-call times (µs) of designing a refreshed filter (two Riccati equations) at ``dt``:
+    ``engine="c"`` ``admc_adapt_design`` through ctypes into a preallocated filter (the
+    ctypes call included, ~0.5 µs), ``"python"`` :meth:`VerticalKalman.with_mass`."""
+
+    engine: str
+    dt: float
+    calls: int
+    median_us: float
+    p99_us: float
+    max_us: float
+
+
+def design_timing(engine: str, dt: float = 0.025, calls: int = 20_000) -> DesignTiming:
+    """Time ``calls`` designs of the default ADMC's filter (σ_y = 2 cm) for masses cycling
+    over 1-2 m₀ (:class:`DesignTiming`)."""
+    import ctypes
+    import time
+
+    from ...codegen.binding import _field_addr
+    from ...sim.c_cascade import compile_cascade
+    from ...sim.loops import admc_loop
+
+    loop = admc_loop(sigma_y=0.02, dt=dt)
+    m0 = loop.estimator.params.mass
+    times = np.zeros(calls, dtype=np.int64)
+    clock = time.perf_counter_ns
+    if engine == "c":
+        c = compile_cascade(loop)
+        if c is None:
+            raise RuntimeError("admc bench codegen: no C compiler for the C ADMC")
+        lib = c._c.lib
+        f, adapt = lib.admc_adapt_design, _field_addr(lib, c._c.addr, "adapt")
+        out = (ctypes.c_double * int(lib.admc_cascade_size()))()  # holds an admc_kalman
+        addr = ctypes.addressof(out)
+        for i in range(calls):
+            m = m0 * (1.0 + (i % 100) / 100.0)
+            t0 = clock()
+            f(adapt, m, 0.02, 0.05, addr)
+            times[i] = clock() - t0
+    else:
+        kf = loop.estimator
+        for i in range(calls):
+            m = m0 * (1.0 + (i % 100) / 100.0)
+            t0 = clock()
+            kf.with_mass(m)
+            times[i] = clock() - t0
+    us = times * 1e-3
+    return DesignTiming(
+        engine,
+        dt,
+        calls,
+        float(np.median(us)),
+        float(np.percentile(us, 99)),
+        float(us.max()),
+    )
+
+
+DESIGN_HEAD = "| engine | dt (s) | calls | median µs | p99 µs | max µs |\n|---|---|---|---|---|---|"
+
+
+def design_row(r: DesignTiming) -> str:
+    """One Markdown row of :data:`DESIGN_HEAD`."""
+    return (
+        f"| {r.engine} | {r.dt:g} | {r.calls:,} | {r.median_us:.2f} | {r.p99_us:.2f} | "
+        f"{r.max_us:.1f} |"
+    )
+
+
 def print_admc_bench(steps: int = 1_000_000, repeats: int = 5) -> None:
     """``admc bench codegen``'s ADMC part: the ADMC sample's times and simulate's steps/s."""
     print("\nthe ADMC sample (filter, adaptation, DMC, PID), closed loop, timed per call\n")
@@ -164,6 +236,11 @@ def print_admc_bench(steps: int = 1_000_000, repeats: int = 5) -> None:
     for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
         for scenario, sigma in (("noise", 0.02), ("payload80", 0.003)):
             print(admc_step_row(admc_step_timing(engine, n, scenario, sigma)), flush=True)
+    print("\nthe refreshed filter's design (two Riccati equations), timed per call\n")
+    print(DESIGN_HEAD, flush=True)
+    for dt in (0.025, 1e-4):
+        print(design_row(design_timing("c", dt, max(1, min(steps, 20_000)))), flush=True)
+        print(design_row(design_timing("python", dt, max(1, min(steps, 200)))), flush=True)
     print(f"\nsimulate steps/s of the ADMC, dt = 25 ms, 600 s, {repeats} repeats, interleaved\n")
     print(RATE_HEAD, flush=True)
     admc_simulate_rates(
