@@ -102,7 +102,7 @@ def _stat_run(job: tuple[str, str, int, float, float]) -> dict[str, Any]:
 
 def seed_statistics(
     seeds: int = 16,
-    noise_levels: tuple[float, ...] = (0.0, 0.01),
+    noise_levels: tuple[float, ...] = (0.0, 0.01, 0.02),
     dt: float = 0.025,
     cases: tuple[str, ...] = STAT_CASES,
     controllers: tuple[str, ...] = DEFAULT_STAT_CONTROLLERS,
@@ -111,9 +111,10 @@ def seed_statistics(
 ) -> Any:
     """Every controller on every case over ``seeds`` seeds (noise, gust and dither draws).
 
-    ``noise_levels``: the case as defined (0.0) and with at least this sensor noise added
-    (m), so that every comparison is a distribution. A run with nothing random in it (a
-    noise-free case without gust, a controller without dither) is run once: every seed gives
+    ``noise_levels``: the case as defined (0.0) and with at least each of these sensor noises
+    (m; default 1 and 2 cm, Fig. 10's level), so that every comparison is a distribution. A
+    run with nothing random in it (a noise-free case without gust, a controller without
+    dither) is run once: every seed gives
     the same trace. The paper's configurations (``*-paper``) run on the cases as defined only.
     Returns one row per run (pandas); see :func:`summarize_statistics`. Runs go to a process
     pool of ``workers`` (default: the CPUs).

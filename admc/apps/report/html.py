@@ -30,7 +30,7 @@ table.claim{width:100%} table.claim td,table.claim th{text-align:left;vertical-a
 td.v-holds{background:#dff0d8} td.v-partly{background:#fcefc7} td.v-fails{background:#f8d7d7}
 span.v{display:inline-block;padding:0 .4em;border-radius:3px;font-weight:600}
 span.v-holds{background:#dff0d8} span.v-partly{background:#fcefc7} span.v-fails{background:#f8d7d7}
-img{max-width:100%;height:auto;border:1px solid #eee}
+img{max-width:100%;height:auto;box-sizing:border-box;border:1px solid #eee}
 .bar{width:220px;height:.8em;background:#eee;display:inline-block}
 .bar span{display:block;height:100%;background:#4a8}
 .bar.over span{background:#c44}

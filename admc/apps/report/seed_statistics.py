@@ -1,5 +1,5 @@
 """The report's seed-statistics section, not in the paper (single runs there): each case as
-defined and with at least 1 cm of sensor noise over seeds 0 … seeds−1
+defined and with at least 1 and 2 cm of sensor noise over seeds 0 … seeds−1
 (:func:`admc.apps.paper.seed_statistics`, ``summarize_statistics``)."""
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def section(
     """The section's HTML: the verdict (if any), the figure, the summary table."""
     parts = [f"<h2 id='stats'>Seed statistics ({n_seeds} seeds)</h2>"]
     parts.append(
-        "<p>Each case as defined and with at least 1 cm of sensor noise; a run with nothing "
+        "<p>Each case as defined and with at least 1 and 2 cm of sensor noise; a run with nothing "
         "random in it is run once (its range is a point). Ratio: IAE over DMC's, paired per "
         "seed.</p>"
     )
