@@ -365,6 +365,10 @@ def test_the_codegen_bench_measures_what_it_says() -> None:
     row = bench.step_timing("c", 300)
     assert row.steps == 300 and 0.0 < row.median_us <= row.p99_us <= row.max_us
     assert 0.0 <= row.qp_share <= 1.0
+    floor = bench.floor_timing(50)
+    assert floor.steps == 50 and 0.0 < floor.median_us <= floor.p99_us <= floor.max_us
+    assert bench.step_row(floor).startswith("| floor | fixed C work, ordinary | 50 |")
+    assert bench.step_row(floor).endswith("| – |")  # no QP share
     from admc.apps.bench.codegen_checks import qp_engines
 
     engines = qp_engines(300)

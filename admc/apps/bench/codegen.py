@@ -24,6 +24,7 @@ The measurements, each Python against C:
 from __future__ import annotations
 
 import gc
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -148,6 +149,53 @@ def step_timing(
         float(us.max()),
         dmc.n_solves / max(dmc.n_steps, 1),
         call_path_of(dmc),
+    )
+
+
+def floor_timing(calls: int = 1_000_000, realtime: bool = False) -> StepTiming:
+    """The machine's own tail, for judging the step's: ``calls`` calls of a C function of
+    fixed work (``admc_filter_riccati`` on the same design every call: the same iterations,
+    ~3-5 µs) through ctypes, timed as :func:`step_timing` times ``DMC.step``
+    (``perf_counter_ns`` around the call; the loop allocates nothing). Its p99.99 above its
+    median is what the machine (timer interrupts, the hypervisor) adds to any call of that length;
+    ``realtime``: inside :func:`admc.apps.bench.common.realtime` (the row's scenario says
+    what was granted)."""
+    import ctypes
+    from contextlib import nullcontext
+
+    from ...estimation.kalman import force_model
+    from ...sim.c_cascade import compile_cascade
+    from ...sim.loops import admc_loop
+    from .common import realtime as realtime_block
+
+    c = compile_cascade(admc_loop())
+    if c is None:
+        raise RuntimeError("admc bench codegen: no C compiler for the floor row")
+    f = c._c.lib.admc_filter_riccati
+    A, _, _ = force_model(0.55, 0.025)
+    a = (ctypes.c_double * 9)(*A.ravel())
+    q = (ctypes.c_double * 3)(0.0, 0.0, 0.0025)
+    out = (ctypes.c_double * 9)()
+    times = np.zeros(calls, dtype=np.int64)
+    clock = time.perf_counter_ns
+    scheduling = "ordinary"
+    with realtime_block() if realtime else nullcontext("ordinary") as granted:
+        scheduling = str(granted)
+        for i in range(calls):
+            t0 = clock()
+            f(a, q, 4e-4, out)
+            times[i] = clock() - t0
+    us = times * 1e-3
+    return StepTiming(
+        "floor",
+        f"fixed C work, {scheduling}",
+        calls,
+        float(np.median(us)),
+        float(np.percentile(us, 99)),
+        float(np.percentile(us, 99.99)),
+        float(us.max()),
+        math.nan,
+        "ctypes",
     )
 
 
@@ -346,7 +394,8 @@ def step_row(r: StepTiming) -> str:
     """One Markdown row of :data:`STEP_HEAD`."""
     return (
         f"| {r.engine} | {r.scenario} | {r.steps:,} | {r.median_us:.2f} | {r.p99_us:.2f} | "
-        f"{r.p9999_us:.2f} | {r.max_us:.1f} | {r.qp_share:.0%} |"
+        f"{r.p9999_us:.2f} | {r.max_us:.1f} | "
+        f"{'–' if math.isnan(r.qp_share) else f'{r.qp_share:.0%}'} |"
     )
 
 
@@ -387,6 +436,8 @@ def print_bench(steps: int = 1_000_000, repeats: int = 5) -> int:
     print(STEP_HEAD, flush=True)
     for engine, n in (("c", steps), ("python", max(1, min(steps, 100_000)))):
         print(step_row(step_timing(engine, n)), flush=True)
+    for rt in (False, True):  # the machine's own tail for a call of fixed work
+        print(step_row(floor_timing(steps, realtime=rt)), flush=True)
     print(f"\nsimulate steps/s, dt = 25 ms, 600 s, {repeats} repeats, engines interleaved\n")
     print(RATE_HEAD, flush=True)
     simulate_rates(repeats=repeats, t_end=600.0, on_row=lambda r: print(rate_row(r), flush=True))
