@@ -129,3 +129,8 @@ def test_the_cli_exports_and_refuses_in_one_line(tmp_path: Path, capsys) -> None
     assert "not empty" in capsys.readouterr().err
     assert main(["export", str(bad), "--controller", "pid", "--p", "5"]) == 2
     assert not bad.exists()
+    capsys.readouterr()
+    adaptive = tmp_path / "admc"
+    assert main(["export", str(adaptive), "--controller", "admc", "--sigma-y", "0.01"]) == 0
+    text = (adaptive / "admc_data.c").read_text()
+    assert "admc_cascade_adapt_configure" in text and "adapt_values" in text

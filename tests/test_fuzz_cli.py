@@ -365,7 +365,7 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("tune", "--plot"): st.one_of(paths, st.sampled_from([f"{tmp}/x.nope", "x"])),
         ("solve", "--solver"): NAME.filter(lambda t: t not in ("closed-form", "unconstrained")),
         ("solve", "--no-fast-path"): st.just("=x"),  # a flag takes no value
-        ("export", "--controller"): NAME.filter(lambda t: t not in ("dmc", "pid")),
+        ("export", "--controller"): NAME.filter(lambda t: t not in ("dmc", "admc", "pid")),
         ("export", "--solver"): NAME,
         ("export", "--p"): ints_outside(1, 1000),
         ("export", "--c"): ints_outside(1, 64),
