@@ -112,6 +112,12 @@ class PhysicalAdaptation:
         (module docstring); ``"declared"``: the filter keeps the declared :math:`\sigma_y`.
     min_sigma
         ``noise="measured"``: the lowest design noise (m).
+    scale_filter
+        With the gains, scale the PID's derivative filter time constant :math:`T_f` by
+        :math:`M/m_0` (:meth:`admc.models.pid.PID.set_filter_scale`): the derivative's
+        high-frequency gain :math:`k_d/T_f`, at which the sensor's noise reaches the thrust,
+        stays the nominal design's while :math:`k_p, k_i, k_d` follow the mass (the robust
+        preset's raw-sensor PID, docs/adaptive.md "The robust tuning"); default ``False``.
     """
 
     def __init__(
@@ -128,6 +134,7 @@ class PhysicalAdaptation:
         quiet_tolerance: float = 0.5,
         noise: str = "measured",
         min_sigma: float = MIN_SIGMA,
+        scale_filter: bool = False,
     ) -> None:
         self.params = QuadrotorParams() if params is None else params
         instance("params", self.params, QuadrotorParams, "admc.QuadrotorParams or None")
@@ -147,6 +154,7 @@ class PhysicalAdaptation:
         )
         self.noise = choice("noise", noise, ("declared", "measured"))
         self.min_sigma = real("min_sigma", min_sigma, low=0.0, low_open=True, max_abs=1.0)
+        self.scale_filter = boolean("scale_filter", scale_filter)
         #: the filter's force random walk under the quiet and the full schedule (set by
         #: :func:`admc.admc_loop` from its ``filter`` options)
         self.force_rates = (QUIET_FORCE_RATE, FULL_FORCE_RATE)
@@ -232,6 +240,8 @@ class PhysicalAdaptation:
                 self.n_refresh_rejected += 1
         m = self.model_mass
         pid.set_gain_scale(m / self.params.mass)
+        if self.scale_filter:  # the derivative's noise gain k_d / T_f kept
+            pid.set_filter_scale(m / self.params.mass)
         if self.feed_forward and not quiet:  # quiet: the PID's integral carries the change
             # nominal mode: the estimate through a low-pass whose time constant grows with the
             # declared noise (0.5 s at 2 cm), so its noise stays out of the thrust;

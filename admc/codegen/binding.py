@@ -89,7 +89,7 @@ class KalmanData:
 
 @dataclass(frozen=True, eq=False)
 class AdaptData:
-    """``admc_adapt_configure``'s 47 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
+    """``admc_adapt_configure``'s 48 numbers (``admc_adapt.h``): the default ADMC's adaptation."""
 
     values: np.ndarray
 

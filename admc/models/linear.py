@@ -397,14 +397,23 @@ def cascade_margins(
 
 def _flown_gains(pid: Any) -> PIDGains:
     r"""The gains the PID flies with: its :class:`PIDGains` times its ``gain_scale`` (an
-    adaptation's :meth:`admc.models.pid.PID.set_gain_scale`, e.g. :math:`\hat m / m`)."""
+    adaptation's :meth:`admc.models.pid.PID.set_gain_scale`, e.g. :math:`\hat m / m`), its
+    derivative filter's :math:`T_f` times its ``filter_scale``
+    (:meth:`~admc.models.pid.PID.set_filter_scale`)."""
     import dataclasses
 
     gains: PIDGains = pid.gains
     scale = float(getattr(pid, "gain_scale", 1.0))
-    if scale == 1.0:
+    tf_scale = float(getattr(pid, "filter_scale", 1.0))
+    if scale == 1.0 and tf_scale == 1.0:
         return gains
-    return dataclasses.replace(gains, kp=gains.kp * scale, ki=gains.ki * scale, kd=gains.kd * scale)
+    return dataclasses.replace(
+        gains,
+        kp=gains.kp * scale,
+        ki=gains.ki * scale,
+        kd=gains.kd * scale,
+        tf=gains.tf * tf_scale,
+    )
 
 
 def _linearised_dmc(cascade: object, limit: int, method: str) -> Any:

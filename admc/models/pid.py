@@ -167,17 +167,19 @@ class PID:
         if not isinstance(gains, PIDGains):
             raise ProblemError(f"gains: expected PIDGains, got {type(gains).__name__}")
         self.gains = gains
-        g = gains
-        self._a_d = g.tf / (g.tf + g.dt)
-        self._b_d = g.kd / (g.tf + g.dt)
-        self._k_t = g.dt / g.tracking_time
+        self._k_t = gains.dt / gains.tracking_time
         self.reset()
 
     def reset(self) -> None:
         """Forget the integral, derivative and previous measurement; the feed-forward back to
-        the gains' :math:`u_0`, integration on."""
-        self.offset = self.gains.u_offset
+        the gains' :math:`u_0`, the gains and the derivative filter to the nominal ones,
+        integration on."""
+        g = self.gains
+        self._a_d = g.tf / (g.tf + g.dt)
+        self._b_d = g.kd / (g.tf + g.dt)
+        self.offset = g.u_offset
         self.gain_scale = 1.0
+        self.filter_scale = 1.0
         self.integrate = True
         self.integral = 0.0
         self.derivative = 0.0
@@ -219,6 +221,23 @@ class PID:
         scale = float(scale)
         if 0.0 < scale < MAX_MAGNITUDE:
             self.gain_scale = scale
+
+    def set_filter_scale(self, scale: float) -> None:
+        r"""The derivative filter's time constant :math:`T_f` times ``scale`` (> 0) from now on,
+        bumplessly (the filtered derivative keeps its value): :math:`N` becomes
+        :math:`N/\text{scale}`. With :meth:`set_gain_scale`'s same ``scale`` the derivative's
+        high-frequency gain :math:`k_d/T_f = N k_p` — the controller's high-frequency gain is
+        :math:`k_p(1 + N)`, the gain at which the measurement noise reaches the output
+        (Åström & Hägglund, *Advanced PID Control*, ISA 2006, ch. 3, on filtering the
+        derivative) — stays the nominal design's. Non-finite or non-positive values are
+        ignored."""
+        scale = float(scale)
+        if 0.0 < scale < MAX_MAGNITUDE:
+            g = self.gains
+            tf = g.tf * scale
+            self._a_d = tf / (tf + g.dt)
+            self._b_d = g.kd / (tf + g.dt)
+            self.filter_scale = scale
 
     def shift_origin(self, delta: float) -> None:
         r"""The measurement's origin moved by ``delta`` (a re-referenced sensor, with the

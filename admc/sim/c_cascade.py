@@ -97,10 +97,11 @@ def kalman_data(kf: VerticalKalman) -> KalmanData:
     return KalmanData(np.array(values, dtype=np.float64))
 
 
-def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
+def adapt_data(adaptation: Any, estimator: Any, pid: PID) -> AdaptData:
     """``admc_adapt_configure``'s numbers for the default ADMC's ``adaptation`` on the filter
-    ``estimator`` (its configuration; the state starts reset), or :class:`ExportError` naming
-    what has no C path."""
+    ``estimator`` and the PID ``pid`` (needed with ``scale_filter``: its :math:`T_f`; its
+    configuration; the state starts reset), or :class:`ExportError` naming what has no C
+    path."""
     if type(adaptation) is not PhysicalAdaptation:
         raise ExportError(
             f"adaptation: {type(adaptation).__name__} has no C path (the default ADMC's "
@@ -130,6 +131,8 @@ def adapt_data(adaptation: Any, estimator: Any) -> AdaptData:
     # the filter's design, which the C refresh re-derives (VerticalKalman.redesigned)
     e = estimator
     values += [e.dt, e.rate_noise, e.gate, e.min_gate, e.sigma_y, e.force_rate, e.force_rate_fast]
+    # scale_filter: the T_f the PID's derivative filter scales (with T_f = 0 scaling is a no-op)
+    values += [pid.gains.tf if a.scale_filter else 0.0]
     return AdaptData(np.array(values, dtype=np.float64))
 
 
@@ -365,7 +368,7 @@ def compile_cascade(controller: Any) -> CCascade | None:
     """
     adapt = None
     if isinstance(controller, Cascade) and controller.adaptation is not None:
-        adapt = adapt_data(controller.adaptation, controller.estimator)
+        adapt = adapt_data(controller.adaptation, controller.estimator, controller.inner)
     dmc, pid, kalman, filter_pid, name = cascade_parts(controller, adaptation=adapt is not None)
     path = library(_sizes(dmc))
     if path is None:

@@ -85,7 +85,7 @@ def export(
     overwrite = boolean("overwrite", overwrite)
     adapt = None
     if isinstance(controller, Cascade) and controller.adaptation is not None:
-        adapt = adapt_data(controller.adaptation, controller.estimator)
+        adapt = adapt_data(controller.adaptation, controller.estimator, controller.inner)
     dmc, pid, kalman, filter_pid, _name = cascade_parts(controller, adaptation=adapt is not None)
     params = plant if isinstance(plant, QuadrotorParams) else QuadrotorParams()
     if not isinstance(plant, QuadrotorParams):

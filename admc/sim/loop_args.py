@@ -58,6 +58,7 @@ PHYSICAL_OPTIONS = (
     "quiet_tolerance",
     "noise",
     "min_sigma",
+    "scale_filter",
     "filter",
 )
 #: The ARX orders of the models named by a string (None: the RLS variants' default, the paper's).

@@ -277,7 +277,7 @@ def admc_loop(
     (:class:`admc.adaptive.change_supervisor.ChangeSupervisorConfig` or a mapping of its
     fields), ``tolerance``, ``adapt``, ``feed_forward``, ``estimate_mass``, ``quiet_sigma``,
     ``quiet_tolerance``, ``noise`` (``"measured"``: the filter re-designed for the noise
-    measured in the loop), ``min_sigma``, ``filter_pid``,
+    measured in the loop), ``min_sigma``, ``scale_filter``, ``filter_pid``,
     ``filter`` (a mapping of :class:`admc.estimation.vertical.VerticalKalman` options). α
     defaults to 0.7 here (the filter, not α, keeps the noise out: docs/adaptive.md).
     ``engine="c"`` (:func:`dmc_loop`'s) puts its DMC step in C; the whole sample, adaptation

@@ -57,6 +57,7 @@ void admc_adapt_configure(admc_adapt *a, const double *v) {
     a->kf_sigma = v[44];
     a->kf_rate = v[45];
     a->kf_rate_fast = v[46];
+    a->pid_tf = v[47];
     admc_adapt_reset(a);
 }
 
@@ -466,7 +467,7 @@ void admc_adapt_swap(admc_adapt *a, admc_kalman *kf) {
 
 void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *request) {
     int mode;
-    double mass, tolerance, m, scale, force, u0;
+    double mass, tolerance, m, scale, force, u0, tf;
     if (a->measured && a->adapt) measure(a, kf);
     if (kf->fault != ADMC_KF_OK && kf->fault != ADMC_KF_RESYNC) return; /* faulty: hold */
     mode = a->quiet ? ADMC_MODE_NOMINAL : supervise(a, kf->innovation, request);
@@ -484,6 +485,11 @@ void admc_adapt_update(admc_adapt *a, admc_kalman *kf, admc_pid *pid, int *reque
     m = a->model_mass;
     scale = m / a->m0; /* PID.set_gain_scale */
     if (0.0 < scale && scale < ADMC_MAX_MAGNITUDE) pid->gain_scale = scale;
+    if (a->pid_tf > 0.0 && 0.0 < scale && scale < ADMC_MAX_MAGNITUDE) { /* set_filter_scale */
+        tf = a->pid_tf * scale;
+        pid->a_d = tf / (tf + pid->dt);
+        pid->b_d = pid->kd / (tf + pid->dt);
+    }
     if (a->feed_forward && !a->quiet) {
         force = kf->x[2];
         if (mode == ADMC_MODE_DISTURBANCE) {

@@ -76,6 +76,8 @@ typedef struct {
     double nz_sigma0, nz_clip, nz_cap_floor, nz_per_sigma, nz_down, nz_up, nz_min_sigma;
     double quiet_sigma, quiet_rate, full_rate, ff_tau, dt;
     long nz_window;
+    /* scale_filter: the PID's nominal T_f, scaled with its gains (0: off) */
+    double pid_tf;
     /* its state: the mean |d|, the two readings before, the differences seen; the design */
     double nz_mean, nz_y1, nz_y2, nz_last, design_sigma, requested_sigma, requested_rate;
     long nz_n, n_redesign;
@@ -89,9 +91,10 @@ typedef struct {
  *      me_warmup, kf_mass, kf_g,
  *      measured, sigma0 (the declared sigma_y), clip, cap_floor, per_sigma, down, up,
  *      min_sigma, quiet_sigma, quiet_rate, full_rate, ff_tau, dt, window,
- *      kf_dt, rate_noise, gate, min_gate, sigma_y, force_rate, force_rate_fast]
+ *      kf_dt, rate_noise, gate, min_gate, sigma_y, force_rate, force_rate_fast,
+ *      pid_tf (scale_filter: the PID's T_f; 0: off)]
  * (ADMC_ADAPT_VALUES numbers); the state starts reset. */
-#define ADMC_ADAPT_VALUES 47
+#define ADMC_ADAPT_VALUES 48
 void admc_adapt_configure(admc_adapt *a, const double *v);
 void admc_adapt_reset(admc_adapt *a);
 /* PhysicalAdaptation.swap: the prepared filter in, at the start of a sample */
