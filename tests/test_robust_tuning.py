@@ -1,6 +1,8 @@
 """The robust preset (admc.ROBUST_TUNING, ROBUST_ADMC) keeps its promise: >= 45° and >= 6 dB
 at the command and at the sensor break, with the filter in the loop, at every declared noise
 from 5 mm to 2 cm and in both modes of the ADMC; the default does not (the reason it exists).
+ROBUST_ADMC's refresh scales the PID's derivative filter with its gains, which removed its
+sustained oscillations at 2 cm (docs/adaptive.md, "The robust tuning").
 
 The margins come from the fast path, which tests/test_margins_fast.py checks against the
 python-control interconnection."""
@@ -8,11 +10,14 @@ python-control interconnection."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import numpy as np
 import pytest
 
-from admc import ROBUST_ADMC, ROBUST_TUNING, admc_loop, dmc_loop
+from admc import ROBUST_ADMC, ROBUST_TUNING, SCENARIOS, Quadrotor, admc_loop, dmc_loop, simulate
 from admc.models.linear import cascade_margins
+from admc.models.pid import altitude_pid
 
 
 def _worst(m) -> tuple[float, float]:
@@ -44,3 +49,71 @@ def test_the_default_filtered_cascade_does_not_meet_it_at_the_sensor() -> None:
     m = cascade_margins(dmc_loop(sigma_y=0.02, alpha=0.7))
     assert m.sensor.phase_margin < 45.0
     assert math.isfinite(m.sensor.phase_margin)
+
+
+#: The robust presets before the oscillations were removed (docs/adaptive.md, "The robust
+#: tuning"): N = 27, and the ADMC's refresh scaling the derivative's noise gain with the mass.
+OLD_TUNING: dict[str, Any] = {
+    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
+    "alpha": 0.72,
+    "r": 9.5,
+    "filter_pid": False,
+    "filter": {"rate_noise": 0.1},
+}
+OLD_ADMC: dict[str, Any] = {**OLD_TUNING, "quiet_sigma": 0.0, "noise": "declared"}
+
+
+def _oscillates(trace: Any, sigma: float) -> bool:
+    """The benchmark's criterion by hand: the tracking error's std over the last 8 s above
+    3σ + 1 cm."""
+    last = trace.t >= trace.t[-1] - 8.0
+    return bool(np.std(trace.altitude[last] - trace.setpoint[last]) > 3.0 * sigma + 0.01)
+
+
+@pytest.mark.parametrize(
+    ("variant", "case", "seed"),
+    [
+        ("dmc", "payload80", 17),
+        ("admc", "payload80", 25),
+        ("admc", "payload50", 10),
+        ("admc", "thrust_loss40", 5),
+    ],
+)
+def test_the_seeds_that_oscillated_at_2_cm_no_longer_do(variant: str, case: str, seed: int) -> None:
+    """Seeds of the benchmark on which the old presets oscillated at 2 cm (the criterion by
+    hand, the Python engine; the benchmark flies C) do not with the new ones."""
+    scenario = SCENARIOS[case].with_(noise_std=0.02)
+
+    def fly(options: dict[str, Any]) -> tuple[Any, Any]:
+        build = dmc_loop if variant == "dmc" else admc_loop
+        ctl = build(solver="daqp", sigma_y=0.02, **options)
+        return ctl, simulate(Quadrotor(), ctl, scenario, seed=seed)
+
+    old_ctl, old = fly(OLD_TUNING if variant == "dmc" else OLD_ADMC)
+    ctl, new = fly(ROBUST_TUNING if variant == "dmc" else ROBUST_ADMC)
+    assert _oscillates(old, 0.02)
+    assert not _oscillates(new, 0.02)
+    if variant == "admc":  # the refresh scaled T_f with the gains; the old one did not
+        assert ctl.adaptation.n_refresh > 0 and old_ctl.adaptation.n_refresh > 0
+        assert ctl.inner.filter_scale == ctl.inner.gain_scale > 1.4
+        assert old_ctl.inner.filter_scale == 1.0
+
+
+def test_the_filter_scale_keeps_the_derivatives_noise_gain() -> None:
+    """``set_filter_scale(s)`` with ``set_gain_scale(s)``: the first derivative sample after a
+    measurement step δ is backward Euler's :math:`-s k_d δ / (s T_f + Δt)`, whose limit
+    :math:`k_d/T_f` as Δt → 0 does not depend on s; ``reset`` restores the nominal filter."""
+    pid = altitude_pid(**ROBUST_TUNING["pid_tuning"])
+    g = pid.gains
+    pid.set_gain_scale(1.8)
+    pid.set_filter_scale(1.8)
+    pid.step(0.0, 0.0)
+    pid.step(0.01, 0.0)
+    assert pid.derivative == pytest.approx(-1.8 * g.kd * 0.01 / (1.8 * g.tf + g.dt), rel=1e-12)
+    pid.reset()
+    assert (pid.gain_scale, pid.filter_scale) == (1.0, 1.0)
+    pid.step(0.0, 0.0)
+    pid.step(0.01, 0.0)
+    assert pid.derivative == pytest.approx(-g.kd * 0.01 / (g.tf + g.dt), rel=1e-12)
+    pid.set_filter_scale(math.nan)  # ignored, as set_gain_scale ignores it
+    assert pid.filter_scale == 1.0

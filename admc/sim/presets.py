@@ -9,20 +9,34 @@ from typing import Any
 #: filter in the loop, at every declared noise from 5 mm to 2 cm — what the default (25.6° at
 #: the sensor) does not have — at about twice the default's IAE. Found by a constrained search
 #: (Optuna TPE, 200 trials, margins as hard constraints, the IAE over 5 cases x 3 noise levels
-#: as the objective). The PID flies on the raw altimeter (``filter_pid=False``): on the
-#: filter's estimate its lag costs the sensor break 15-25°; the filter serves eq. (19)'s
-#: correction; r = 9.5 keeps the DMC's own gain low at the PID's crossover. Use
-#: ``dmc_loop(sigma_y=s, **ROBUST_TUNING)``, ``admc_loop(sigma_y=s, **ROBUST_ADMC)``.
+#: as the objective), then refined (examples/robust_refine.py: 165 trials about that point, the
+#: margins and no sustained oscillation of this DMC on payload +80 % at 2 cm over 32 seeds as
+#: constraints, the worst ratio of a benchmark row's median IAE to the first tuning's as the
+#: objective): a smaller derivative filter N (22, was 27), whose noise had kept the thrust
+#: on its limit there, with r, α and the filter's rate noise giving the phase back. The PID
+#: flies on the raw altimeter (``filter_pid=False``): on the filter's estimate its lag costs
+#: the sensor break 15-25°; the filter serves eq. (19)'s correction; a large r keeps the
+#: DMC's own gain low at the PID's crossover. Use ``dmc_loop(sigma_y=s, **ROBUST_TUNING)``,
+#: ``admc_loop(sigma_y=s, **ROBUST_ADMC)``.
 ROBUST_TUNING: dict[str, Any] = {
-    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
-    "alpha": 0.72,
-    "r": 9.5,
+    "pid_tuning": {"omega": 3.35, "zeta": 1.47, "real_pole": 0.34, "n_filter": 22.0},
+    "alpha": 0.64,
+    "r": 15.0,
     "filter_pid": False,
-    "filter": {"rate_noise": 0.1},
+    "filter": {"rate_noise": 0.06},
 }
 #: :data:`ROBUST_TUNING` for the ``physical`` ADMC: the quiet adaptation at every noise level
 #: (``quiet_sigma=0``: no force feed-forward, no fast gain; the model refreshed past a 50 %
 #: change of the effective mass), so every mode has the filtered DMC's margins; the filter
 #: kept at the declared noise (``noise="declared"``: the margins were found for σ_y 5 mm-2 cm,
-#: and a re-design for a quieter sensor would leave that range).
-ROBUST_ADMC: dict[str, Any] = {**ROBUST_TUNING, "quiet_sigma": 0.0, "noise": "declared"}
+#: and a re-design for a quieter sensor would leave that range); the PID's derivative filter
+#: scaled with its gains at a refresh (``scale_filter=True``: :math:`T_f \cdot M/m_0`, so the
+#: raw-sensor derivative's noise gain :math:`k_d/T_f` stays the nominal design's; without it the
+#: noise scaled by :math:`M/m_0` kept the thrust on a limit and the loop oscillating at 2 cm on
+#: payload +50 %, +80 % and thrust loss 40 %: docs/adaptive.md, "The robust tuning").
+ROBUST_ADMC: dict[str, Any] = {
+    **ROBUST_TUNING,
+    "quiet_sigma": 0.0,
+    "noise": "declared",
+    "scale_filter": True,
+}
