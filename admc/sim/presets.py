@@ -9,7 +9,7 @@ from typing import Any
 #: filter in the loop, at every declared noise from 5 mm to 2 cm — what the default (25.6° at
 #: the sensor) does not have — at about twice the default's IAE. Found by a constrained search
 #: (Optuna TPE, 200 trials, margins as hard constraints, the IAE over 5 cases x 3 noise levels
-#: as the objective), then refined (examples/robust_refine.py: 165 trials about that point, the
+#: as the objective), then refined (examples/robust_refine.py: 178 trials about that point, the
 #: margins and no sustained oscillation of this DMC on payload +80 % at 2 cm over 32 seeds as
 #: constraints, the worst ratio of a benchmark row's median IAE to the first tuning's as the
 #: objective): a smaller derivative filter N (22, was 27), whose noise had kept the thrust
