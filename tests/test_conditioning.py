@@ -88,10 +88,21 @@ def test_nothing_changes_where_the_thrust_is_never_held_on_a_limit() -> None:
     np.testing.assert_array_equal(traces[0].thrust, traces[1].thrust)
 
 
-def _robust_dmc(sigma_y: float) -> Any:
+#: The first robust tuning (N = 27; docs/adaptive.md, "The robust tuning"), on which the freeze
+#: was measured: the refined preset no longer oscillates there even unconditioned.
+FIRST_ROBUST_TUNING: dict[str, Any] = {
+    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
+    "alpha": 0.72,
+    "r": 9.5,
+    "filter_pid": False,
+    "filter": {"rate_noise": 0.1},
+}
+
+
+def _robust_dmc(sigma_y: float, tuning: dict[str, Any] | None = None) -> Any:
     from admc import ROBUST_TUNING
 
-    return dmc_loop(solver="daqp", sigma_y=sigma_y, **ROBUST_TUNING)
+    return dmc_loop(solver="daqp", sigma_y=sigma_y, **(tuning or ROBUST_TUNING))
 
 
 def test_on_the_raw_sensor_a_move_into_the_clamp_is_withheld() -> None:
@@ -123,12 +134,13 @@ def test_on_the_raw_sensor_a_move_into_the_clamp_is_withheld() -> None:
 
 @pytest.mark.parametrize("seed", [2, 8, 9])
 def test_the_robust_preset_no_longer_winds_up_into_a_limit_cycle(seed: int) -> None:
-    """Payload +80 % at 2 cm, the seeds on which DMC-robust oscillated: conditioned (the
-    command frozen), no sustained oscillation; unconditioned, the oscillation."""
+    """Payload +80 % at 2 cm, the seeds on which DMC-robust (its first tuning) oscillated:
+    conditioned (the command frozen), no sustained oscillation; unconditioned, the
+    oscillation."""
     sc = SCENARIOS["payload80"].with_(noise_std=0.02)
     out = {}
     for condition in (True, False):
-        ctl = _robust_dmc(0.02)
+        ctl = _robust_dmc(0.02, FIRST_ROBUST_TUNING)
         ctl.condition = condition
         out[condition] = run_metrics(simulate(Quadrotor(), ctl, sc, seed=seed), sc, 0.02)
     assert out[False]["oscillating"] == 1.0
