@@ -518,5 +518,8 @@ def test_the_real_time_block_restores_the_policy_and_says_what_it_got(monkeypatc
     with realtime() as got:
         assert got.startswith("not granted: Operation not permitted")
     assert os.sched_getscheduler(0) == before
+    rests: list[float] = []
+    monkeypatch.setattr(bench.time, "sleep", rests.append)  # the idle before each run
     dl = bench.deadline_misses(("DMC",), dt=1e-3, steps=50, engines=("c whole-run",), realtime=True)
     assert dl[0].scheduling.startswith("not granted") and 0 <= dl[0].misses <= 50
+    assert rests == [bench.RT_IDLE_S]

@@ -325,6 +325,14 @@ class DeadlineRow:
     scheduling: str = "ordinary"
 
 
+#: Seconds of idle before each real-time run of :func:`deadline_misses`. Linux gives
+#: ``SCHED_FIFO`` tasks at most ``sched_rt_runtime_us`` (950,000) of each
+#: ``sched_rt_period_us`` (1 s) and then stops them for the rest of the period: runs flat out
+#: back to back (a benchmark, not a loop that idles between its samples) were stopped for
+#: 27-31 ms, measured 2026-12-21 (docs/performance.md). One idle second restores the budget.
+RT_IDLE_S = 1.0
+
+
 def deadline_misses(
     loops: tuple[str, ...] = ("DMC", "DMC+filter", "ADMC"),
     dt: float = 1e-4,
@@ -358,6 +366,8 @@ def deadline_misses(
             controller = build[which]()
             plant = Quadrotor()
             block = realtime_block() if realtime else nullcontext("ordinary")
+            if realtime:  # a rested real-time budget (RT_IDLE_S)
+                time.sleep(RT_IDLE_S)
             with block as scheduling:
                 tr = _simulate(engine, plant, controller, sc, dt=dt, seed=1, engine=ENGINES[engine])
             us = tr.compute_time * 1e6
