@@ -32,15 +32,10 @@ import optuna
 from admc import SCENARIOS, Quadrotor, dmc_loop, simulate
 from admc.apps.bench.cases import run_metrics
 from admc.models.linear import cascade_margins
+from admc.sim.presets import ROBUST_TUNING_FIRST
 
 #: The first robust tuning (examples/robust_search.py's best).
-FIRST: dict[str, Any] = {
-    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
-    "alpha": 0.72,
-    "r": 9.5,
-    "filter_pid": False,
-    "filter": {"rate_noise": 0.1},
-}
+FIRST: dict[str, Any] = ROBUST_TUNING_FIRST
 CASES = (
     "disturbance",
     "payload",

@@ -18,6 +18,7 @@ from admc import SCENARIOS, Quadrotor, simulate
 from admc.apps.bench.cases import run_metrics
 from admc.sim.cascade import CONDITION_SAMPLES
 from admc.sim.loops import dmc_loop
+from admc.sim.presets import ROBUST_TUNING_FIRST
 
 
 def _payload80() -> tuple[Any, Quadrotor, float, np.ndarray, np.ndarray]:
@@ -90,13 +91,7 @@ def test_nothing_changes_where_the_thrust_is_never_held_on_a_limit() -> None:
 
 #: The first robust tuning (N = 27; docs/adaptive.md, "The robust tuning"), on which the freeze
 #: was measured: the refined preset no longer oscillates there even unconditioned.
-FIRST_ROBUST_TUNING: dict[str, Any] = {
-    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
-    "alpha": 0.72,
-    "r": 9.5,
-    "filter_pid": False,
-    "filter": {"rate_noise": 0.1},
-}
+FIRST_ROBUST_TUNING: dict[str, Any] = ROBUST_TUNING_FIRST
 
 
 def _robust_dmc(sigma_y: float, tuning: dict[str, Any] | None = None) -> Any:

@@ -18,6 +18,7 @@ import pytest
 from admc import ROBUST_ADMC, ROBUST_TUNING, SCENARIOS, Quadrotor, admc_loop, dmc_loop, simulate
 from admc.models.linear import cascade_margins
 from admc.models.pid import altitude_pid
+from admc.sim.presets import ROBUST_TUNING_FIRST
 
 
 def _worst(m) -> tuple[float, float]:
@@ -53,13 +54,7 @@ def test_the_default_filtered_cascade_does_not_meet_it_at_the_sensor() -> None:
 
 #: The robust presets before the oscillations were removed (docs/adaptive.md, "The robust
 #: tuning"): N = 27, and the ADMC's refresh scaling the derivative's noise gain with the mass.
-OLD_TUNING: dict[str, Any] = {
-    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
-    "alpha": 0.72,
-    "r": 9.5,
-    "filter_pid": False,
-    "filter": {"rate_noise": 0.1},
-}
+OLD_TUNING: dict[str, Any] = ROBUST_TUNING_FIRST
 OLD_ADMC: dict[str, Any] = {**OLD_TUNING, "quiet_sigma": 0.0, "noise": "declared"}
 
 

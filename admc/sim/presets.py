@@ -40,3 +40,15 @@ ROBUST_ADMC: dict[str, Any] = {
     "noise": "declared",
     "scale_filter": True,
 }
+#: The first robust tuning (2026-12-20, examples/robust_search.py's best: N = 27), which
+#: :data:`ROBUST_TUNING` refined. Kept to reproduce docs/adaptive.md's "before" figures: it
+#: meets the same margins, and oscillates at 2 cm on payload +80 % (2 of 32 seeds as
+#: DMC-robust; as ADMC-robust without ``scale_filter`` 6, and 3 on payload +50 %, 4 on thrust
+#: loss 40 %). Not a recommended setting.
+ROBUST_TUNING_FIRST: dict[str, Any] = {
+    "pid_tuning": {"omega": 3.3, "zeta": 1.45, "real_pole": 0.33, "n_filter": 27.0},
+    "alpha": 0.72,
+    "r": 9.5,
+    "filter_pid": False,
+    "filter": {"rate_noise": 0.1},
+}
