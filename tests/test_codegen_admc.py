@@ -349,6 +349,10 @@ def test_what_has_no_c_path_is_still_refused_naming_it() -> None:
     bare.estimator = None
     with pytest.raises(ExportError, match=r"^estimator: "):
         compile_cascade(bare)
+    other_inner = admc_loop(scale_filter=True)  # the adaptation reads the PID's T_f
+    other_inner.inner = Other()
+    with pytest.raises(ExportError, match=r"^inner: Other has no C path"):
+        compile_cascade(other_inner)
     from admc.sim.export import export
 
     with pytest.raises(ExportError, match=r"^adaptation: Other has no C path"):

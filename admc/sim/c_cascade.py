@@ -111,6 +111,8 @@ def adapt_data(adaptation: Any, estimator: Any, pid: PID) -> AdaptData:
         raise ExportError(
             f"estimator: the adaptation needs a VerticalKalman, got {type(estimator).__name__}"
         )
+    if not isinstance(pid, PID):
+        raise ExportError(f"inner: {type(pid).__name__} has no C path (a PID has)")
     a, me, sup = adaptation, adaptation.mass_estimator, adaptation.supervisor.config
     sigma = estimator.sigma_y
     # the nominal mode's low-pass factor, as PhysicalAdaptation.update forms it each sample
