@@ -22,9 +22,10 @@ matrix equations", SIAM J. Matrix Anal. Appl. 28(1)) solves by
     H_{k+1} = H_k + A_k^\top H_k W_k^{-1} A_k,
 
 :math:`H_k \to P` quadratically where the filter's closed loop is stable (after about
-:math:`\log_2` of the closed loop's time constant in samples, plus a few: 20-30 iterations at
-:math:`dt = 10^{-4}`). Each :math:`W_k` has its eigenvalues at or above 1 (:math:`G_k, H_k
-\succeq 0`), so Gaussian elimination with partial pivoting solves it safely.
+:math:`\log_2` of the closed loop's time constant in samples, plus a few: measured 13-15
+iterations at :math:`dt = 10^{-4}`, 8-10 at 25 ms). Each :math:`W_k` has its eigenvalues at
+or above 1 (:math:`G_k, H_k \succeq 0`), so Gaussian elimination with partial pivoting solves
+it safely.
 
 Why not SciPy's ``solve_discrete_are``: the default ADMC refreshes its filter inside the C step
 (``admc_adapt_design``, admc/codegen/c/admc_adapt.c), which must equal the Python ADMC bitwise.
@@ -37,7 +38,8 @@ from __future__ import annotations
 
 import math
 
-#: The iterations after which the doubling gives up (None): quadratic convergence needs ~30.
+#: The iterations after which the doubling gives up (None): the designs of the toolkit's range
+#: take 7-15 (dt 0.05 s to 1e-4 s).
 MAX_ITERATIONS = 100
 #: Converged when no entry of :math:`H` moved by more than this, relative to its largest.
 TOLERANCE = 1e-14

@@ -130,13 +130,14 @@ class VerticalKalman:
         self.hover_thrust = self.params.hover_thrust
         A, B, C = force_model(self.params.mass, self.dt)
         self.A, self.B, self.C = A, B, C
+        # scalar Python per sample: 3 states are cheaper than numpy's call overhead (and the
+        # Riccati design takes the same rows)
+        self._A = [[float(v) for v in row] for row in A]
         self.P_prior, self.K, S = self._design(self.force_rate)
         _, self.K_fast, S_fast = self._design(self.force_rate_fast)
         self.innovation_std = math.sqrt(S)
         self.threshold = max(self.gate * self.innovation_std, self.min_gate)
         self.threshold_fast = max(self.gate * math.sqrt(S_fast), self.min_gate)
-        # scalar Python per sample: 3 states are cheaper than numpy's call overhead
-        self._A = [[float(v) for v in row] for row in A]
         self._B = [float(v) for v in B]
         self._gains = ([float(v) for v in self.K], [float(v) for v in self.K_fast])
         self._thresholds = (self.threshold, self.threshold_fast)
@@ -150,7 +151,7 @@ class VerticalKalman:
         repeats bitwise for its refreshes)."""
         r = self.sigma_y * self.sigma_y  # products, not **: C repeats them bitwise
         q = (0.0, self.rate_noise * self.rate_noise, force_rate * force_rate)
-        P_rows = filter_riccati(self._rows(self.A), q, r)
+        P_rows = filter_riccati(self._A, q, r)
         if P_rows is None:
             raise ProblemError(
                 f"sigma_y, force_rate: no filter for sigma_y = {self.sigma_y!r}, "
@@ -161,10 +162,6 @@ class VerticalKalman:
         if not (np.isfinite(K).all() and S > 0 and math.isfinite(S)):
             raise ProblemError("sigma_y, force_rate: the filter design is numerically singular")
         return np.array(P_rows), K, S
-
-    @staticmethod
-    def _rows(M: np.ndarray) -> list[list[float]]:
-        return [[float(v) for v in row] for row in M]
 
     def with_mass(self, mass: float) -> VerticalKalman:
         r"""The same filter re-derived for a model mass ``mass`` (a refreshed effective mass),

@@ -163,27 +163,27 @@ def floor_timing(calls: int = 1_000_000, realtime: bool = False) -> StepTiming:
     import ctypes
     from contextlib import nullcontext
 
-    from ...estimation.kalman import force_model
     from ...sim.c_cascade import compile_cascade
     from ...sim.loops import admc_loop
     from .common import realtime as realtime_block
 
-    c = compile_cascade(admc_loop())
+    loop = admc_loop()
+    c = compile_cascade(loop)
     if c is None:
         raise RuntimeError("admc bench codegen: no C compiler for the floor row")
     f = c._c.lib.admc_filter_riccati
-    A, _, _ = force_model(0.55, 0.025)
-    a = (ctypes.c_double * 9)(*A.ravel())
-    q = (ctypes.c_double * 3)(0.0, 0.0, 0.0025)
+    kf = loop.estimator  # its own design: the same work every call
+    a = (ctypes.c_double * 9)(*kf.A.ravel())
+    q = (ctypes.c_double * 3)(0.0, kf.rate_noise * kf.rate_noise, kf.force_rate * kf.force_rate)
+    r = kf.sigma_y * kf.sigma_y
     out = (ctypes.c_double * 9)()
     times = np.zeros(calls, dtype=np.int64)
     clock = time.perf_counter_ns
-    scheduling = "ordinary"
     with realtime_block() if realtime else nullcontext("ordinary") as granted:
         scheduling = str(granted)
         for i in range(calls):
             t0 = clock()
-            f(a, q, 4e-4, out)
+            f(a, q, r, out)
             times[i] = clock() - t0
     us = times * 1e-3
     return StepTiming(
