@@ -76,14 +76,7 @@ def worst_margins(t: dict[str, Any], declared: tuple[float, ...]) -> tuple[float
     pm, gm = np.inf, np.inf
     for sigma_y in declared:
         m = cascade_margins(dmc_loop(sigma_y=sigma_y, **t))
-        pm = min(pm, m.sensor.phase_margin, m.outer.phase_margin)
-        gm = min(
-            gm,
-            m.sensor.gain_margin_db,
-            -m.sensor.lower_gain_margin_db,
-            m.outer.gain_margin_db,
-            -m.outer.lower_gain_margin_db,
-        )
+        pm, gm = min(pm, m.worst_phase_margin), min(gm, m.worst_gain_margin_db)
     return float(pm), float(gm)
 
 

@@ -67,14 +67,7 @@ def worst_margins(tuning: dict[str, Any]) -> tuple[float, float]:
     pm, gm = math.inf, math.inf
     for sigma_y in DECLARED:
         m = cascade_margins(cascade(tuning, sigma_y))
-        pm = min(pm, m.sensor.phase_margin, m.outer.phase_margin)
-        gm = min(
-            gm,
-            m.sensor.gain_margin_db,
-            -m.sensor.lower_gain_margin_db,
-            m.outer.gain_margin_db,
-            -m.outer.lower_gain_margin_db,
-        )
+        pm, gm = min(pm, m.worst_phase_margin), min(gm, m.worst_gain_margin_db)
     return pm, gm
 
 

@@ -32,6 +32,13 @@ def _worst(m) -> tuple[float, float]:
     return pm, gm
 
 
+def test_the_worst_margins_are_the_written_out_minima() -> None:
+    """``CascadeMargins.worst_phase_margin`` / ``worst_gain_margin_db`` against :func:`_worst`."""
+    for loop in (dmc_loop(sigma_y=0.02, **ROBUST_TUNING), dmc_loop(sigma_y=0.02), dmc_loop()):
+        m = cascade_margins(loop)
+        assert (m.worst_phase_margin, m.worst_gain_margin_db) == _worst(m)
+
+
 @pytest.mark.parametrize("sigma_y", [0.005, 0.01, 0.02])
 def test_robust_tuning_meets_45_degrees_and_6_db_at_both_breaks(sigma_y: float) -> None:
     dmc = cascade_margins(dmc_loop(sigma_y=sigma_y, **ROBUST_TUNING))

@@ -278,6 +278,22 @@ class CascadeMargins:
         """``spectral_radius < 1``."""
         return self.spectral_radius < 1.0
 
+    @property
+    def worst_phase_margin(self) -> float:
+        """The smaller phase margin of the two breaks (degrees)."""
+        return min(self.outer.phase_margin, self.sensor.phase_margin)
+
+    @property
+    def worst_gain_margin_db(self) -> float:
+        """The smallest gain margin of the two breaks in either direction (dB): the upper
+        margins and the lower ones' magnitudes (the loop is conditionally stable)."""
+        return min(
+            self.outer.gain_margin_db,
+            -self.outer.lower_gain_margin_db,
+            self.sensor.gain_margin_db,
+            -self.sensor.lower_gain_margin_db,
+        )
+
 
 def _margins(loop: control.StateSpace, dt: float, n_freq: int) -> Margins:
     """The reference path: ``loop`` evaluated on the grid, margins from python-control's
