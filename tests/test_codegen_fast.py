@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from admc.apps.bench.codegen_checks import TwinInputs
 from admc.codegen import build, call_path
 from admc.codegen.build import compiler
 from admc.exceptions import ProblemError
@@ -95,12 +96,13 @@ def _odd_setpoints(sp: Any) -> list[Any]:
     return [sp, np.float64(sp), np.array(sp), np.float32(sp), [sp], round(sp)]
 
 
-class Twin:
+class Twin(TwinInputs):
     """The reference controller flies; the fast copy gets the same inputs; every answer is
     compared bit for bit. ``odd``: the set-point is fed as a rotating choice of types."""
 
     def __init__(self, ref: Any, fast: Any, odd: bool = False) -> None:
         self.ref, self.fast, self.odd = ref, fast, odd
+        self.py, self.c = ref, fast  # TwinInputs forwards the other inputs to both
         self.p = ref.p
         self.k = 0
         self.unequal: list[tuple[int, float, float]] = []
@@ -119,14 +121,6 @@ class Twin:
             self.unequal.append((self.k, a, b))
         self.k += 1
         return a
-
-    def record_output(self, z: float) -> None:
-        self.ref.record_output(z)
-        self.fast.record_output(z)
-
-    def record_applied(self, thrust: float) -> None:
-        self.ref.record_applied(thrust)
-        self.fast.record_applied(thrust)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.ref, name)
