@@ -56,6 +56,9 @@ from .riccati import filter_riccati
 
 #: The fault names of :attr:`VerticalKalman.fault`, in the trace's ``sensor_fault`` column.
 FAULTS = ("ok", "invalid", "stuck", "outlier", "resync")
+#: The fault names of a sample whose reading the filter took (:attr:`VerticalKalman.faulty`
+#: is the others).
+ACCEPTED = ("ok", "resync")
 
 
 class VerticalKalman:
@@ -255,7 +258,7 @@ class VerticalKalman:
     @property
     def faulty(self) -> bool:
         """Whether the last measurement was rejected or clipped (integrators should hold)."""
-        return self.fault not in ("ok", "resync")
+        return self.fault not in ACCEPTED
 
     def record_applied(self, u: float) -> None:
         """The thrust the motors applied this sample (the next prediction's input)."""

@@ -240,7 +240,7 @@ def _trace_counts(trace: Any) -> dict[str, int]:
     """``switches`` (the ``mode`` column's changes) and ``faults`` (samples whose
     ``sensor_fault`` rejected the reading) of a trace: what ``switch_times`` and ``n_faults``
     count on the controller (tests/test_bench_cases.py checks they agree)."""
-    from ...estimation.vertical import FAULTS
+    from ...estimation.vertical import ACCEPTED
 
     out = {"switches": 0, "faults": 0}
     mode = trace.extra.get("mode")
@@ -250,7 +250,7 @@ def _trace_counts(trace: Any) -> dict[str, int]:
     fault = trace.extra.get("sensor_fault")
     if fault is not None:
         f = np.asarray(fault).astype(str)
-        out["faults"] = int(np.count_nonzero(~np.isin(f, [FAULTS[0], "resync"])))
+        out["faults"] = int(np.count_nonzero(~np.isin(f, list(ACCEPTED))))
     return out
 
 
