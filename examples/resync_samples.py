@@ -19,7 +19,7 @@ from admc.sim.loops import dmc_loop, pid_loop
 
 SEEDS = range(32)
 CASES = [("drift", 0.01), ("drift", 0.02), ("nan_burst", 0.02), ("stuck", 0.02)]
-RESYNC = (8, 6, 4, 3)
+RESYNC = (8, 6, 4, 3, 2, 1)
 
 
 def main() -> None:
