@@ -431,3 +431,45 @@ def test_with_mass_rejects_a_bad_mass() -> None:
     for bad in (0.0, -0.5, math.nan, math.inf):
         with pytest.raises(ProblemError, match="mass"):
             est.with_mass(bad)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    mass=st.floats(0.3, 3.0),
+    force=st.floats(-2.0, 2.0),
+    dt=st.sampled_from([0.025, 0.01, 1e-3]),
+)
+def test_a_refreshed_filter_model_is_casadis_relinearisation_at_the_estimate(
+    mass: float, force: float, dt: float
+) -> None:
+    """What a refresh swaps in (``with_mass``: the closed form the C step repeats bitwise) is
+    the quadrotor re-linearised by CasADi at the estimated mass and force: eqs (1)-(2)'s
+    Jacobians at hover (:func:`admc.models.quadrotor.linearize`, and ``casadi.jacobian`` of the
+    same ODE in the force parameter), the altitude channel h = -z, F entering as a state,
+    discretised by scipy's matrix exponential (ZOH)."""
+    import casadi as ca
+    from scipy.linalg import expm
+
+    from admc.models.quadrotor.equations import hover_input, hover_state, linearize, ode
+    from admc.models.quadrotor.params import IVZ, IZ, NP, NU, NX
+
+    lin = linearize(P, mass=mass, disturbance=force)
+    x, u, p = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("p", NP)
+    dfdp = ca.Function("dfdp", [x, u, p], [ca.jacobian(ode(x, u, p, P), p)])
+    x0, u0 = hover_state(), hover_input(P, mass=mass, disturbance=force)
+    d_force = float(np.asarray(dfdp(x0, u0, [mass, force]))[IVZ, 1])
+    # h = -z, v = -vz: the channel's rows from the z rows, signs flipped twice on h and v
+    Ac = np.array(
+        [
+            [lin.A[IZ, IZ], lin.A[IZ, IVZ], 0.0],
+            [lin.A[IVZ, IZ], lin.A[IVZ, IVZ], -d_force],
+            [0.0, 0.0, 0.0],
+        ]
+    )
+    Bc = np.array([0.0, -lin.B[IVZ, 0], 0.0])
+    aug = np.zeros((4, 4))
+    aug[:3, :3], aug[:3, 3] = Ac * dt, Bc * dt
+    zoh = expm(aug)
+    refreshed = VerticalKalman(P, DT if dt == 0.025 else dt).with_mass(mass)
+    np.testing.assert_allclose(refreshed.A, zoh[:3, :3], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(refreshed.B, zoh[:3, 3], rtol=1e-12, atol=1e-15)
