@@ -385,3 +385,24 @@ def settings(name: str, value: object) -> dict[str, Any]:
             f"{name}: must be None or a dict of settings by name, got {describe(value)}"
         )
     return dict(value)
+
+
+def fit_preview(setpoint: np.ndarray, p: int) -> np.ndarray:
+    r"""A previewed trajectory :math:`y^{sp}(k+1), y^{sp}(k+2), \dots` fitted to the prediction
+    horizon ``p``: a shorter one holds its last value to the horizon's end, a longer one is cut
+    at ``p`` (MATLAB's ``mpcmove`` convention for a reference with fewer or more rows than the
+    horizon). Raises :class:`admc.ProblemError` naming ``setpoint`` for an empty or
+    multi-dimensional array (a programming error, not a sensor's: the caller's shape)."""
+    if setpoint.ndim != 1 or setpoint.size == 0:
+        raise ProblemError(
+            f"setpoint: expected a scalar or 1 to {p} future values, got shape {setpoint.shape}"
+        )
+    n = setpoint.size
+    if n == p:
+        return setpoint
+    if n > p:
+        return setpoint[:p]
+    out = np.empty(p)
+    out[:n] = setpoint
+    out[n:] = setpoint[-1]
+    return out

@@ -13,6 +13,7 @@ from scipy.signal import lfilter
 import admc
 import admc.dmc.qp
 import solvers
+from admc.codegen.build import compiler
 from tests.conftest import arx_step_response, cvxpy_dmc
 
 A, B = [-1.811, 0.8147], [0.0044]
@@ -123,8 +124,10 @@ def test_non_finite_measurement_holds_and_counts() -> None:
 
 def test_wrong_setpoint_shape_is_a_problem_error() -> None:
     dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1)
-    with pytest.raises(admc.ProblemError, match=r"^setpoint"):
-        dmc.step(0.0, np.ones(4))
+    for bad in (np.ones(0), np.ones((5, 1)), np.ones((2, 5))):  # empty, or not one row
+        with pytest.raises(admc.ProblemError, match=r"^setpoint: expected a scalar or 1 to 5"):
+            dmc.step(0.0, bad)
+    assert isinstance(admc.ProblemError("x"), ValueError)
     for bad in ("x", [1.0, [2.0]], object()):  # not numbers: admc's type error, not numpy's
         with pytest.raises(admc.InputTypeError, match=r"^setpoint: expected a number or 5"):
             dmc.step(0.0, bad)
@@ -139,6 +142,40 @@ def test_setpoint_preview_array_matches_reference() -> None:
     du = dmc.step(0.0, sp)
     ref = cvxpy_dmc(s, 6, 2, 0.2, 0.0, np.zeros(6), sp, 0.0, 0.5, CONS)
     assert du == pytest.approx(ref[0], abs=1e-5)
+
+
+@pytest.mark.parametrize("engine", ["python", "c"])
+@settings(max_examples=30, deadline=None)
+@given(
+    n=st.integers(1, 12),
+    values=st.lists(st.floats(-2.0, 2.0), min_size=12, max_size=12),
+    y=st.floats(-1.0, 1.0),
+)
+def test_a_short_or_long_preview_is_the_horizon_padded_or_cut(
+    engine: str, n: int, values: list[float], y: float
+) -> None:
+    """A user's trajectory of n values, 1 <= n <= 12, at p = 6: fewer than p hold their last
+    value to the horizon's end, more are cut at p (MATLAB mpcmove's convention); the move is
+    that of the length-p array written out here, on a controller in the same state."""
+    if engine == "c" and compiler() is None:
+        pytest.skip("no C compiler on this machine: the C engine cannot be built")
+    s = arx_step_response(A, B, 60)
+    p = 6
+    given_values = np.array(values[:n])
+    written_out = np.array([values[min(i, n - 1)] for i in range(p)])
+    moves = []
+    for sp in (given_values, written_out):
+        dmc = admc.DMC(s, p, 2, 0.2, alpha=0.5, constraints=CONS, solver="daqp", engine=engine)
+        dmc.step(0.0, 0.3)  # the same state for both
+        moves.append(dmc.step(y, sp))
+    assert moves[0] == moves[1]
+
+
+def test_a_preview_with_nan_holds_the_input_and_is_counted() -> None:
+    dmc = admc.DMC(arx_step_response(A, B, 60), 5, 3, 0.1)
+    u = dmc.step(0.0, 0.5)
+    assert dmc.step(0.0, [0.5, 0.6, math.nan]) == u  # nothing raises in the loop
+    assert dmc.n_invalid == 1 and dmc.last_status == "invalid_input"
 
 
 def test_swap_step_response_keeps_solver_and_matches_new_model() -> None:

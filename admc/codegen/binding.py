@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import fit_preview
 from ..exceptions import ProblemError
 from . import call_path
 from .build import Sizes
@@ -284,9 +285,7 @@ class CDMCStep:
         if arr.ndim == 0:
             self._sp1[0] = float(arr)
             return None
-        if arr.shape != (self.p,):
-            raise ProblemError(f"setpoint: expected a scalar or shape ({self.p},), got {arr.shape}")
-        self._spp_view[:] = arr
+        self._spp_view[:] = fit_preview(arr, self.p)
         return self.p
 
     def reset(self, y: float | None, u: float) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 import solvers
 from solvers import Status
 
-from .._validate import optional, real
+from .._validate import fit_preview, optional, real
 from ..exceptions import InputTypeError, ProblemError
 from .auxiliary import AuxiliaryOutput
 from .construct import check_arguments, make_backend
@@ -305,10 +305,7 @@ class DMC(ModelSwap, KnownInputs):
             ) from err
         if sp_arr.ndim == 0:
             return self._reference(y, float(sp_arr))
-        if sp_arr.shape != (self.p,):
-            raise ProblemError(
-                f"setpoint: expected a scalar or shape ({self.p},), got {sp_arr.shape}"
-            )
+        sp_arr = fit_preview(sp_arr, self.p)
         if not np.abs(sp_arr).max() < MAX_MAGNITUDE:  # NaN fails too
             return None
         return _reference_trajectory(y, sp_arr, self.alpha)  # eq. (16)
