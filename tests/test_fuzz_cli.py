@@ -353,6 +353,7 @@ def bad_values(tmp: str) -> dict[tuple[str, str], st.SearchStrategy[str]]:
         ("paper", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/p"]),
         ("paper", "--seeds"): ints_outside(1, c.MAX_SEEDS),
         ("paper", "--seed"): ints_outside(0, c.MAX_SEED),
+        ("paper", "--bench-seeds"): ints_outside(0, c.MAX_SEEDS),
         ("report", "--out"): st.sampled_from(["", "/dev/zero", f"{tmp}/afile", "/proc/r"]),
         ("report", "--seeds"): ints_outside(1, c.MAX_SEEDS),
         ("report", "--study"): st.sampled_from(["", "/dev/zero", tmp, f"{tmp}/none.csv"]),

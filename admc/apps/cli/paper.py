@@ -1,5 +1,5 @@
-"""``admc paper``: the paper's §4 comparison, margins, seed statistics and Figs 4-5
-(docs/adaptive.md).
+"""``admc paper``: the paper's §4 comparison, margins, seed statistics, Figs 4-5 and the
+adaptive benchmark (docs/adaptive.md).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from .common import (
     _save_csv,
     _seed,
     _sub,
+    _writing,
 )
 
 #: The columns of the §4 table.
@@ -88,7 +89,9 @@ def _paper(args: argparse.Namespace) -> int:
         raise CliError(f"--out: cannot create {out}: {err.strerror or err}") from err
 
     def stage(i: int, name: str) -> None:
-        print(f"[{i}/7] {name}", file=sys.stderr, flush=True)
+        print(f"[{i}/{stages}] {name}", file=sys.stderr, flush=True)
+
+    stages = 8 if args.bench_seeds else 7
 
     stage(1, "section 4 cases")
     with _output_errors("--out", out, "failed in"):  # its figures are written into the folder
@@ -138,8 +141,26 @@ def _paper(args: argparse.Namespace) -> int:
     rls = pd.DataFrame([paper.rls_convergence(rho) for rho in (1e6, 1e4)])
     _save_csv(rls, out / "rls_convergence.csv")
     print(rls.to_markdown(index=False, floatfmt=".4g"))
+    if args.bench_seeds:
+        _benchmark(args.bench_seeds, out, stage)
     print(f"\nCSV files and figures (section4_<case>.png) in {out}/")
     return 0
+
+
+def _benchmark(seeds: int, out: Path, stage: Any) -> None:
+    """Stage 8: the adaptive benchmark's rows to ``out/adaptive_benchmark.csv`` (resumed), its
+    full tables to ``adaptive_benchmark.md``, the plant-change headline on stdout."""
+    from ..bench import cases
+    from ..paper.benchmark import adaptive_benchmark, headline
+
+    stage(8, f"adaptive benchmark ({seeds} seeds)")
+    print(f"\n## The adaptive benchmark ({seeds} seeds; docs/adaptive.md)\n", flush=True)
+    path = out / "adaptive_benchmark.csv"
+    with _output_errors("--out", path, "failed on"):
+        rows = adaptive_benchmark(path, seeds, progress=_Progress("runs", every=100))
+    with _writing("--out", out / "adaptive_benchmark.md"):
+        (out / "adaptive_benchmark.md").write_text(cases.to_markdown(cases.summary(rows)) + "\n")
+    print(headline(rows).to_markdown(index=False, floatfmt=".3g"))
 
 
 def add_parser(sub: Any) -> None:
@@ -160,3 +181,10 @@ def add_parser(sub: Any) -> None:
         help=f"seeds per comparison, 1 to {MAX_SEEDS} (default 16)",
     )
     pap.add_argument("--seed", type=_seed, default=1, help="measurement-noise seed (default 1)")
+    pap.add_argument(
+        "--bench-seeds",
+        type=_int_in(0, MAX_SEEDS),
+        default=4,
+        help=f"seeds of the adaptive benchmark, 0 (skip it) to {MAX_SEEDS} (default 4; "
+        "the committed one has 32: admc bench cases --seeds 32)",
+    )
