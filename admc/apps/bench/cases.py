@@ -275,7 +275,7 @@ def _key(case: str, noise: float, seed: int, controller: str) -> str:
 
 def run(
     out_csv: str | Path,
-    seeds: int = 16,
+    seeds: int = 32,
     workers: int | None = None,
     cases: Iterable[str] | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -337,16 +337,20 @@ def summary(rows: Iterable[dict[str, Any]]) -> Any:
         back_5cm=("back_5cm", "median"),
         back_5cm_worst=("back_5cm", "max"),
         back_2cm=("back_2cm", "median"),
+        back_2cm_worst=("back_2cm", "max"),
         limit_share=("limit_share", "median"),
         oscillating=("oscillating", "sum"),
         switches=("switches", "sum"),
+        faults=("faults", "sum"),
     )
     return agg.reset_index()
 
 
 def to_markdown(table: Any, noise_levels: Iterable[float] = NOISE_LEVELS) -> str:
     """The summary as one markdown table per group: IAE ratio to DMC₀ (median, worst seed) and
-    to the filtered DMC, peak, time back within 5 cm, oscillating runs, switches."""
+    to the filtered DMC, peak, time back within ±5 cm and ±2 cm, the share of samples on a
+    thrust limit, oscillating runs, switches and the samples the filter rejected (summed over
+    the runs)."""
     lines = []
     for group in ("plant change", "no change", "sensor fault"):
         part = table[table.group == group]
@@ -356,8 +360,8 @@ def to_markdown(table: Any, noise_levels: Iterable[float] = NOISE_LEVELS) -> str
             f"\n### {group}\n",
             "| case | noise (cm) | controller | runs | IAE | /DMC₀ median (worst) "
             "| /DMC+filter median (worst) | peak (worst) m | back ±5 cm s (worst) "
-            "| at a limit | oscillating | switches |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| back ±2 cm s (worst) | at a limit | oscillating | switches | rejected samples |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for r in part.itertuples():
             lines.append(
@@ -365,6 +369,8 @@ def to_markdown(table: Any, noise_levels: Iterable[float] = NOISE_LEVELS) -> str
                 f"| {r.vs_dmc0:.2f} ({r.vs_dmc0_worst:.2f}) "
                 f"| {r.vs_filtered:.2f} ({r.vs_filtered_worst:.2f}) "
                 f"| {r.peak:.3f} ({r.peak_worst:.3f}) | {r.back_5cm:.2f} ({r.back_5cm_worst:.2f}) "
-                f"| {r.limit_share:.3f} | {int(r.oscillating)} | {int(r.switches)} |"
+                f"| {r.back_2cm:.2f} ({r.back_2cm_worst:.2f}) "
+                f"| {r.limit_share:.3f} | {int(r.oscillating)} | {int(r.switches)} "
+                f"| {int(r.faults)} |"
             )
     return "\n".join(lines)

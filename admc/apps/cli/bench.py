@@ -93,7 +93,7 @@ def _bench_cases(args: argparse.Namespace) -> int:
     from ..bench import cases
 
     out = CASES_CSV if args.csv is None else args.csv
-    seeds = args.seeds or 16
+    seeds = args.seeds or 32
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
     with _output_errors("--csv", out, "failed on"):
         rows = cases.run(
@@ -322,7 +322,7 @@ def add_parser(sub: Any) -> None:
     bench.add_argument(
         "--seeds",
         type=_int_in(1, MAX_SEEDS),
-        help=f"cases: seeds per case, 1 to {MAX_SEEDS} (default 16)",
+        help=f"cases: seeds per case, 1 to {MAX_SEEDS} (default 32)",
     )
     bench.add_argument("--csv", metavar="FILE", help="cases: the result file (resumed)")
     bench.add_argument(
