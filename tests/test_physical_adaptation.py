@@ -511,3 +511,35 @@ def test_dmc_loop_filter_options_reach_the_filter_and_bad_ones_are_named() -> No
         dmc_loop(sigma_y=0.02, filter={"no_such_option": 1.0})
     with pytest.raises(ProblemError, match="rate_noise"):
         dmc_loop(sigma_y=0.02, filter={"rate_noise": -1.0})
+
+
+@pytest.mark.parametrize(
+    ("name", "noise"),
+    [("payload80", 0.0), ("disturbance", 0.0), ("payload80", 0.02), ("thrust_loss40", 0.01)],
+)
+def test_no_alpha_as_adaptation(name: str, noise: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 15 item 3: the default ADMC adapts the filter, the mass and the feed-forward,
+    never eq. (16)'s α: over a plant change, with its supervisor and refreshes at work, no
+    sample calls the DMC's ``set_alpha`` and α is the same 0.7 at every declared noise."""
+    from admc.dmc.controller import DMC
+
+    calls: list[float] = []
+    monkeypatch.setattr(DMC, "set_alpha", lambda self, a: calls.append(a))
+    alphas = {s: admc_loop(sigma_y=s).outer.alpha for s in (0.0025, 0.005, 0.01, 0.02, 0.05)}
+    assert set(alphas.values()) == {0.7}
+    cascade = admc_loop(sigma_y=max(noise, 0.005))
+    simulate(Quadrotor(), cascade, SCENARIOS[name].with_(noise_std=noise, t_end=8.0), seed=1)
+    assert cascade.adaptation.n_refresh >= 1 or name == "disturbance"
+    assert calls == [] and cascade.outer.alpha == 0.7
+
+
+def test_the_force_variant_does_switch_alpha(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The check above can fail: the retired mechanism, kept as ``variant="force"``, switches
+    α to 0.7 on the disturbance it detects, through the same ``set_alpha``."""
+    from admc.dmc.controller import DMC
+
+    calls: list[float] = []
+    real = DMC.set_alpha
+    monkeypatch.setattr(DMC, "set_alpha", lambda self, a: (calls.append(a), real(self, a)))
+    simulate(Quadrotor(), admc_loop(variant="force"), SCENARIOS["disturbance"], seed=1)
+    assert 0.7 in calls
