@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from admc.apps.bench.cases import FIELDS
-from admc.apps.report import summary
+from admc.apps.report import benchmark, summary
 from admc.apps.report.common import verdict
 from admc.apps.report.rules import FAILS, HOLDS, PARTLY
 
@@ -52,6 +52,7 @@ def test_benchmark_headline_medians_and_ranges(tmp_path: Path) -> None:
     text = " ".join(summary.findings({}, head))
     assert "0.40 (0.30-0.70) of DMC₀'s at 0 cm" in text
     assert "0.60 (0.50-0.90) of DMC₀'s at 2 cm" in text
+    assert "href='#adaptive-benchmark'" in text  # every case: the benchmark section
     assert summary.benchmark_headline(None) is None
 
 
@@ -61,6 +62,9 @@ def test_the_committed_benchmark_is_found_and_read() -> None:
     head = summary.benchmark_headline(path)
     assert head is not None and set(head["vs_dmc0"]) == {"0", "0.01", "0.02"}
     assert len(head["cases"]) == 7  # the benchmark's plant changes (docs/adaptive.md)
+    # the report reads the file once: the headline from the section's summary is the same
+    bench = benchmark.read(path)
+    assert bench is not None and summary.headline(bench.table) == head
 
 
 def test_the_paper_configuration_finding_quotes_the_margins_table() -> None:

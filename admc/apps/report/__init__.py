@@ -28,6 +28,7 @@ figures (``draw``):
 :mod:`.backends`             each QP backend's time per DMC step against the 25 ms budget
 :mod:`.horizon_weight`       the prediction-horizon / move-weight sweep
 :mod:`.seed_statistics`      every case over the seeds, with and without sensor noise
+:mod:`.benchmark`            the committed adaptive benchmark's CSV (read, not rerun)
 :mod:`.stability_margins`    gain and phase margins (a child process beside the statistics)
 :mod:`.tuning_studies`       the result files of ``admc study`` given with ``--study``
 :mod:`.traces`               the traces/*.csv files and their list

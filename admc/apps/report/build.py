@@ -12,6 +12,7 @@ from typing import Any
 from . import (
     backends,
     bands,
+    benchmark,
     cases,
     checks,
     header,
@@ -151,8 +152,10 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         | {"load_15": x[2]}
         for when, x in (("at the start", load_start), ("at the end", load_end))
     ]
-    bench_headline = summary.benchmark_headline(summary.benchmark_path())
+    bench = benchmark.read(summary.benchmark_path())  # the committed CSV, read, not rerun
+    bench_headline = summary.headline(bench.table) if bench is not None else None
     b.metrics["benchmark_headline"] = bench_headline
+    b.metrics["benchmark"] = benchmark.metrics(bench)
     _write_data(b)
     host = machine()
     parts = [
@@ -165,6 +168,7 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         *backends.section(bench_rows, bench_steps),
         *horizon_weight.section(b.figs),
         *seed_statistics.section(stats, seeds, verdicts, b.figs),
+        *benchmark.section(bench),
         *stability_margins.section(mt, verdicts),
         *tuning_studies.section(study_parts),
         *tuning_search.section(tuning_parts),

@@ -65,7 +65,8 @@ def section(m: dict[str, Any], machine: str) -> list[str]:
     return [
         "<header><h1>admc: PID vs DMC vs ADMC on the quadrotor's altitude</h1>",
         "<p>Chikasha &amp; Dube, <i>Adaptive Model Predictive Control of a Quadrotor</i> "
-        "(IFAC 2017), reproduced and extended. Every number below is from this run.</p><dl>",
+        "(IFAC 2017), reproduced and extended. Every number below is from this run, except "
+        "the adaptive benchmark's (read from the committed CSV).</p><dl>",
         f"<dt>admc</dt><dd>{html.escape(ver['admc'])}</dd>",
         "<dt>packages</dt><dd>"
         + ", ".join(f"{k} {html.escape(val)}" for k, val in ver.items() if k != "admc")
@@ -81,6 +82,7 @@ def section(m: dict[str, Any], machine: str) -> list[str]:
         "<a href='#cases'>Figs 7-10 and plant changes</a>"
         "<a href='#sampling'>sampling time</a><a href='#solvers'>QP vs closed form</a>"
         "<a href='#bench'>backends</a><a href='#heatmap'>horizon / weight</a>"
-        "<a href='#stats'>seed statistics</a><a href='#margins'>margins</a>"
+        "<a href='#stats'>seed statistics</a>"
+        "<a href='#adaptive-benchmark'>adaptive benchmark</a><a href='#margins'>margins</a>"
         "<a href='#traces'>traces</a></nav></header>",
     ]

@@ -35,6 +35,10 @@ img{max-width:100%;height:auto;box-sizing:border-box;border:1px solid #eee}
 .bar span{display:block;height:100%;background:#4a8}
 .bar.over span{background:#c44}
 .timing{background:#fff8e0;padding:.3em .6em;border-left:3px solid #e0b000;font-size:.9em}
+table.bench{font-size:.8em} table.bench small{font-size:.85em}
+table.bench td{white-space:nowrap} table.bench td,table.bench th{padding:.1em .35em}
+table.bench th{text-align:center} table.bench tr.case th{text-align:left;background:#e6e6e6}
+table.bench tr.admc td{background:#eef5fb}
 nav a{margin-right:.8em} small{color:#555}
 """
 

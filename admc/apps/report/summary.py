@@ -53,7 +53,12 @@ def benchmark_headline(path: Path | None) -> dict[str, Any] | None:
     from ..bench import cases as bench
 
     with open(path, newline="", encoding="utf-8") as f:
-        table = bench.summary(csv.DictReader(f))
+        return headline(bench.summary(csv.DictReader(f)))
+
+
+def headline(table: Any) -> dict[str, Any]:
+    """:func:`benchmark_headline` from the benchmark's summary ``table``
+    (:func:`admc.apps.bench.cases.summary`, as :func:`.benchmark.read` holds it)."""
     part = table[(table.group == "plant change") & (table.controller == "ADMC")]
     out: dict[str, Any] = {
         "cases": sorted(set(part.case)),
@@ -134,7 +139,8 @@ def findings(metrics: dict[str, Any], benchmark: dict[str, Any] | None) -> list[
             + ", ".join(f"{rng('vs_filtered', n)} at {cm[n]}" for n in levels)
             + ". With sensor noise most of the gain over DMC₀ is the filter's: above 5 mm "
             "of declared noise the ADMC flies as the filtered DMC until a large mass change "
-            "(docs/adaptive.md, 'The noise schedule'; docs/adaptive_benchmark.md)."
+            "(docs/adaptive.md, 'The noise schedule'; docs/adaptive_benchmark.md; every case "
+            "and controller: <a href='#adaptive-benchmark'>the benchmark section</a>)."
         )
     return [f"<li>{p}</li>" for p in out]
 
