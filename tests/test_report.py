@@ -91,6 +91,20 @@ def test_files_and_links(builds: tuple[Path, Path, list[tuple]]) -> None:
     assert "compute_" not in text and "deadline" not in text  # timings: HTML and CSV only
 
 
+def test_the_benchmark_section_is_the_committed_csv(builds: tuple[Path, Path, list[tuple]]) -> None:
+    # read from the checkout's file whatever the build's settings (2 seeds here), not rerun
+    index = builds[0]
+    metrics = json.loads((index.parent / "metrics.json").read_text())
+    csv_path = ROOT / "studies" / "results" / "adaptive_benchmark.csv"
+    with open(csv_path, newline="") as f:
+        n_runs = sum(1 for _ in f) - 1  # the header
+    assert metrics["benchmark"]["source"] == "studies/results/adaptive_benchmark.csv"
+    assert metrics["benchmark"]["runs"] == n_runs
+    section = index.read_text(encoding="utf-8").split("id='adaptive-benchmark'")[1]
+    section = section.split("<h2")[0]
+    assert section.count("<table class='bench'>") == 2 and "Not recomputed" in section
+
+
 def test_same_seeds_same_bytes(builds: tuple[Path, Path, list[tuple]]) -> None:
     a, b = builds[0].parent, builds[1].parent
     assert (a / "metrics.json").read_bytes() == (b / "metrics.json").read_bytes()
@@ -217,13 +231,18 @@ def test_margins_in_a_child_process() -> None:
     assert side["outer_pm_deg"].iloc[1] > 45  # DMC at the command (docs/adaptive.md: 79.6°)
 
 
-def test_a_tuning_study_feeds_the_report(tmp_path: Path) -> None:
+def test_a_tuning_study_feeds_the_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A study's result file given to the report (``admc report --study CSV``) gets a section:
     its best setting per scenario — the row with the lowest median IAE over replicates, checked
-    here against pandas on the raw rows — and its figures, every link resolving."""
+    here against pandas on the raw rows — and its figures, every link resolving. This build
+    is also an installed copy's, without studies/results/adaptive_benchmark.csv: the report
+    still builds and its benchmark section and finding say the file was not found."""
     import pandas as pd
 
+    from admc.apps.report import summary
     from admc.apps.study import load_study, run_study
+
+    monkeypatch.setattr(summary, "benchmark_path", lambda: None)
 
     toml = tmp_path / "tiny.toml"
     toml.write_text(
@@ -239,7 +258,13 @@ def test_a_tuning_study_feeds_the_report(tmp_path: Path) -> None:
         if not ref.startswith("#"):
             assert (index.parent / ref).is_file(), f"missing file {ref}"
     assert sum(src.startswith("studies/tiny/") for src in refs.imgs) == 3
-    best = json.loads((index.parent / "metrics.json").read_text())["studies"][0]["best"]
+    page = index.read_text(encoding="utf-8")
+    section = page.split("id='adaptive-benchmark'")[1].split("<h2")[0]
+    assert "was not found" in section and "<table" not in section
+    assert "adaptive_benchmark.csv was not found" in page.split("id='summary'")[1]
+    metrics = json.loads((index.parent / "metrics.json").read_text())
+    assert metrics["benchmark"] is None and metrics["benchmark_headline"] is None
+    best = metrics["studies"][0]["best"]
     raw = pd.read_csv(csv)
     medians = raw.groupby(["r", "p"])["iae"].median()
     r_best, p_best = medians.idxmin()
