@@ -145,6 +145,7 @@ def load(path: Path) -> ctypes.CDLL:
         "admc_dmc_add_known_input": (None, [v, d]),
         "admc_dmc_shift_origin": (None, [v, d]),
         "admc_dmc_set_alpha": (None, [v, d]),
+        "admc_dmc_set_output_scale": (i, [v, d]),
         "admc_pid_configure": (None, [v, _D]),
         "admc_pid_reset": (None, [v]),
         "admc_pid_step": (d, [v, d, d]),
@@ -316,6 +317,10 @@ class CDMCStep:
 
     def set_alpha(self, alpha: float) -> None:
         self.lib.admc_dmc_set_alpha(self.addr, alpha)
+
+    def set_output_scale(self, scale: float) -> int:
+        """``admc_dmc_set_output_scale``: DAQP's flag (< 0: refused, the old rows kept)."""
+        return int(self.lib.admc_dmc_set_output_scale(self.addr, scale))
 
     # -- state ---------------------------------------------------------------------------------
     @property

@@ -71,6 +71,9 @@ class AuxiliaryOutput:
             rows.append(R)
         self.A = np.vstack(rows)
         self.Gz = Gz
+        # the rows as constructed: set_scale writes g, Gz and A as these times a scale
+        self.scale = 1.0
+        self._nominal = (self.g.copy(), Gz.copy(), self.A.copy())
         self.h = h
         self.z_init = z0
         self.lower = np.empty(self.A.shape[0])
@@ -79,6 +82,16 @@ class AuxiliaryOutput:
         self.tmp = np.empty(m)
         self.z_meas: float | None = None
         self.sd: np.ndarray | None = None
+
+    def set_scale(self, scale: float) -> None:
+        r"""The auxiliary output's step response, and so its rows, times ``scale`` from now on
+        (in place: the views and buffers stay valid). The free response :math:`z^0` is left
+        as it is: the measured value corrects it every sample (eq. 19's form)."""
+        g, Gz, A = self._nominal
+        np.multiply(g, scale, out=self.g)
+        np.multiply(Gz, scale, out=self.Gz)
+        np.multiply(A, scale, out=self.A)
+        self.scale = scale
 
     def reset(self) -> None:
         """Back to ``z0`` at rest, nothing measured."""

@@ -20,7 +20,7 @@ from ..codegen.binding import CDMCStep, DMCData
 from ..codegen.build import Sizes, arena_bytes, last_failure, library
 from ..codegen.exceptions import ExportError
 from ..exceptions import ProblemError
-from .controller import DMC, ENGINES, FALLBACKS
+from .controller import DMC, ENGINES, FALLBACKS, MAX_MAGNITUDE
 from .solve import CLOSED_FORMS
 
 #: The largest sizes the generator accepts (static arrays: about 2 MB per controller here).
@@ -239,6 +239,21 @@ class CDMC(DMC):
         super().set_alpha(alpha)
         if self._cs is not None:
             self._cs.set_alpha(self.alpha)
+
+    def set_output_scale(self, scale: float) -> None:
+        cs = self._cs
+        if cs is None:
+            super().set_output_scale(scale)
+            return
+        aux = self._aux
+        scale = float(scale)
+        if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
+            return
+        if cs.set_output_scale(scale) < 0:  # refused in C: the old rows kept there
+            self.n_output_scale_rejected += 1
+        else:  # the Python side's copy of the rows follows (output_scale, checks)
+            aux.set_scale(scale)
+            self._A[2 * self.c :] = aux.A
 
     def set_step_response(self, step_response: Any, *, repredict: bool = True) -> None:
         cs = self._cs

@@ -23,7 +23,7 @@ import solvers
 from solvers import Status
 
 from .._validate import fit_preview, optional, real
-from ..exceptions import InputTypeError, ProblemError
+from ..exceptions import AdmcError, InputTypeError, ProblemError
 from .auxiliary import AuxiliaryOutput
 from .construct import check_arguments, make_backend
 from .fallbacks import FALLBACKS, ITERATE_TOL, fallback_moves
@@ -196,6 +196,42 @@ class DMC(ModelSwap, KnownInputs):
         assert self._aux is not None
         return self._aux.free()
 
+    @property
+    def output_scale(self) -> float:
+        """The factor :meth:`set_output_scale` set on the auxiliary output's rows (1 without
+        one)."""
+        return 1.0 if self._aux is None else self._aux.scale
+
+    def set_output_scale(self, scale: float) -> None:
+        r"""The auxiliary output's step response :math:`\mathbf g` times ``scale`` (> 0) from
+        now on: its QP rows :math:`G_z` updated in place in the backend. An inner loop whose
+        gains an adaptation scaled by :math:`s` asks for :math:`s` times the thrust per unit
+        command (:func:`admc.models.pid.command_to_thrust` is proportional to the PID's gains
+        when the loop :math:`C_y G` is unchanged: :class:`admc.adaptive.PhysicalAdaptation`'s
+        :math:`\hat M/m_0`). Called inside the loop, so nothing raises: a non-positive or
+        non-finite ``scale`` is ignored; a backend that refuses the new rows keeps the old
+        ones (counted in :attr:`n_output_scale_rejected`)."""
+        aux = self._aux
+        scale = float(scale)
+        if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
+            return
+        old = aux.scale
+        aux.set_scale(scale)
+        if self._backend is None:  # the closed forms check the rows through aux itself
+            return
+        k = 2 * self.c
+        self._A[k:] = aux.A
+        try:
+            self._backend.update(A=self._A)
+        except solvers.QPError:  # refused (nothing changed) or failed natively
+            aux.set_scale(old)
+            self._A[k:] = aux.A
+            self.n_output_scale_rejected += 1
+            try:
+                self._rebuild_backend()
+            except (AdmcError, solvers.QPError):  # the next solve fails and falls back, counted
+                pass
+
     def record_output(self, z: float) -> None:
         """The auxiliary output measured this sample (e.g. the thrust the motors applied).
 
@@ -282,6 +318,7 @@ class DMC(ModelSwap, KnownInputs):
         self.n_fast_path = 0
         self.n_fallbacks = 0
         self.n_invalid = 0
+        self.n_output_scale_rejected = 0
 
     @property
     def free_response(self) -> np.ndarray:

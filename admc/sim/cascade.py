@@ -157,6 +157,9 @@ class Cascade:
         y_pid = h if self.filter_pid or faulty else y
         if self.outer is None:
             return self.inner.step(y_pid, setpoint)
+        scale = self.inner.gain_scale  # the thrust rows follow the PID's gains (docstring)
+        if scale != getattr(self.outer, "output_scale", scale):
+            self.outer.set_output_scale(scale)
         shift = getattr(est, "resync_shift", 0.0)
         if shift:  # the filter re-synchronised to a jump: re-reference the loop to it
             shift_origin = getattr(self.outer, "shift_origin", None)

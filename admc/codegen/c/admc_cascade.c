@@ -258,6 +258,8 @@ double admc_cascade_step(admc_cascade *c, double y, const double *setpoint, int 
     /* the PID on the raw sensor never sees a rejected sample: the filter's prediction then */
     y_pid = (c->filter_pid || rejected) ? h : y;
     if (!c->has_outer) return admc_pid_step(&c->pid, y_pid, setpoint[0]);
+    /* Cascade.step: the thrust rows follow the PID's gains (the loop C_y G is unchanged) */
+    if (c->pid.gain_scale != c->dmc.aux_scale) admc_dmc_set_output_scale(&c->dmc, c->pid.gain_scale);
     if (c->kf.resync_shift != 0.0) { /* Cascade.step: the loop re-referenced to the jump */
         admc_dmc_shift_origin(&c->dmc, c->kf.resync_shift);
         admc_pid_shift_origin(&c->pid, c->kf.resync_shift);

@@ -576,6 +576,38 @@ int admc_dmc_set_model(admc_dmc *s, const double *s_ext, const double *H, const 
     return flag;
 }
 
+static void write_output_rows(admc_dmc *s, double scale) {
+#if ADMC_NZ > 0
+    int i, k = 2 * ADMC_C * ADMC_C, n = (ADMC_NROWS - 2 * ADMC_C) * ADMC_C;
+    for (i = 0; i < ADMC_NZ; i++) s->g[i] = s->g_nom[i] * scale;
+    for (i = 0; i < n; i++) s->A[k + i] = s->A_nom[i] * scale;
+    s->aux_scale = scale;
+#else
+    (void)s;
+    (void)scale;
+#endif
+}
+
+int admc_dmc_set_output_scale(admc_dmc *s, double scale) {
+    double old = s->aux_scale;
+    int flag = 1;
+    if (!s->has_aux || !(0.0 < scale && scale < ADMC_MAX_MAGNITUDE) || scale == old) return 1;
+    write_output_rows(s, scale);
+    if (s->bounded && s->model_ok) { /* Solver.update(A=...): daqp.Model.update(A=general) */
+        admc_arena_use(&s->arena);
+        if (!s->has_solved) memset(s->sense, 0, sizeof(s->sense));
+        s->qp.sense = s->has_solved ? s->work.sense : s->sense;
+        flag = daqp_update_ldp(DAQP_UPDATE_M | DAQP_UPDATE_sense, &s->work, &s->qp);
+        s->qp.sense = s->sense;
+        admc_arena_use(NULL);
+        if (flag < 0) { /* refused: the old rows, DAQP set up again on them */
+            write_output_rows(s, old);
+            if (daqp_setup(s) < 0) s->model_ok = 0;
+        }
+    }
+    return flag;
+}
+
 int admc_dmc_configure(admc_dmc *s, int flags, const double *scal, const double *daqp,
                        const double *A, const double *g, const double *sd, const double *sdz,
                        const double *s_ext, const double *H, const double *neg_Gt,
@@ -603,7 +635,14 @@ int admc_dmc_configure(admc_dmc *s, int flags, const double *scal, const double 
     s->z_init = scal[10];
     admc_dmc_set_alpha(s, s->alpha);
     memcpy(s->A, A, sizeof(s->A));
-    if (ADMC_NZ > 0 && g != NULL) memcpy(s->g, g, sizeof(double) * ADMC_NZ);
+    if (ADMC_NZ > 0 && g != NULL) {
+        memcpy(s->g, g, sizeof(double) * ADMC_NZ);
+        memcpy(s->g_nom, g, sizeof(double) * ADMC_NZ);
+        if (ADMC_NROWS > 2 * ADMC_C)
+            memcpy(s->A_nom, A + 2 * ADMC_C * ADMC_C,
+                   sizeof(double) * (size_t)((ADMC_NROWS - 2 * ADMC_C) * ADMC_C));
+    }
+    s->aux_scale = 1.0;
     if (sd != NULL) memcpy(s->sd, sd, sizeof(s->sd));
     if (ADMC_NZ > 0 && sdz != NULL) memcpy(s->sdz, sdz, sizeof(double) * ADMC_NZ);
     memcpy(s->s_ext, s_ext, sizeof(s->s_ext));

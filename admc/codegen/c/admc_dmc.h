@@ -41,6 +41,11 @@ typedef struct {
     double alpha_pow[ADMC_P];
     double A[ADMC_NROWS * ADMC_C]; /* QP rows, row-major: [L; I; Gz; dGz] */
     double g[ADMC_ONE(ADMC_NZ)];   /* the auxiliary output's step response (extended) */
+    /* the auxiliary rows as configured, and the scale g and A's auxiliary rows are them times
+     * (admc_dmc_set_output_scale: DMC.set_output_scale) */
+    double g_nom[ADMC_ONE(ADMC_NZ)];
+    double A_nom[ADMC_ONE((ADMC_NROWS - 2 * ADMC_C) * ADMC_C)];
+    double aux_scale;
     double sd[ADMC_M];
     double sdz[ADMC_ONE(ADMC_NZ)];
     /* the prepared model (admc_dmc_set_model) */
@@ -103,5 +108,10 @@ void admc_dmc_add_known_input(admc_dmc *s, double delta);
 /* The output's origin moved by delta (a re-referenced sensor): y0 and u_prev move with it. */
 void admc_dmc_shift_origin(admc_dmc *s, double delta);
 void admc_dmc_set_alpha(admc_dmc *s, double alpha);
+/* DMC.set_output_scale: the auxiliary output's step response and QP rows times scale (> 0,
+ * finite; else, or unchanged, nothing happens), DAQP's M updated keeping the working set.
+ * Returns DAQP's flag (> 0 ready), 1 if nothing was done; a refusal (< 0) restores the old
+ * rows and sets DAQP up again on them. */
+int admc_dmc_set_output_scale(admc_dmc *s, double scale);
 
 #endif
