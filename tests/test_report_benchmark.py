@@ -205,3 +205,37 @@ def test_the_committed_csv_every_case_and_controller() -> None:
     expected = f"{statistics.median(ratios):.2f} ({max(ratios):.2f})"
     noise_2cm = 2 * len(benchmark.HEADS)  # the third column group
     assert plant[1]["payload"]["ADMC"][noise_2cm] == expected
+
+
+def _judged(tmp_path: Path, ratios: dict[tuple[str, float], list[float]]) -> dict:
+    """DMC0's IAE 1.0 per seed, the ADMC's the given ratios: the medians known by hand."""
+    rows = []
+    for (case, noise), per_seed in ratios.items():
+        for seed, ratio in enumerate(per_seed):
+            rows.append(_row(case, "plant change", noise, seed, "DMC0", iae=1.0))
+            rows.append(_row(case, "plant change", noise, seed, "ADMC", iae=ratio))
+    verdict = benchmark.judge(benchmark.read(_write(tmp_path / "b.csv", rows)))
+    assert verdict is not None
+    return verdict
+
+
+def test_the_benchmark_target_is_judged_per_case_and_noise(tmp_path: Path) -> None:
+    # payload at 1 cm: median of 0.3, 0.6, 0.7 is 0.6 > 0.5 (the mean 0.53 would be too); the
+    # rest at most 0.5: one case of four misses
+    partly = _judged(
+        tmp_path,
+        {
+            ("payload", 0.0): [0.1],
+            ("payload", 0.01): [0.3, 0.6, 0.7],
+            ("gust", 0.0): [0.2],
+            ("gust", 0.01): [0.5, 0.4, 0.9],
+        },
+    )
+    assert partly["level"] == "partly" and partly["kind"] == "target"
+    assert "1 cm: 1 of 2 cases (0.50-0.60)" in partly["measured"]
+    assert "0 cm: 2 of 2 cases (0.10-0.20)" in partly["measured"]
+    held = _judged(tmp_path, {("payload", 0.0): [0.1], ("payload", 0.02): [0.5, 0.4, 0.2]})
+    assert held["level"] == "holds"
+    failed = _judged(tmp_path, {("payload", 0.01): [0.7, 0.6, 0.9]})
+    assert failed["level"] == "does not hold"
+    assert benchmark.judge(None) is None

@@ -226,3 +226,44 @@ def section(bench: Benchmark | None) -> list[str]:
             continue
         parts.append(group_table(part, order))
     return parts
+
+
+#: The issue's target on the plant changes, as a ratio of the ADMC's IAE to DMC₀'s.
+TARGET_RATIO = 0.5
+
+
+def judge(bench: Benchmark | None) -> dict[str, str] | None:
+    """The issue-15 target ("plant changes: ADMC ≤ 0.5× DMC₀ at 0, 1 and 2 cm", medians paired
+    per seed) judged on the committed benchmark: :data:`~.rules.HOLDS` if every plant change
+    meets it at every noise level, :data:`~.rules.FAILS` if none does, else partly; ``None``
+    without the file."""
+    from . import rules
+    from .common import verdict
+
+    if bench is None:
+        return None
+    t = bench.table
+    rows = t[(t.group == "plant change") & (t.controller == "ADMC")]
+    if not len(rows):
+        return None
+    levels = sorted(rows.noise.unique())
+    met, parts = [], []
+    for noise in levels:
+        at = rows[rows.noise == noise]
+        ok = [bool(v <= TARGET_RATIO) for v in at.vs_dmc0]
+        met += ok
+        parts.append(
+            f"{noise * 100:g} cm: {sum(ok)} of {len(ok)} cases "
+            f"({at.vs_dmc0.min():.2f}-{at.vs_dmc0.max():.2f})"
+        )
+    return verdict(
+        f"not in the paper (seeds {_seeds_text(bench.seeds)}, committed CSV)",
+        "Issue target: ADMC's IAE at most 0.5× DMC₀'s on every plant change at 0, 1 and 2 cm "
+        "of sensor noise (median over seeds, paired per seed).",
+        "ADMC/DMC₀, median per case, range over the cases: " + "; ".join(parts) + ".",
+        rules.all_of(met),
+        "" if all(met) or not any(met) else "noise free, not with every noise level",
+        "The oracle told the true force and mass is itself above 0.5× at some of them: the "
+        "noise, not the adaptation, sets the floor (docs/adaptive.md, the targets).",
+        kind="target",
+    )

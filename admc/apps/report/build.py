@@ -138,7 +138,11 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
     study_parts = tuning_studies.write(b, study_frames)
     tuning_parts = tuning_search.write(b, tuning_results)
 
+    bench = benchmark.read(summary.benchmark_path())  # the committed CSV, read, not rerun
     verdicts = _verdicts(s4, rls_rows, st_rows, cf_rows, mt, stats)
+    judged_bench = benchmark.judge(bench)
+    if judged_bench is not None:
+        verdicts["benchmark"] = judged_bench
     b.metrics["verdicts"] = verdicts
     b.metrics["figures"] = dict(sorted(b.figs.items()))
     b.tick("writing", 0, 1)
@@ -152,7 +156,6 @@ def write_report(  # 50 lines are signature and docstring; then one call per sec
         | {"load_15": x[2]}
         for when, x in (("at the start", load_start), ("at the end", load_end))
     ]
-    bench = benchmark.read(summary.benchmark_path())  # the committed CSV, read, not rerun
     bench_headline = summary.headline(bench.table) if bench is not None else None
     b.metrics["benchmark_headline"] = bench_headline
     b.metrics["benchmark"] = benchmark.metrics(bench)

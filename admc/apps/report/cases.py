@@ -170,7 +170,8 @@ def judge(s4_table: Any, dt: float = 0.025) -> dict[str, dict[str, str]]:
         d, a = iae(case, "DMC"), iae(case, "ADMC")
         out[case] = verdict(
             "not in the paper",
-            "Issue target: ADMC's IAE at most 0.5× DMC's when the plant changes.",
+            "Issue target, noise free (this run's §4 case): ADMC's IAE at most 0.5× DMC's "
+            "when the plant changes (with sensor noise: the benchmark row).",
             f"IAE PID {iae(case, 'PID'):.3g}, DMC {d:.3g}, ADMC {a:.3g} m·s "
             f"(ADMC/DMC = {a / d:.2f}).",
             rules.ratio_target(a / d, 0.5),

@@ -30,6 +30,7 @@ ANCHOR = {
     "statistics": "stats",
     "margins": "margins",
     "paper_config": "margins",
+    "benchmark": "adaptive-benchmark",
 }
 
 
