@@ -108,3 +108,42 @@ def test_after_a_refresh_the_thrust_rows_are_the_scaled_pids(engine: str) -> Non
     _, ref = control.step_response(command_to_thrust(scaled, plant), T=np.arange(n) * g.dt)
     ref = np.ravel(ref)
     np.testing.assert_allclose(dmc._aux.g, ref, rtol=1e-10, atol=1e-9 * np.abs(ref).max())
+
+
+def test_a_refused_rescale_keeps_the_rows_and_is_not_retried_every_sample() -> None:
+    """A backend that refuses the new rows: the old ones stay (and the QP keeps solving on
+    them), the refusal counts once, and the same scale is not tried again on every sample —
+    another scale is."""
+    import solvers
+
+    dmc = _dmc(1.0, "daqp")
+    rows = dmc._aux.A.copy()
+    calls = []
+
+    def refuse(**kw: object) -> None:
+        calls.append(kw)
+        raise solvers.SolverError("refused (test)")
+
+    dmc._backend.update = refuse  # type: ignore[method-assign]
+    for _ in range(3):
+        dmc.set_output_scale(1.5)
+    assert dmc.n_output_scale_rejected == 1 and len(calls) == 1
+    assert dmc.output_scale == 1.0 and np.array_equal(dmc._aux.A, rows)
+    assert np.array_equal(dmc._A[2 * dmc.c :], rows)
+    assert math.isfinite(dmc.step(0.0, 1.0))  # the rebuilt backend solves on the old rows
+    dmc.set_output_scale(1.6)
+    assert dmc.n_output_scale_rejected == 2 and len(calls) == 2
+
+
+def test_a_scaled_dmc_compiled_to_c_starts_from_its_built_rows() -> None:
+    """The scale is state, like the PID's gain scale: a cascade compiled to C after its DMC
+    was scaled gets the rows as built (and rescales them when its PID says so), so it flies
+    as the Python cascade does after a reset — not on the scaled rows taken as nominal."""
+    if compiler() is None:
+        pytest.skip("no C compiler on this machine: the C engine cannot be built")
+    scenario = admc.SCENARIOS["step"].with_(t_end=4.0)
+    scaled = admc.admc_loop(sigma_y=0.02)
+    scaled.outer.set_output_scale(1.75)
+    in_c = admc.simulate(admc.Quadrotor(), scaled, scenario, seed=1, engine="c")
+    fresh = admc.simulate(admc.Quadrotor(), admc.admc_loop(sigma_y=0.02), scenario, seed=1)
+    np.testing.assert_allclose(in_c.thrust, fresh.thrust, rtol=0, atol=1e-9)

@@ -82,3 +82,40 @@ def test_the_paper_stage_writes_the_tables_and_prints_the_headline(
     out = capsys.readouterr().out
     assert "## The adaptive benchmark (1 seeds" in out
     assert all(name in out for name in HEADLINE_CONTROLLERS)
+
+
+def test_a_row_cut_short_is_dropped_and_run_again(
+    written: tuple[Path, list[dict]], tmp_path: Path
+) -> None:
+    """A run killed while writing its row leaves a last line without its newline: the resume
+    cuts it and runs that row again, so the file ends as the complete one did."""
+    path, rows = written
+    cut = tmp_path / "cut.csv"
+    whole = path.read_bytes()
+    cut.write_bytes(whole[: whole.rstrip(b"\n").rfind(b"\n") + 1] + b"hover,no change,0,0")
+    again = adaptive_benchmark(cut, 2, workers=1, cases=["disturbance"])
+    lines = cut.read_bytes().splitlines()
+    assert len(again) == len(rows) and len(lines) == len(whole.splitlines())
+    assert all(line.count(b",") == lines[0].count(b",") for line in lines)
+
+
+def test_a_file_of_another_kind_is_refused_before_any_run(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from admc.exceptions import ProblemError
+
+    foreign = tmp_path / "foreign.csv"
+    foreign.write_text("a,b,c\n1,2,3\n")
+    calls: list[int] = []
+    with pytest.raises(ProblemError, match=r"^csv: .*foreign.csv is not a result file"):
+        adaptive_benchmark(foreign, 1, cases=["disturbance"], progress=lambda i, n: calls.append(i))
+    assert calls == [] and foreign.read_text() == "a,b,c\n1,2,3\n"
+    res = subprocess.run(
+        [sys.executable, "-m", "admc", "bench", "cases", "--seeds", "1", "--csv", str(foreign)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines()[-1].startswith("admc bench: --csv: ")

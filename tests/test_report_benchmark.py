@@ -220,22 +220,20 @@ def _judged(tmp_path: Path, ratios: dict[tuple[str, float], list[float]]) -> dic
 
 
 def test_the_benchmark_target_is_judged_per_case_and_noise(tmp_path: Path) -> None:
-    # payload at 1 cm: median of 0.3, 0.6, 0.7 is 0.6 > 0.5 (the mean 0.53 would be too); the
-    # rest at most 0.5: one case of four misses
-    partly = _judged(
-        tmp_path,
-        {
-            ("payload", 0.0): [0.1],
-            ("payload", 0.01): [0.3, 0.6, 0.7],
-            ("gust", 0.0): [0.2],
-            ("gust", 0.01): [0.5, 0.4, 0.9],
-        },
-    )
-    assert partly["level"] == "partly" and partly["kind"] == "target"
-    assert "1 cm: 1 of 2 cases (0.50-0.60)" in partly["measured"]
-    assert "0 cm: 2 of 2 cases (0.10-0.20)" in partly["measured"]
-    held = _judged(tmp_path, {("payload", 0.0): [0.1], ("payload", 0.02): [0.5, 0.4, 0.2]})
-    assert held["level"] == "holds"
-    failed = _judged(tmp_path, {("payload", 0.01): [0.7, 0.6, 0.9]})
+    every = {(c, n): [0.4, 0.3, 0.5] for c in PLANT_CHANGE_CASES for n in (0.0, 0.01, 0.02)}
+    held = _judged(tmp_path, every)
+    assert held["level"] == "holds" and held["kind"] == "target"
+    assert "1 cm: 7 of 7 cases (0.40-0.40)" in held["measured"]
+    # payload at 1 cm: median of 0.3, 0.6, 0.7 is 0.6 > 0.5 (the mean, 0.53, would be too)
+    partly = _judged(tmp_path, every | {("payload", 0.01): [0.3, 0.6, 0.7]})
+    assert partly["level"] == "partly" and partly["verdict"] == "partly: not at 1 cm"
+    assert "1 cm: 6 of 7 cases (0.40-0.60)" in partly["measured"]
+    failed = _judged(tmp_path, {k: [0.7, 0.6, 0.9] for k in every})
     assert failed["level"] == "does not hold"
+    # a noise level or a case missing from the file is a miss, named, not a pass
+    no_1cm = {k: v for k, v in every.items() if k[1] != 0.01 and k != ("gust", 0.02)}
+    missing = _judged(tmp_path, no_1cm)
+    assert missing["level"] == "partly"
+    assert "1 cm: 0 of 7 cases" in missing["measured"]
+    assert "2 cm: 6 of 7 cases (0.40-0.40), not in the file: gust" in missing["measured"]
     assert benchmark.judge(None) is None

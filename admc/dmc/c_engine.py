@@ -126,6 +126,12 @@ def dmc_data(dmc: DMC) -> DMCData:
         | int(aux is not None and aux.sd is not None) << 5
         | int(prefix) << 6
     )
+    A = np.array(dmc._A, dtype=np.float64)
+    g = None if aux is None else aux.g
+    if aux is not None and aux.scale != 1.0:  # the rows as built; the scale is state
+        g = aux._nominal[0]
+        if A.shape[0] > 2 * dmc.c:
+            A[2 * dmc.c :] = aux._nominal[2]
     lower = getattr(dmc, "_lower", np.full(nrows, -np.inf))
     upper = getattr(dmc, "_upper", np.full(nrows, np.inf))
     sizes = Sizes(dmc.p, dmc.c, m, nz, hz, nrows, arena_bytes(dmc.c, nrows))
@@ -134,8 +140,8 @@ def dmc_data(dmc: DMC) -> DMCData:
         flags=flags,
         scal=scal,
         daqp=daqp,
-        A=np.ascontiguousarray(dmc._A, dtype=np.float64),
-        g=None if aux is None else aux.g,
+        A=np.ascontiguousarray(A),
+        g=g,
         sd=dmc._sd,
         sdz=None if aux is None else aux.sd,
         s_ext=dmc._s_ext,
@@ -249,8 +255,11 @@ class CDMC(DMC):
         scale = float(scale)
         if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
             return
+        if scale == self._refused_scale:  # refused once: not retried on every sample
+            return
         if cs.set_output_scale(scale) < 0:  # refused in C: the old rows kept there
             self.n_output_scale_rejected += 1
+            self._refused_scale = scale
         else:  # the Python side's copy of the rows follows (output_scale, checks)
             aux.set_scale(scale)
             self._A[2 * self.c :] = aux.A

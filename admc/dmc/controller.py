@@ -98,6 +98,7 @@ class DMC(ModelSwap, KnownInputs):
     """
 
     engine = "python"
+    _refused_scale: float  # set_output_scale: the last scale the backend refused (NaN: none)
 
     def __new__(cls, *args: Any, engine: str = "python", **kwargs: Any) -> DMC:
         if engine == "python" or cls is not DMC:
@@ -210,10 +211,13 @@ class DMC(ModelSwap, KnownInputs):
         when the loop :math:`C_y G` is unchanged: :class:`admc.adaptive.PhysicalAdaptation`'s
         :math:`\hat M/m_0`). Called inside the loop, so nothing raises: a non-positive or
         non-finite ``scale`` is ignored; a backend that refuses the new rows keeps the old
-        ones (counted in :attr:`n_output_scale_rejected`)."""
+        ones (counted in :attr:`n_output_scale_rejected`, and that scale not tried again
+        until another is asked for)."""
         aux = self._aux
         scale = float(scale)
         if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
+            return
+        if scale == self._refused_scale:  # refused once: not retried on every sample
             return
         old = aux.scale
         aux.set_scale(scale)
@@ -227,6 +231,7 @@ class DMC(ModelSwap, KnownInputs):
             aux.set_scale(old)
             self._A[k:] = aux.A
             self.n_output_scale_rejected += 1
+            self._refused_scale = scale
             try:
                 self._rebuild_backend()
             except (AdmcError, solvers.QPError):  # the next solve fails and falls back, counted
@@ -319,6 +324,7 @@ class DMC(ModelSwap, KnownInputs):
         self.n_fallbacks = 0
         self.n_invalid = 0
         self.n_output_scale_rejected = 0
+        self._refused_scale = math.nan
 
     @property
     def free_response(self) -> np.ndarray:

@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from ...exceptions import ProblemError
+
 #: The controllers of the benchmark, by name (docs/adaptive.md, "The benchmark").
 CONTROLLERS = (
     "PID",
@@ -283,12 +285,23 @@ def run(
 ) -> list[dict[str, Any]]:
     """Run the benchmark into ``out_csv`` (appended row by row, resumed); returns all rows.
     ``engine``: :func:`run_one`'s (a row does not say which engine flew it: they agree to
-    rounding, tests/test_codegen_admc.py)."""
+    rounding, tests/test_codegen_admc.py).
+
+    Resuming: a last row cut short (the run killed while writing it) is dropped and run again;
+    a file whose header is not :data:`FIELDS` is not a result file of this benchmark, and is
+    admc's :class:`~admc.exceptions.ProblemError` naming it before any run."""
     path = Path(out_csv)
     done: dict[str, dict[str, Any]] = {}
     if path.exists():
+        _drop_partial_row(path)
         with path.open(newline="") as f:
-            for r in csv.DictReader(f):
+            reader = csv.DictReader(f)
+            if reader.fieldnames is not None and list(reader.fieldnames) != list(FIELDS):
+                raise ProblemError(
+                    f"csv: {path} is not a result file of admc bench cases (its columns are "
+                    f"{','.join(reader.fieldnames)[:80]}...)"
+                )
+            for r in reader:
                 done[_key(r["case"], float(r["noise"]), int(r["seed"]), r["controller"])] = r
     todo = [p for p in plan(seeds, cases) if _key(*p) not in done]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -308,6 +321,14 @@ def run(
                 if progress is not None:
                     progress(i, len(todo))
     return list(done.values())
+
+
+def _drop_partial_row(path: Path) -> None:
+    """Cut a file back to its last complete line (a row is written with its newline)."""
+    with path.open("rb+") as f:
+        data = f.read()
+        if data and not data.endswith(b"\n"):
+            f.truncate(data.rfind(b"\n") + 1)
 
 
 def summary(rows: Iterable[dict[str, Any]]) -> Any:

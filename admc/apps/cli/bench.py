@@ -22,6 +22,7 @@ from .common import (
     _horizon_pair,
     _int_in,
     _output_errors,
+    _problem_errors,
     _Progress,
     _sub,
     _writing,
@@ -95,7 +96,7 @@ def _bench_cases(args: argparse.Namespace) -> int:
     out = CASES_CSV if args.csv is None else args.csv
     seeds = args.seeds or 32
     print(f"admc bench cases — {seeds} seeds, rows in {out}", flush=True)
-    with _output_errors("--csv", out, "failed on"):
+    with _output_errors("--csv", out, "failed on"), _problem_errors("--csv"):
         rows = cases.run(
             out,
             seeds=seeds,

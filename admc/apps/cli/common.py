@@ -369,6 +369,19 @@ def _output_errors(option: str, path: str | Path, verb: str = "cannot write") ->
 
 
 @contextlib.contextmanager
+def _problem_errors(option: str) -> Iterator[None]:
+    """admc's :class:`~admc.exceptions.ProblemError` (a result file of another kind, found
+    before any run) becomes one line naming the option; its message names the file."""
+    from ...exceptions import ProblemError
+
+    try:
+        yield
+    except ProblemError as err:
+        message = str(err).split(": ", 1)[-1]
+        raise CliError(f"{option}: {message}") from err
+
+
+@contextlib.contextmanager
 def _writing(option: str, path: str | Path) -> Iterator[None]:
     """Write a result file: Ctrl-C waits until it is complete, and any ``OSError`` becomes one
     line naming the option and the file (:func:`_output_errors`)."""

@@ -15,6 +15,7 @@ from .common import (
     _check_output_folder,
     _int_in,
     _output_errors,
+    _problem_errors,
     _Progress,
     _save_csv,
     _seed,
@@ -156,7 +157,7 @@ def _benchmark(seeds: int, out: Path, stage: Any) -> None:
     stage(8, f"adaptive benchmark ({seeds} seeds)")
     print(f"\n## The adaptive benchmark ({seeds} seeds; docs/adaptive.md)\n", flush=True)
     path = out / "adaptive_benchmark.csv"
-    with _output_errors("--out", path, "failed on"):
+    with _output_errors("--out", path, "failed on"), _problem_errors("--out"):
         rows = adaptive_benchmark(path, seeds, progress=_Progress("runs", every=100))
     with _writing("--out", out / "adaptive_benchmark.md"):
         (out / "adaptive_benchmark.md").write_text(cases.to_markdown(cases.summary(rows)) + "\n")

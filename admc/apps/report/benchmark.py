@@ -234,9 +234,12 @@ TARGET_RATIO = 0.5
 
 def judge(bench: Benchmark | None) -> dict[str, str] | None:
     """The issue-15 target ("plant changes: ADMC ≤ 0.5× DMC₀ at 0, 1 and 2 cm", medians paired
-    per seed) judged on the committed benchmark: :data:`~.rules.HOLDS` if every plant change
-    meets it at every noise level, :data:`~.rules.FAILS` if none does, else partly; ``None``
-    without the file."""
+    per seed) judged on the committed benchmark, one check per plant change and noise level: a
+    case or level missing from the file is a check failed (and named), not one left out.
+    :data:`~.rules.HOLDS` if every check passes, :data:`~.rules.FAILS` if none does, else
+    partly; ``None`` without the file."""
+    from ...apps.bench.cases import NOISE_LEVELS
+    from ...sim.scenarios import PLANT_CHANGE_CASES
     from . import rules
     from .common import verdict
 
@@ -244,26 +247,29 @@ def judge(bench: Benchmark | None) -> dict[str, str] | None:
         return None
     t = bench.table
     rows = t[(t.group == "plant change") & (t.controller == "ADMC")]
-    if not len(rows):
-        return None
-    levels = sorted(rows.noise.unique())
-    met, parts = [], []
-    for noise in levels:
+    met, parts, short = [], [], []
+    for noise in NOISE_LEVELS:
         at = rows[rows.noise == noise]
-        ok = [bool(v <= TARGET_RATIO) for v in at.vs_dmc0]
+        ratio = dict(zip(at.case, at.vs_dmc0, strict=True))
+        ok = [bool(ratio.get(case, math.inf) <= TARGET_RATIO) for case in PLANT_CHANGE_CASES]
+        missing = [c for c in PLANT_CHANGE_CASES if c not in ratio]
         met += ok
-        parts.append(
-            f"{noise * 100:g} cm: {sum(ok)} of {len(ok)} cases "
-            f"({at.vs_dmc0.min():.2f}-{at.vs_dmc0.max():.2f})"
-        )
+        text = f"{noise * 100:g} cm: {sum(ok)} of {len(ok)} cases"
+        if ratio:
+            text += f" ({min(ratio.values()):.2f}-{max(ratio.values()):.2f})"
+        if missing:
+            text += f", not in the file: {', '.join(missing)}"
+        parts.append(text)
+        if not all(ok):
+            short.append(f"{noise * 100:g} cm")
     return verdict(
         f"not in the paper (seeds {_seeds_text(bench.seeds)}, committed CSV)",
         "Issue target: ADMC's IAE at most 0.5× DMC₀'s on every plant change at 0, 1 and 2 cm "
         "of sensor noise (median over seeds, paired per seed).",
         "ADMC/DMC₀, median per case, range over the cases: " + "; ".join(parts) + ".",
         rules.all_of(met),
-        "" if all(met) or not any(met) else "noise free, not with every noise level",
-        "The oracle told the true force and mass is itself above 0.5× at some of them: the "
-        "noise, not the adaptation, sets the floor (docs/adaptive.md, the targets).",
+        f"not at {' and '.join(short)}" if short and any(met) else "",
+        "docs/adaptive.md ('Against the issue's targets') gives each miss's reason and what "
+        "would reach it, with the oracle's numbers.",
         kind="target",
     )

@@ -457,6 +457,7 @@ void admc_dmc_reset(admc_dmc *s, int has_y, double y, double u) { /* DMC.reset *
     s->hpos = ADMC_M - 1;
     s->hist_old = 0.0;
     s->d = 0.0;
+    s->aux_refused = 0.0; /* DMC.reset: a refused scale may be tried again */
 #if ADMC_NZ > 0
     for (i = 0; i < ADMC_NZ; i++) s->z0[i] = s->z_init;
 #endif
@@ -592,6 +593,7 @@ int admc_dmc_set_output_scale(admc_dmc *s, double scale) {
     double old = s->aux_scale;
     int flag = 1;
     if (!s->has_aux || !(0.0 < scale && scale < ADMC_MAX_MAGNITUDE) || scale == old) return 1;
+    if (scale == s->aux_refused) return 1; /* refused once: not retried on every sample */
     write_output_rows(s, scale);
     if (s->bounded && s->model_ok) { /* Solver.update(A=...): daqp.Model.update(A=general) */
         admc_arena_use(&s->arena);
@@ -601,6 +603,7 @@ int admc_dmc_set_output_scale(admc_dmc *s, double scale) {
         s->qp.sense = s->sense;
         admc_arena_use(NULL);
         if (flag < 0) { /* refused: the old rows, DAQP set up again on them */
+            s->aux_refused = scale;
             write_output_rows(s, old);
             if (daqp_setup(s) < 0) s->model_ok = 0;
         }

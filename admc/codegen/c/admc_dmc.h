@@ -45,7 +45,7 @@ typedef struct {
      * (admc_dmc_set_output_scale: DMC.set_output_scale) */
     double g_nom[ADMC_ONE(ADMC_NZ)];
     double A_nom[ADMC_ONE((ADMC_NROWS - 2 * ADMC_C) * ADMC_C)];
-    double aux_scale;
+    double aux_scale, aux_refused; /* the scale in use; the last one DAQP refused (0: none) */
     double sd[ADMC_M];
     double sdz[ADMC_ONE(ADMC_NZ)];
     /* the prepared model (admc_dmc_set_model) */
