@@ -20,7 +20,7 @@ from ..codegen.binding import CDMCStep, DMCData
 from ..codegen.build import Sizes, arena_bytes, last_failure, library
 from ..codegen.exceptions import ExportError
 from ..exceptions import ProblemError
-from .controller import DMC, ENGINES, FALLBACKS, MAX_MAGNITUDE
+from .controller import DMC, ENGINES, FALLBACKS
 from .solve import CLOSED_FORMS
 
 #: The largest sizes the generator accepts (static arrays: about 2 MB per controller here).
@@ -252,11 +252,9 @@ class CDMC(DMC):
             super().set_output_scale(scale)
             return
         aux = self._aux
+        if aux is None or not self._output_scale_wanted(scale):
+            return
         scale = float(scale)
-        if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
-            return
-        if scale == self._refused_scale:  # refused once: not retried on every sample
-            return
         if cs.set_output_scale(scale) < 0:  # refused in C: the old rows kept there
             self.n_output_scale_rejected += 1
             self._refused_scale = scale

@@ -203,6 +203,18 @@ class DMC(ModelSwap, KnownInputs):
         one)."""
         return 1.0 if self._aux is None else self._aux.scale
 
+    def _output_scale_wanted(self, scale: float) -> bool:
+        """Whether :meth:`set_output_scale` has anything to do for ``scale``: an auxiliary
+        output, a finite positive scale, not the one in use, not the one last refused (a
+        refused scale is not retried on every sample)."""
+        scale = float(scale)
+        return (
+            self._aux is not None
+            and 0.0 < scale < MAX_MAGNITUDE
+            and scale != self._aux.scale
+            and scale != self._refused_scale
+        )
+
     def set_output_scale(self, scale: float) -> None:
         r"""The auxiliary output's step response :math:`\mathbf g` times ``scale`` (> 0) from
         now on: its QP rows :math:`G_z` updated in place in the backend. An inner loop whose
@@ -214,11 +226,9 @@ class DMC(ModelSwap, KnownInputs):
         ones (counted in :attr:`n_output_scale_rejected`, and that scale not tried again
         until another is asked for)."""
         aux = self._aux
+        if aux is None or not self._output_scale_wanted(scale):
+            return
         scale = float(scale)
-        if aux is None or not 0.0 < scale < MAX_MAGNITUDE or scale == aux.scale:
-            return
-        if scale == self._refused_scale:  # refused once: not retried on every sample
-            return
         old = aux.scale
         aux.set_scale(scale)
         if self._backend is None:  # the closed forms check the rows through aux itself
